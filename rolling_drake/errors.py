@@ -1,0 +1,33 @@
+"""Exceptions raised by rolling_drake.
+
+Every error names what is wrong and where (the surface, the coordinate, the field), so a user
+never has to read a traceback to find the bad input.
+"""
+
+
+class RollingDrakeError(Exception):
+    """Base class of all rolling_drake errors."""
+
+
+class ChartError(RollingDrakeError, ValueError):
+    """A surface chart cannot be used as given (base of the chart errors below)."""
+
+
+class NonOrthogonalChartError(ChartError):
+    """The chart's natural basis is not orthogonal: f_u . f_v is not identically zero."""
+
+
+class SingularPointError(ChartError):
+    """The chart is singular at the point: f_u x f_v = 0 (for example a sphere's pole)."""
+
+
+class OutOfChartError(ChartError):
+    """A bounded coordinate lies outside the chart's open range."""
+
+
+class NonFiniteError(RollingDrakeError, ValueError):
+    """An input or a computed quantity is NaN or infinite."""
+
+
+class ScenarioError(RollingDrakeError, ValueError):
+    """A scenario file or dictionary is malformed: unknown field, wrong type, bad value."""

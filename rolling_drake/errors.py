@@ -31,3 +31,7 @@ class NonFiniteError(RollingDrakeError, ValueError):
 
 class ScenarioError(RollingDrakeError, ValueError):
     """A scenario file or dictionary is malformed: unknown field, wrong type, bad value."""
+
+
+class DegenerateContactError(RollingDrakeError, ValueError):
+    """The relative curvature at the contact is singular (H_rel = R_psi H_o R_psi + H_h)."""

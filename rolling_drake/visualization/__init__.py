@@ -1,0 +1,24 @@
+"""Pictures of rolling: matplotlib figures (Agg, no display) and Meshcat HTML animations."""
+
+from rolling_drake.visualization.meshcat_animation import (
+    ExportMeshcatAnimation,
+    MeshcatUnavailableError,
+    StartMeshcat,
+)
+from rolling_drake.visualization.plots import (
+    PlotBodiesAndPaths,
+    PlotContactCoordinates,
+    SaveTrajectoryFigure,
+)
+from rolling_drake.visualization.surface_mesh import SampleSurfaceMesh, SurfaceSampleRanges
+
+__all__ = [
+    "ExportMeshcatAnimation",
+    "MeshcatUnavailableError",
+    "PlotBodiesAndPaths",
+    "PlotContactCoordinates",
+    "SampleSurfaceMesh",
+    "SaveTrajectoryFigure",
+    "StartMeshcat",
+    "SurfaceSampleRanges",
+]

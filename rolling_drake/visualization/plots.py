@@ -1,0 +1,132 @@
+"""Matplotlib figures of a rolling run (Agg canvas: no display needed, no pyplot state)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mpl_toolkits.mplot3d  # noqa: F401  (registers the "3d" projection)
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from rolling_drake.visualization.surface_mesh import SampleSurfaceMesh, SurfaceSampleRanges
+
+COORDINATE_LABELS = ("$u_o$", "$v_o$", "$u_h$", "$v_h$", r"$\psi$")
+COORDINATE_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+OBJECT_COLOR, HAND_COLOR = "tab:blue", "tab:red"  # as in the thesis's figures
+
+
+def PlotContactCoordinates(ax, t: np.ndarray, q: np.ndarray, *, q_goal=None) -> None:
+    """Fig 3.3(b): the contact coordinates over time, goal values as stars at the end.
+
+    Args:
+        ax: a matplotlib Axes.
+        t: times (N,) [s].
+        q: contact coordinates (N, 5) = (u_o, v_o, u_h, v_h, psi).
+        q_goal: optional goal (5,), drawn at t[-1].
+    """
+    for i, (label, color) in enumerate(zip(COORDINATE_LABELS, COORDINATE_COLORS, strict=True)):
+        ax.plot(t, q[:, i], color=color, label=label, linestyle="-" if i % 2 == 0 else "--")
+        if q_goal is not None:
+            ax.plot([t[-1]], [q_goal[i]], marker="*", markersize=12, color=color, linestyle="")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("contact coordinates")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+
+
+def _set_equal_3d(ax, points: np.ndarray) -> None:
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    center, half = (lo + hi) / 2, (hi - lo).max() / 2
+    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), center, strict=True):
+        setter(c - half, c + half)
+    ax.set_box_aspect((1, 1, 1))
+
+
+def PlotBodiesAndPaths(ax, pair, q: np.ndarray, *, num_poses: int = 4) -> None:
+    """Fig 3.3(a) / 3.6: both bodies in the hand frame with the contact paths on each.
+
+    The hand is drawn fixed; the object at `num_poses` times (t = 0, T/3, 2T/3, T for 4), its
+    contact path U_o(t) drawn on it at the final time, the hand's path U_h(t) on the hand.
+
+    Args:
+        ax: a 3D matplotlib Axes.
+        pair: the RollingPair.
+        q: contact coordinates (N, 5).
+        num_poses: how many object poses to draw.
+    """
+    hand_ranges = SurfaceSampleRanges(pair.hand, q[:, 2:4])
+    _, _, hand_grid = SampleSurfaceMesh(
+        pair.hand, u_range=hand_ranges[0], v_range=hand_ranges[1], num_u=30, num_v=40
+    )
+    ax.plot_surface(*hand_grid.transpose(2, 0, 1), color=HAND_COLOR, alpha=0.25, linewidth=0)
+    p_hand_path = np.array([pair.contact_point_hand(qi) for qi in q])
+    ax.plot(*p_hand_path.T, color=HAND_COLOR, linewidth=2.5, label="$U_h(t)$")
+
+    obj_ranges = SurfaceSampleRanges(pair.object, q[:, 0:2])
+    _, _, obj_grid = SampleSurfaceMesh(
+        pair.object, u_range=obj_ranges[0], v_range=obj_ranges[1], num_u=20, num_v=30
+    )
+    indices = np.unique(np.linspace(0, q.shape[0] - 1, max(num_poses, 1)).round().astype(int))
+    points = [hand_grid.reshape(-1, 3)]
+    for k, i in enumerate(indices):
+        X_HO = pair.object_pose(q[i])
+        grid_H = obj_grid.reshape(-1, 3) @ X_HO.rotation().matrix().T + X_HO.translation()
+        points.append(grid_H)
+        alpha = 0.15 + 0.35 * (k + 1) / len(indices)
+        ax.plot_surface(
+            *grid_H.reshape(obj_grid.shape).transpose(2, 0, 1),
+            color=OBJECT_COLOR,
+            alpha=alpha,
+            linewidth=0,
+        )
+    # U_o(t): the object's contact points, drawn on the object at the final time.
+    X_HO_final = pair.object_pose(q[-1])
+    p_obj_path_O = np.asarray(pair.object.position(q[:, 0], q[:, 1]), dtype=float).reshape(-1, 3)
+    p_obj_path_H = p_obj_path_O @ X_HO_final.rotation().matrix().T + X_HO_final.translation()
+    ax.plot(*p_obj_path_H.T, color=OBJECT_COLOR, linewidth=2.5, label="$U_o(t)$ at $t = T$")
+    ax.scatter(*p_hand_path[0], color="k", marker="o", label="start")
+    ax.scatter(*p_hand_path[-1], color="k", marker="*", s=80, label="end")
+    _set_equal_3d(ax, np.vstack(points))
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.legend(loc="upper left", fontsize="small")
+
+
+def SaveTrajectoryFigure(
+    filename: str | Path,
+    pair,
+    t: np.ndarray,
+    q: np.ndarray,
+    *,
+    q_goal=None,
+    title: str | None = None,
+    dpi: int = 110,
+) -> Path:
+    """Writes a PNG with the 3D view (left) and the contact coordinates over time (right).
+
+    Args:
+        filename: the PNG to write.
+        pair: the RollingPair.
+        t: times (N,) [s].
+        q: contact coordinates (N, 5).
+        q_goal: optional goal (5,).
+        title: figure title.
+        dpi: resolution.
+
+    Returns:
+        The path written.
+    """
+    fig = Figure(figsize=(11, 4.6))
+    FigureCanvasAgg(fig)
+    ax3d = fig.add_subplot(1, 2, 1, projection="3d")
+    PlotBodiesAndPaths(ax3d, pair, np.asarray(q))
+    ax = fig.add_subplot(1, 2, 2)
+    PlotContactCoordinates(ax, np.asarray(t), np.asarray(q), q_goal=q_goal)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(filename)
+    fig.savefig(path, dpi=dpi)
+    return path

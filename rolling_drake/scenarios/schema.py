@@ -352,6 +352,14 @@ def _join(path: str, name: str) -> str:
     return f"{path}.{name}" if path else name
 
 
+def _parses(kind, text: str) -> bool:
+    try:
+        kind(text)
+        return True
+    except ValueError:
+        return False
+
+
 def _check_schema(schema, raw, path: str, ctx: _Context) -> None:
     """Checks raw YAML data against a schema type; raises ScenarioError naming the field."""
     label = path or "scenario"
@@ -362,8 +370,11 @@ def _check_schema(schema, raw, path: str, ctx: _Context) -> None:
         (schema,) = optional
     if schema in (float, int, str, bool):
         ok = {
-            float: isinstance(raw, int | float) and not isinstance(raw, bool),
-            int: isinstance(raw, int) and not isinstance(raw, bool),
+            # YAML 1.1 reads 1e-6 (no dot) as a string; like yaml_load_typed, accept it.
+            float: (isinstance(raw, int | float) and not isinstance(raw, bool))
+            or (isinstance(raw, str) and _parses(float, raw)),
+            int: (isinstance(raw, int) and not isinstance(raw, bool))
+            or (isinstance(raw, str) and _parses(int, raw)),
             str: isinstance(raw, str),
             bool: isinstance(raw, bool),
         }[schema]

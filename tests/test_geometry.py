@@ -34,8 +34,10 @@ SURFACES = {
     "cylinder": (EllipticCylinder(1.0, 2.0), (0.7, 0.3)),
     "plane": (Plane(), (0.3, -0.2)),
     "user": (_user_surface(), (0.2, 1.0)),
-    "rotated_inward": (Ellipsoid(4.0, 4.0, 8.0, inward=True, rotation_rpy=(0, math.pi / 2, 0)),
-                       (1.3, 0.2)),
+    "rotated_inward": (
+        Ellipsoid(4.0, 4.0, 8.0, inward=True, rotation_rpy=(0, math.pi / 2, 0)),
+        (1.3, 0.2),
+    ),
 }
 
 
@@ -148,7 +150,8 @@ def test_periodic_coordinates_wrap_and_never_raise():
     assert torus.u_periodic and torus.v_periodic
     assert EllipticCylinder(1.0, 2.0).u_periodic
     np.testing.assert_allclose(
-        sphere.local_geometry(1.0, 10.0).R, sphere.local_geometry(1.0, 10.0 - 4 * math.pi).R,
+        sphere.local_geometry(1.0, 10.0).R,
+        sphere.local_geometry(1.0, 10.0 - 4 * math.pi).R,
         atol=1e-13,
     )
     torus.local_geometry(17.0, -40.0)

@@ -20,7 +20,10 @@ from rolling_drake.kinematics import RollingPair
 PI = math.pi
 
 PAIRS = {
-    "sphere_sphere": (RollingPair(object=Sphere(1.0), hand=Sphere(3.0)), [1.2, 0.3, 1.4, -0.5, 0.4]),
+    "sphere_sphere": (
+        RollingPair(object=Sphere(1.0), hand=Sphere(3.0)),
+        [1.2, 0.3, 1.4, -0.5, 0.4],
+    ),
     "ellipsoids": (
         RollingPair(object=Ellipsoid(1, 1, 1.5), hand=Ellipsoid(3, 3, 5)),
         [1.1, 0.2, 1.3, 0.4, -0.7],
@@ -31,8 +34,9 @@ PAIRS = {
         [1.2, -0.4, 0.5, 0.8, 0.3],
     ),
     "sphere_in_dish": (
-        RollingPair(object=Sphere(1.0), hand=Ellipsoid(4, 4, 8, inward=True,
-                                                       rotation_rpy=(0, PI / 2, 0))),
+        RollingPair(
+            object=Sphere(1.0), hand=Ellipsoid(4, 4, 8, inward=True, rotation_rpy=(0, PI / 2, 0))
+        ),
         [1.3, 0.2, 1.5, 0.1, 0.4],
     ),
 }
@@ -67,7 +71,7 @@ def test_first_order_rolls_without_slip(name, omega):
 
 
 def test_eq_3_13_equator_roll_control_matrix():
-    """Fig 3.3: rho1 = 1, rho2 = 3 at q0 = (pi/2, 0, pi/2, 0, 0): v_o' = 3/4 w_x, v_h' = -1/4 w_x."""
+    """Fig 3.3 (rho1 = 1, rho2 = 3, q0 on the equators): v_o' = 3/4 w_x, v_h' = -1/4 w_x."""
     pair = RollingPair(object=Sphere(1.0), hand=Sphere(3.0))
     F = pair.F([PI / 2, 0, PI / 2, 0, 0])
     expected = np.array([[0, 0.75], [0.75, 0], [0, 0.25], [-0.25, 0], [0, 0]])
@@ -79,11 +83,13 @@ def test_eq_4_10_and_4_12_first_order():
     w, k1 = 2.5, 1.0 / 5.0
     np.testing.assert_allclose(
         pair.first_order([PI / 2, 0, PI / 2, 0, 0], [w, 0, 0]),
-        [0, 3 * w * k1, 0, -2 * w * k1, 0], atol=1e-14,
+        [0, 3 * w * k1, 0, -2 * w * k1, 0],
+        atol=1e-14,
     )
     np.testing.assert_allclose(
         pair.first_order([PI / 4, 0, PI / 2, 0, 0], [w, 0, 0]),
-        [0, math.sqrt(2) * 3 * w * k1, 0, -2 * w * k1, 3 * w * k1], atol=1e-14,
+        [0, math.sqrt(2) * 3 * w * k1, 0, -2 * w * k1, 3 * w * k1],
+        atol=1e-14,
     )
 
 
@@ -94,16 +100,19 @@ def test_eq_4_11_4_13_4_14_second_order():
     for variant in ("corrected", "sarkar1996"):
         np.testing.assert_allclose(
             pair.second_order([PI / 2, 0, PI / 2, 0, 0], [w, 0, 0], [0, 0, 0], variant=variant),
-            0.0, atol=1e-13,
+            0.0,
+            atol=1e-13,
         )
     np.testing.assert_allclose(
         pair.second_order([PI / 4, 0, PI / 2, 0, 0], [w, 0, 0], [0, 0, 0]),
-        [k2, 0, 0, 0, 0], atol=1e-13,
+        [k2, 0, 0, 0, 0],
+        atol=1e-13,
     )
     ratio = 2 * rho1 / (rho1 + rho2)
     np.testing.assert_allclose(
         pair.second_order([PI / 4, 0, PI / 2, 0, 0], [w, 0, 0], [0, 0, 0], variant="sarkar1996"),
-        [(1 - ratio) * k2, 0, ratio * k2, 0, 0], atol=1e-13,
+        [(1 - ratio) * k2, 0, ratio * k2, 0, 0],
+        atol=1e-13,
     )
 
 
@@ -123,8 +132,9 @@ def _integrate_second_order(pair, q0, omega0, alpha_of_t, duration, pure_rolling
         (_, R), _ = pair.contact_frames(q)
         return np.concatenate([qd, qdd, R @ alpha])
 
-    sol = solve_ivp(rhs, (0, duration), np.concatenate([q0, qd0, w_h0]), method="DOP853",
-                    rtol=1e-11, atol=1e-12)
+    sol = solve_ivp(
+        rhs, (0, duration), np.concatenate([q0, qd0, w_h0]), method="DOP853", rtol=1e-11, atol=1e-12
+    )
     assert sol.success
     return sol.y[:, -1]
 
@@ -151,8 +161,9 @@ def test_pure_rolling_alpha_z_keeps_spin_zero_on_ellipsoids():
     def alpha(t):
         return (0.5, -0.3 * t, 0.0)
 
-    x = _integrate_second_order(pair, np.array(q0, float), (0.6, -0.4, 0.0), alpha, 0.8,
-                                pure_rolling=True)
+    x = _integrate_second_order(
+        pair, np.array(q0, float), (0.6, -0.4, 0.0), alpha, 0.8, pure_rolling=True
+    )
     assert abs(pair.spin_rate(x[:5], x[5:10])) < 1e-8
     x0 = _integrate_second_order(pair, np.array(q0, float), (0.6, -0.4, 0.0), alpha, 0.8)
     assert abs(pair.spin_rate(x0[:5], x0[5:10])) > 1e-3  # alpha_z = 0 lets it spin
@@ -162,8 +173,14 @@ def test_fig_3_3_equator_roll_rates():
     """Constant Omega = (4 pi/3, 0) on the equators: v_o, v_h change at constant rates."""
     pair = RollingPair(object=Sphere(1.0), hand=Sphere(3.0))
     w = 4 * PI / 3
-    sol = solve_ivp(lambda t, q: pair.first_order(q, (w, 0.0)), (0, 1), [PI / 2, 0, PI / 2, 0, 0],
-                    rtol=1e-11, atol=1e-12, dense_output=True)
+    sol = solve_ivp(
+        lambda t, q: pair.first_order(q, (w, 0.0)),
+        (0, 1),
+        [PI / 2, 0, PI / 2, 0, 0],
+        rtol=1e-11,
+        atol=1e-12,
+        dense_output=True,
+    )
     for t in (0.25, 0.5, 1.0):
         q = sol.sol(t)
         np.testing.assert_allclose(q, [PI / 2, PI * t, PI / 2, -PI / 3 * t, 0.0], atol=1e-9)
@@ -172,15 +189,23 @@ def test_fig_3_3_equator_roll_rates():
 def test_batch_agrees_with_scalar_to_round_off():
     pair, _ = PAIRS["ellipsoids"]
     rng = np.random.default_rng(0)
-    Q = np.column_stack([rng.uniform(0.5, 2.6, 50), rng.uniform(-3, 3, 50),
-                         rng.uniform(0.5, 2.6, 50), rng.uniform(-3, 3, 50), rng.uniform(-3, 3, 50)])
+    Q = np.column_stack(
+        [
+            rng.uniform(0.5, 2.6, 50),
+            rng.uniform(-3, 3, 50),
+            rng.uniform(0.5, 2.6, 50),
+            rng.uniform(-3, 3, 50),
+            rng.uniform(-3, 3, 50),
+        ]
+    )
     W, A = rng.normal(size=(50, 3)), rng.normal(size=(50, 3))
     qd = pair.first_order_batch(Q, W)
     qdd = pair.second_order_batch(Q, W, A)
     for i in range(50):
         np.testing.assert_allclose(qd[i], pair.first_order(Q[i], W[i]), rtol=1e-13, atol=1e-13)
-        np.testing.assert_allclose(qdd[i], pair.second_order(Q[i], W[i], A[i]), rtol=1e-12,
-                                   atol=1e-12)
+        np.testing.assert_allclose(
+            qdd[i], pair.second_order(Q[i], W[i], A[i]), rtol=1e-12, atol=1e-12
+        )
 
 
 def test_autodiff_derivative_of_first_order_matches_finite_differences():
@@ -189,10 +214,16 @@ def test_autodiff_derivative_of_first_order_matches_finite_differences():
     q_ad = [AutoDiffXd(q[i], np.eye(5)[i]) for i in range(5)]
     J = np.array([e.derivatives() for e in pair.first_order(q_ad, omega)])
     h = 1e-6
-    J_fd = np.column_stack([
-        (pair.first_order(np.add(q, h * e), omega) - pair.first_order(np.subtract(q, h * e), omega))
-        / (2 * h) for e in np.eye(5)
-    ])
+    J_fd = np.column_stack(
+        [
+            (
+                pair.first_order(np.add(q, h * e), omega)
+                - pair.first_order(np.subtract(q, h * e), omega)
+            )
+            / (2 * h)
+            for e in np.eye(5)
+        ]
+    )
     np.testing.assert_allclose(J, J_fd, atol=1e-7)
 
 

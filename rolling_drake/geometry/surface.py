@@ -278,7 +278,9 @@ class Surface:
     # ---- construction helpers -------------------------------------------------------------
     def _symbolic_chart(self, f) -> list[Expression]:
         try:
-            F = f(Expression(self._u), Expression(self._v))
+            # numpy's object loops report stale floating-point flags as warnings: not ours.
+            with np.errstate(all="ignore"):
+                F = f(Expression(self._u), Expression(self._v))
             F = [e if isinstance(e, Expression) else Expression(float(e)) for e in F]
         except Exception as err:  # user code: report which surface and why
             raise ChartError(
@@ -464,7 +466,11 @@ class Surface:
         return terms, n
 
     def _check_regular(self, cross_sq, scale, u, v) -> None:
-        if type(cross_sq) is float and math.isfinite(scale) and cross_sq > _SINGULAR_TOLERANCE * scale:
+        if (
+            type(cross_sq) is float
+            and math.isfinite(scale)
+            and cross_sq > _SINGULAR_TOLERANCE * scale
+        ):
             return
         cs, sc = _float_values(cross_sq), _float_values(scale)
         if cs is None:
@@ -497,7 +503,8 @@ class Surface:
         d_u_c2_12 = (_dot(fuuv, y) + _dot(fuv, fuv) - 2.0 * t.c2_12 * y_fuv) / g22
         d_v_c2_12 = (_dot(fuvv, y) + _dot(fuv, fvv) - 2.0 * t.c2_12 * y_fvv) / g22
         # dL_jk/du_m = f_jkm . n + f_jk . n_m, with the Weingarten equations
-        # f_jk . n_u = -(L11 Gamma^1_jk + L12 Gamma^2_jk), f_jk . n_v = -(L12 Gamma^1_jk + L22 Gamma^2_jk).
+        #   f_jk . n_u = -(L11 Gamma^1_jk + L12 Gamma^2_jk),
+        #   f_jk . n_v = -(L12 Gamma^1_jk + L22 Gamma^2_jk).
         L11, L12, L22 = t.L11, t.L12, t.L22
         d_u_L11 = _dot(fuuu, n) - (L11 * t.c1_11 + L12 * t.c2_11)
         d_v_L11 = _dot(fuuv, n) - (L12 * t.c1_11 + L22 * t.c2_11)

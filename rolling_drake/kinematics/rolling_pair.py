@@ -267,16 +267,29 @@ class RollingPair:
         t1 = rpsi(*e1(*lbo))  # R_psi E1 sqrt(G_o)^-1 Lbb_o W_o
         t2 = e1(*lbh)  # E1 sqrt(G_h)^-1 Lbb_h W_h
         yo = (to.sqrt_g11 * duo, to.sqrt_g22 * dvo)
-        t3 = rpsi(ho11 * yo[0] + ho12 * yo[1], ho12 * yo[0] + ho22 * yo[1])  # R_psi H_o sqrt(G_o) u_o'
+        t3 = rpsi(
+            ho11 * yo[0] + ho12 * yo[1], ho12 * yo[0] + ho22 * yo[1]
+        )  # R_psi H_o sqrt(G_o) u_o'
         yh = (th.sqrt_g11 * duh, th.sqrt_g22 * dvh)
         t4 = (hh11 * yh[0] + hh12 * yh[1], hh12 * yh[0] + hh22 * yh[1])  # H_h sqrt(G_h) u_h'
         gamma_o_du = to.c2_11 * duo + to.c2_12 * dvo
         b_bot = (
-            t1[0] - flip * t2[0] - wz * t3[0] - dpsi * t4[0] - to.sigma * gamma_o_du * wy + alpha[0],
-            t1[1] - flip * t2[1] - wz * t3[1] - dpsi * t4[1] + to.sigma * gamma_o_du * wx + alpha[1],
+            t1[0]
+            - flip * t2[0]
+            - wz * t3[0]
+            - dpsi * t4[0]
+            - to.sigma * gamma_o_du * wy
+            + alpha[0],
+            t1[1]
+            - flip * t2[1]
+            - wz * t3[1]
+            - dpsi * t4[1]
+            + to.sigma * gamma_o_du * wx
+            + alpha[1],
         )
         # Solve [[R_psi sqrt(G_o), -sqrt(G_h)], [R_psi E1 H_o sqrt(G_o), -E1 H_h sqrt(G_h)]] x = b:
-        # with z = R_psi sqrt(G_o) u_o'': H_rel z = E1 (b_bot - E1 H_h b_top), sqrt(G_h) u_h'' = z - b_top.
+        # with z = R_psi sqrt(G_o) u_o'': H_rel z = E1 (b_bot - E1 H_h b_top) and
+        # sqrt(G_h) u_h'' = z - b_top.
         hb = (hh11 * b_top[0] + hh12 * b_top[1], hh12 * b_top[0] + hh22 * b_top[1])
         ehb = e1(*hb)
         r = e1(b_bot[0] - ehb[0], b_bot[1] - ehb[1])
@@ -286,7 +299,10 @@ class RollingPair:
         dduo, ddvo = yo2[0] / to.sqrt_g11, yo2[1] / to.sqrt_g22
         dduh, ddvh = (z1 - b_top[0]) / th.sqrt_g11, (z2 - b_top[1]) / th.sqrt_g22
         # psi'' (Eq 4.8 with -alpha_z; sarkar1996 flips the curvature-rate term).
-        lo_du = (to.L11 * duo + to.L12 * dvo) / to.sqrt_g11, (to.L12 * duo + to.L22 * dvo) / to.sqrt_g22
+        lo_du = (
+            (to.L11 * duo + to.L12 * dvo) / to.sqrt_g11,
+            (to.L12 * duo + to.L22 * dvo) / to.sqrt_g22,
+        )
         t5 = rpsi(*e1(*lo_du))
         spin_term = -(wy * t5[0] - wx * t5[1])
         ddpsi = (
@@ -369,7 +385,7 @@ class RollingPair:
         return -(w[1] * t[0] - w[0] * t[1])
 
     def a_roll(self, q: Sequence, omega_rel: Sequence) -> np.ndarray:
-        """The full rolling acceleration constraint a_roll = (a_x, a_y, a_z) (Eq 5.41, corrected)."""
+        """The rolling acceleration constraint a_roll = (a_x, a_y, a_z) (Eq 5.41, full form)."""
         q = _as_list(q, 5, "q")
         w = _omega3(omega_rel)
         m = math_namespace(*q, *w)
@@ -408,7 +424,7 @@ class RollingPair:
         return R_HO, p_HO
 
     def object_pose(self, q: Sequence):
-        """X_HO: the object's pose in the hand frame, a pydrake RigidTransform (of q's scalar type)."""
+        """X_HO: the object's pose in the hand frame, a RigidTransform of q's scalar type."""
         R, p = self.object_pose_arrays(q)
         T = _scalar_type(R)
         return RigidTransform_[T](RotationMatrix_[T](R), p) if T is not float else _rigid(R, p)

@@ -1,0 +1,89 @@
+"""Visualization: surface meshes lie on the surfaces, figures are written, Meshcat HTML export."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rolling_drake.geometry import Plane, Sphere, Torus
+from rolling_drake.kinematics import RollingPair
+from rolling_drake.visualization import (
+    ExportMeshcatAnimation,
+    MeshcatUnavailableError,
+    SampleSurfaceMesh,
+    SaveTrajectoryFigure,
+    StartMeshcat,
+    SurfaceSampleRanges,
+)
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _equator_roll(num=61):
+    # Fig 3.3 in closed form: v_o = pi t, v_h = -pi t / 3, the rest constant.
+    t = np.linspace(0.0, 1.0, num)
+    q = np.zeros((num, 5))
+    q[:, 0] = q[:, 2] = math.pi / 2
+    q[:, 1], q[:, 3] = math.pi * t, -math.pi * t / 3
+    return RollingPair(object=Sphere(1.0), hand=Sphere(3.0)), t, q
+
+
+def test_sphere_mesh_vertices_lie_on_the_sphere_and_faces_are_valid():
+    vertices, faces, grid = SampleSurfaceMesh(Sphere(2.0), num_u=12, num_v=16)
+    assert vertices.shape == (12 * 16, 3) and grid.shape == (12, 16, 3)
+    np.testing.assert_allclose(np.linalg.norm(vertices, axis=1), 2.0, rtol=1e-12)
+    assert faces.dtype == np.int32 and faces.shape == (2 * 11 * 15, 3)
+    assert faces.min() == 0 and faces.max() == vertices.shape[0] - 1
+    # No degenerate triangles away from the (inset) poles.
+    a, b, c = (vertices[faces[:, i]] for i in range(3))
+    assert np.all(np.linalg.norm(np.cross(b - a, c - a), axis=1) > 0)
+
+
+def test_torus_mesh_covers_the_full_periodic_ranges():
+    torus = Torus(3.0, 1.0)
+    (u_lo, u_hi), (v_lo, v_hi) = SurfaceSampleRanges(torus)
+    assert (u_lo, u_hi) == torus.u_range and (v_lo, v_hi) == torus.v_range
+    vertices, _, _ = SampleSurfaceMesh(torus, num_u=20, num_v=10)
+    rho = np.hypot(vertices[:, 0], vertices[:, 1])
+    np.testing.assert_allclose((rho - 3.0) ** 2 + vertices[:, 2] ** 2, 1.0, rtol=1e-12)
+
+
+def test_unbounded_plane_gets_a_patch_around_the_contact_path():
+    path = np.array([[2.0, -1.0], [4.0, 1.0]])
+    (u_lo, u_hi), (v_lo, v_hi) = SurfaceSampleRanges(Plane(), path, half_width=1.0)
+    assert all(math.isfinite(x) for x in (u_lo, u_hi, v_lo, v_hi))
+    assert u_lo <= 2.0 - 1.0 and u_hi >= 4.0 + 1.0 and v_lo <= -2.0 and v_hi >= 2.0
+
+
+def test_trajectory_figure_is_written(tmp_path):
+    pair, t, q = _equator_roll()
+    path = SaveTrajectoryFigure(tmp_path / "roll.png", pair, t, q, q_goal=q[-1], title="Fig 3.3")
+    data = path.read_bytes()
+    assert data[:8] == PNG_MAGIC and len(data) > 20_000
+
+
+def test_trajectory_figure_on_a_plane(tmp_path):
+    pair = RollingPair(object=Sphere(1.0), hand=Plane())
+    t = np.linspace(0.0, 1.0, 21)
+    q = np.zeros((21, 5))
+    q[:, 0], q[:, 1], q[:, 3] = math.pi / 2, 2.0 * t, -2.0 * t
+    path = SaveTrajectoryFigure(tmp_path / "plane.png", pair, t, q)
+    assert path.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_meshcat_refused_is_a_clear_error(monkeypatch):
+    monkeypatch.setenv("DRAKE_ALLOW_NETWORK", "none")
+    with pytest.raises(MeshcatUnavailableError, match="Meshcat could not start"):
+        StartMeshcat()
+
+
+@pytest.mark.meshcat
+def test_meshcat_animation_exports_standalone_html(tmp_path):
+    pair, t, q = _equator_roll()
+    meshcat = StartMeshcat()
+    path = ExportMeshcatAnimation(tmp_path / "animation.html", pair, t, q, fps=30, meshcat=meshcat)
+    html = path.read_text()
+    assert "<html" in html[:2000].lower() and len(html) > 100_000
+    # The scene holds both bodies and the object's animated pose.
+    for name in ("rolling/hand/surface", "rolling/object/surface", "rolling/object"):
+        assert meshcat.HasPath(f"/{name}"), name

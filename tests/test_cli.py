@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -226,6 +227,8 @@ def test_missing_animation_is_recorded_not_fatal(tmp_path, monkeypatch):
 
 @pytest.mark.meshcat
 def test_simulate_writes_the_meshcat_animation(tmp_path):
+    if "meshcat" not in os.environ.get("DRAKE_ALLOW_NETWORK", "meshcat").split(":"):
+        pytest.skip("Meshcat is disabled: run with DRAKE_ALLOW_NETWORK=meshcat (as CI does)")
     out = tmp_path / "anim"
     assert main(["simulate", "sphere_equator_roll", "--output-dir", str(out)]) == 0
     result = _result(out)

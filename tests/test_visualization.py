@@ -80,7 +80,10 @@ def test_meshcat_refused_is_a_clear_error(monkeypatch):
 @pytest.mark.meshcat
 def test_meshcat_animation_exports_standalone_html(tmp_path):
     pair, t, q = _equator_roll()
-    meshcat = StartMeshcat()
+    try:
+        meshcat = StartMeshcat()
+    except MeshcatUnavailableError as e:  # run with DRAKE_ALLOW_NETWORK=meshcat (as CI does)
+        pytest.skip(str(e))
     path = ExportMeshcatAnimation(tmp_path / "animation.html", pair, t, q, fps=30, meshcat=meshcat)
     html = path.read_text()
     assert "<html" in html[:2000].lower() and len(html) > 100_000

@@ -1,0 +1,39 @@
+"""Linearization, controllability and time-varying LQR about nominal rolling trajectories."""
+
+from rolling_drake.control.controllability import (
+    GRAMIAN_RTOL,
+    RANK_TOLERANCE,
+    RANK_TOLERANCE_FACTOR,
+    Gramian,
+    controllability_gramian,
+    discrete_gramian_metrics,
+    kalman_controllability_matrix,
+    kalman_rank,
+)
+from rolling_drake.control.linearization import (
+    LinearizedTrajectory,
+    TrajectoryLinearization,
+    linearize_along,
+)
+from rolling_drake.control.nominal import (
+    ConstantCommandTrajectory,
+    NominalTrajectory,
+    simulate_nominal,
+)
+
+__all__ = [
+    "GRAMIAN_RTOL",
+    "RANK_TOLERANCE",
+    "RANK_TOLERANCE_FACTOR",
+    "ConstantCommandTrajectory",
+    "Gramian",
+    "LinearizedTrajectory",
+    "NominalTrajectory",
+    "TrajectoryLinearization",
+    "controllability_gramian",
+    "discrete_gramian_metrics",
+    "kalman_controllability_matrix",
+    "kalman_rank",
+    "linearize_along",
+    "simulate_nominal",
+]

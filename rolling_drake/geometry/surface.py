@@ -421,13 +421,25 @@ class Surface:
         m, vecs = self._values(u, v, third_order=False)
         return self._terms(m, vecs, u, v)[0]
 
+    def evaluate(self, u, v, third_order: bool):
+        """(FirstOrderTerms, SecondOrderTerms or None, (f, f_u, f_v), n): one evaluation of all
+        the chart's local geometry at (u, v), shared by every kinematic quantity."""
+        if third_order:
+            return self.second_order_terms(u, v)
+        m, vecs = self._values(u, v, third_order=False)
+        t, n = self._terms(m, vecs, u, v)
+        return t, None, vecs[:3], n
+
     def frame(self, u, v) -> tuple[np.ndarray, np.ndarray]:
         """(p, R): contact point f(u, v) and Gauss frame [x/|x|, y/|y|, n], body frame.
 
         Scalar-generic (float, AutoDiffXd, symbolic); p is (3,) and R is (3, 3).
         """
-        m, vecs = self._values(u, v, third_order=False)
-        t, n = self._terms(m, vecs, u, v)
+        t, _, vecs, n = self.evaluate(u, v, third_order=False)
+        return self.frame_from(t, vecs, n)
+
+    def frame_from(self, t: FirstOrderTerms, vecs, n) -> tuple[np.ndarray, np.ndarray]:
+        """(p, R) from an `evaluate` result (rotated by the chart rotation)."""
         x, y = vecs[1], vecs[2]
         R = np.array(
             [

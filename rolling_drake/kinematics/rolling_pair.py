@@ -91,61 +91,13 @@ class RollingPair:
         if psi is not None and not np.all(np.isfinite(psi)):
             raise NonFiniteError(f"contact state: psi is {q[4]}")
 
+    # ---- one evaluation of the contact geometry ----------------------------------------------
+    def evaluate(self, q: Sequence, third_order: bool = True) -> ContactEvaluation:
+        """The local geometry of both surfaces at q, evaluated once (see ContactEvaluation)."""
+        q = _as_list(q, 5, "q")
+        return ContactEvaluation(self, q, math_namespace(*q), third_order)
+
     # ---- first order -----------------------------------------------------------------------
-    def _first_order_parts(self, q, m, to=None, th=None):
-        """Shared first-order quantities: geometry terms, (c, s) of psi and H_rel's entries."""
-        uo, vo, uh, vh, psi = q
-        to = self.object.first_order_terms(uo, vo) if to is None else to
-        th = self.hand.first_order_terms(uh, vh) if th is None else th
-        c, s = m.cos(psi), m.sin(psi)
-        ho11 = to.L11 / (to.sqrt_g11 * to.sqrt_g11)
-        ho12 = to.L12 / (to.sqrt_g11 * to.sqrt_g22)
-        ho22 = to.L22 / (to.sqrt_g22 * to.sqrt_g22)
-        # H_rel = R_psi H_o R_psi + H_h (R_psi is symmetric and squares to the identity).
-        a = c * c * ho11 - 2.0 * c * s * ho12 + s * s * ho22 + th.L11 / (th.sqrt_g11 * th.sqrt_g11)
-        b = (
-            -c * s * ho11
-            + (s * s - c * c) * ho12
-            + c * s * ho22
-            + th.L12 / (th.sqrt_g11 * th.sqrt_g22)
-        )
-        d = s * s * ho11 + 2.0 * c * s * ho12 + c * c * ho22 + th.L22 / (th.sqrt_g22 * th.sqrt_g22)
-        det = a * d - b * b
-        self._check_nondegenerate(det, a, b, d, q)
-        return to, th, c, s, (a, b, d, det), (ho11, ho12, ho22)
-
-    def _check_nondegenerate(self, det, a, b, d, q) -> None:
-        if type(det) is float:
-            scale = a * a + 2.0 * b * b + d * d
-            if abs(det) > _DEGENERATE_TOLERANCE * scale:
-                return
-        det_v = _float_values(det)
-        if det_v is None:
-            return
-        scale = np.asarray(_float_values(a * a + 2.0 * b * b + d * d))
-        if not np.all(np.isfinite(det_v)):
-            raise NonFiniteError(f"{self}: the relative curvature is not finite at q = {q}")
-        if np.any(np.abs(det_v) <= _DEGENERATE_TOLERANCE * scale):
-            raise DegenerateContactError(
-                f"{self}: the relative curvature H_rel = R_psi H_o R_psi + H_h is singular at "
-                f"q = {_describe_q(q)} (the surfaces osculate: e.g. a ball in a socket of its own "
-                "radius, or two planes); rolling kinematics are undefined there"
-            )
-
-    def _first_order(self, q, w, m):
-        to, th, c, s, (a, b, d, det), _ = self._first_order_parts(q, m)
-        e1, e2 = -w[1], w[0]  # E1 (w_x, w_y)
-        k1 = (d * e1 - b * e2) / det  # H_rel^-1 E1 (w_x, w_y)
-        k2 = (a * e2 - b * e1) / det
-        duh, dvh = k1 / th.sqrt_g11, k2 / th.sqrt_g22
-        duo, dvo = (c * k1 - s * k2) / to.sqrt_g11, (-s * k1 - c * k2) / to.sqrt_g22
-        dpsi = (
-            to.sigma * (to.c2_11 * duo + to.c2_12 * dvo)
-            + th.sigma * (th.c2_11 * duh + th.c2_12 * dvh)
-            - w[2]
-        )
-        return duo, dvo, duh, dvh, dpsi
-
     def first_order(self, q: Sequence, omega_rel: Sequence) -> np.ndarray:
         """q' = K1(q) omega_rel (Eq 5.1/5.31); omega_rel = (w_x, w_y) means pure rolling.
 
@@ -156,25 +108,23 @@ class RollingPair:
         Returns:
             q' as a (5,) array (dtype object for AutoDiffXd/symbolic input).
         """
-        q = _as_list(q, 5, "q")
-        w = _omega3(omega_rel)
-        return _pack(self._first_order(q, w, math_namespace(*q, *w)))
+        q, w = _as_list(q, 5, "q"), _omega3(omega_rel)
+        return _pack(ContactEvaluation(self, q, math_namespace(*q, *w), False).first_order(w))
 
     def first_order_batch(self, Q: np.ndarray, W: np.ndarray) -> np.ndarray:
         """Vectorized first_order: Q (N, 5) and W (N, 3) or (N, 2) float arrays -> (N, 5)."""
         Q, W = np.asarray(Q, dtype=float), np.asarray(W, dtype=float)
         if W.shape[-1] == 2:
             W = np.concatenate([W, np.zeros(W.shape[:-1] + (1,))], axis=-1)
-        cols = self._first_order(
-            [Q[:, i] for i in range(5)], [W[:, i] for i in range(3)], math_namespace(Q)
-        )
+        ev = ContactEvaluation(self, [Q[:, i] for i in range(5)], math_namespace(Q), False)
+        cols = ev.first_order([W[:, i] for i in range(3)])
         return np.stack(np.broadcast_arrays(*cols), axis=-1)
 
     def K1(self, q: Sequence) -> np.ndarray:
         """The (5, 3) matrix of q' = K1(q) omega_rel (Eq 5.31)."""
         q = _as_list(q, 5, "q")
-        m = math_namespace(*q)
-        cols = [self._first_order(q, e, m) for e in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))]
+        ev = ContactEvaluation(self, q, math_namespace(*q), False)
+        cols = [ev.first_order(e) for e in ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))]
         K = np.array([[cols[0][i], cols[1][i], 0.0] for i in range(5)])
         K[4, 2] = -1.0
         return K
@@ -186,20 +136,7 @@ class RollingPair:
     def omega_from_qdot(self, q: Sequence, qdot: Sequence) -> np.ndarray:
         """omega_rel (3,) from q' using the hand's rows: (w_x, w_y) = -E1 H_rel sqrt(G_h) u_h'."""
         q, qd = _as_list(q, 5, "q"), _as_list(qdot, 5, "qdot")
-        m = math_namespace(*q, *qd)
-        return _pack(self._omega_from_qdot(q, qd, m)[0])
-
-    def _omega_from_qdot(self, q, qd, m):
-        to, th, c, s, (a, b, d, det), _ = self._first_order_parts(q, m)
-        zh1, zh2 = th.sqrt_g11 * qd[2], th.sqrt_g22 * qd[3]
-        r1, r2 = a * zh1 + b * zh2, b * zh1 + d * zh2  # H_rel sqrt(G_h) u_h'
-        wx, wy = r2, -r1  # -E1 r
-        wz = (
-            to.sigma * (to.c2_11 * qd[0] + to.c2_12 * qd[1])
-            + th.sigma * (th.c2_11 * qd[2] + th.c2_12 * qd[3])
-            - qd[4]
-        )
-        return (wx, wy, wz), (to, th, c, s)
+        return _pack(ContactEvaluation(self, q, math_namespace(*q, *qd), False).omega(qd))
 
     def rolling_constraint_residual(self, q: Sequence, qdot: Sequence) -> np.ndarray:
         """Eq 5.32 as a velocity: R_psi sqrt(G_o) u_o' - sqrt(G_h) u_h' (2,), zero when rolling.
@@ -208,45 +145,215 @@ class RollingPair:
         {c_h} (m/s), i.e. K1o^-1 u_o' = K1h^-1 u_h' multiplied through by the curvature.
         """
         q, qd = _as_list(q, 5, "q"), _as_list(qdot, 5, "qdot")
-        to = self.object.first_order_terms(q[0], q[1])
-        th = self.hand.first_order_terms(q[2], q[3])
-        m = math_namespace(*q, *qd)
-        c, s = m.cos(q[4]), m.sin(q[4])
-        zo1, zo2 = to.sqrt_g11 * qd[0], to.sqrt_g22 * qd[1]
-        return _pack(
-            (c * zo1 - s * zo2 - th.sqrt_g11 * qd[2], -s * zo1 - c * zo2 - th.sqrt_g22 * qd[3])
-        )
+        ev = ContactEvaluation(self, q, math_namespace(*q, *qd), False)
+        return _pack(ev.rolling_residual(qd))
 
     def spin_rate(self, q: Sequence, qdot: Sequence):
         """w_z implied by q' (Eq 5.33 residual): zero for pure rolling."""
         return self.omega_from_qdot(q, qdot)[2]
 
     # ---- second order ----------------------------------------------------------------------
-    def _second_order(self, q, qd, w, alpha, a_xy, variant, m):
-        """q'' from q, q', omega_rel, alpha_rel and (a_x, a_y) (None: rolling constraint)."""
-        uo, vo, uh, vh, _ = q
-        to, so, _, _ = self.object.second_order_terms(uo, vo)
-        th, sh, _, _ = self.hand.second_order_terms(uh, vh)
-        _, _, c, s, (a, b, d, det), (ho11, ho12, ho22) = self._first_order_parts(q, m, to, th)
-        hh11 = th.L11 / (th.sqrt_g11 * th.sqrt_g11)
-        hh12 = th.L12 / (th.sqrt_g11 * th.sqrt_g22)
-        hh22 = th.L22 / (th.sqrt_g22 * th.sqrt_g22)
+    def second_order(
+        self,
+        q: Sequence,
+        omega_rel: Sequence,
+        alpha_rel: Sequence,
+        a_rel: Sequence | None = None,
+        variant: str = "corrected",
+    ) -> np.ndarray:
+        """q'' (Eq 4.7/4.8, 5.38) for a rolling contact with q' = K1(q) omega_rel.
+
+        Args:
+            q: (u_o, v_o, u_h, v_h, psi).
+            omega_rel: (w_x, w_y, w_z) (or (w_x, w_y): pure rolling), in {c_h}.
+            alpha_rel: (alpha_x, alpha_y, alpha_z), derivative of omega_rel in a frame fixed to h,
+                expressed in {c_h}.
+            a_rel: (a_x, a_y[, a_z]) relative acceleration of o's contact point, in {c_h}; None
+                applies the rolling constraint (a_x, a_y) = -w_z E1 R_psi sqrt(G_o) u_o' (Eq 5.41).
+            variant: "corrected" (the thesis's Ch. 4) or "sarkar1996" (the original equations, with
+                the three sign differences of Ch. 4).
+        """
+        if variant not in VARIANTS:
+            raise ValueError(f"second_order: variant must be one of {VARIANTS}, got {variant!r}")
+        q, w = _as_list(q, 5, "q"), _omega3(omega_rel)
+        alpha = _as_list(alpha_rel, 3, "alpha_rel")
+        a_xy = None if a_rel is None else _as_list(a_rel, None, "a_rel")[:2]
+        ev = ContactEvaluation(self, q, math_namespace(*q, *w, *alpha), True)
+        return _pack(ev.second_order(ev.first_order(w), w, alpha, a_xy, variant))
+
+    def second_order_from_qdot(
+        self, q: Sequence, qdot: Sequence, alpha_rel: Sequence, variant: str = "corrected"
+    ) -> np.ndarray:
+        """q'' from the state (q, q') (omega_rel recovered from q'), rolling constraint applied."""
+        q, qd = _as_list(q, 5, "q"), _as_list(qdot, 5, "qdot")
+        alpha = _as_list(alpha_rel, 3, "alpha_rel")
+        ev = ContactEvaluation(self, q, math_namespace(*q, *qd, *alpha), True)
+        return _pack(ev.second_order(qd, ev.omega(qd), alpha, None, variant))
+
+    def second_order_batch(self, Q, W, A) -> np.ndarray:
+        """Vectorized second_order (rolling constraint): Q (N, 5), W (N, 3), A (N, 3) -> (N, 5)."""
+        Q, W, A = (np.asarray(x, dtype=float) for x in (Q, W, A))
+        ev = ContactEvaluation(self, [Q[:, i] for i in range(5)], math_namespace(Q), True)
+        w = [W[:, i] for i in range(3)]
+        alpha = [A[:, i] for i in range(3)]
+        cols = ev.second_order(ev.first_order(w), w, alpha, None, "corrected")
+        return np.stack(np.broadcast_arrays(*cols), axis=-1)
+
+    def pure_rolling_alpha_z(self, q: Sequence, omega_rel: Sequence, alpha_xy=None):
+        """alpha_z that keeps w_z = 0 (Eq 5.43/5.45): -(w_y, -w_x) . R_psi E1 sqrt(G_o)^-1 L_o u_o'.
+
+        Differentiating w_z = sigma_o Gamma_o u_o' + sigma_h Gamma_h u_h' - psi' and using psi''
+        shows d2 = 0 in Eq 5.43 for every geometry: alpha_z does not depend on (alpha_x, alpha_y),
+        which are accepted for the API's symmetry with Eq 5.43. omega_rel's w_z must be 0.
+        """
+        del alpha_xy  # d2(q) == 0, see the docstring
+        q, w = _as_list(q, 5, "q"), _omega3(omega_rel)
+        ev = ContactEvaluation(self, q, math_namespace(*q, *w), False)
+        return ev.pure_rolling_alpha_z(ev.first_order(w), w)
+
+    def a_roll(self, q: Sequence, omega_rel: Sequence, qdot: Sequence | None = None) -> np.ndarray:
+        """The rolling acceleration constraint a_roll = (a_x, a_y, a_z) (Eq 5.41, full form).
+
+        q' defaults to K1(q) omega_rel; the dynamics pass their state's q'.
+        """
+        q, w = _as_list(q, 5, "q"), _omega3(omega_rel)
+        ev = ContactEvaluation(self, q, math_namespace(*q, *w), False)
+        qd = ev.first_order(w) if qdot is None else _as_list(qdot, 5, "qdot")
+        return _pack(ev.a_roll(qd, w))
+
+    # ---- poses -----------------------------------------------------------------------------
+    def contact_frames(self, q: Sequence):
+        """((p_HC, R_HCh), (p_OC, R_OCo)): contact points and Gauss frames in {h} and {o}."""
+        return self.evaluate(q, third_order=False).frames()
+
+    def object_pose_arrays(self, q: Sequence) -> tuple[np.ndarray, np.ndarray]:
+        """(R_HO, p_HO) as arrays: the object frame's pose in the hand frame (scalar-generic)."""
+        return self.evaluate(q, third_order=False).object_pose()
+
+    def object_pose(self, q: Sequence):
+        """X_HO: the object's pose in the hand frame, a RigidTransform of q's scalar type."""
+        R, p = self.object_pose_arrays(q)
+        T = _scalar_type(R)
+        return RigidTransform_[T](RotationMatrix_[T](R), p) if T is not float else _rigid(R, p)
+
+    def contact_point_hand(self, q: Sequence) -> np.ndarray:
+        """The contact point in the hand frame, f_h(u_h, v_h) (3,)."""
+        q = _as_list(q, 5, "q")
+        return self.hand.position(q[2], q[3])
+
+
+class ContactEvaluation:
+    """Both surfaces' local geometry at one contact state q, evaluated once and shared.
+
+    Every method is scalar-generic and returns tuples of scalars (or arrays for batches). Built by
+    RollingPair.evaluate(q); third_order=True is needed for second_order only.
+    """
+
+    def __init__(self, pair: RollingPair, q, m, third_order: bool):
+        uo, vo, uh, vh, psi = q
+        self.pair, self.q, self.m = pair, q, m
+        self.to, self.so, self.vo, self.no = pair.object.evaluate(uo, vo, third_order)
+        self.th, self.sh, self.vh, self.nh = pair.hand.evaluate(uh, vh, third_order)
+        to, th = self.to, self.th
+        c, s = m.cos(psi), m.sin(psi)
+        self.c, self.s = c, s
+        ho11 = to.L11 / (to.sqrt_g11 * to.sqrt_g11)
+        ho12 = to.L12 / (to.sqrt_g11 * to.sqrt_g22)
+        ho22 = to.L22 / (to.sqrt_g22 * to.sqrt_g22)
+        self.ho = (ho11, ho12, ho22)
+        self.hh = (
+            th.L11 / (th.sqrt_g11 * th.sqrt_g11),
+            th.L12 / (th.sqrt_g11 * th.sqrt_g22),
+            th.L22 / (th.sqrt_g22 * th.sqrt_g22),
+        )
+        # H_rel = R_psi H_o R_psi + H_h (R_psi is symmetric and squares to the identity).
+        a = c * c * ho11 - 2.0 * c * s * ho12 + s * s * ho22 + self.hh[0]
+        b = -c * s * ho11 + (s * s - c * c) * ho12 + c * s * ho22 + self.hh[1]
+        d = s * s * ho11 + 2.0 * c * s * ho12 + c * c * ho22 + self.hh[2]
+        det = a * d - b * b
+        _check_nondegenerate(pair, det, a, b, d, q)
+        self.hrel = (a, b, d, det)
+
+    def rpsi(self, x1, x2):
+        """R_psi (x1, x2)."""
+        return self.c * x1 - self.s * x2, -self.s * x1 - self.c * x2
+
+    def first_order(self, w):
+        """q' = K1(q) w (5-tuple)."""
+        to, th = self.to, self.th
+        a, b, d, det = self.hrel
+        e1, e2 = -w[1], w[0]  # E1 (w_x, w_y)
+        k1 = (d * e1 - b * e2) / det  # H_rel^-1 E1 (w_x, w_y)
+        k2 = (a * e2 - b * e1) / det
+        duh, dvh = k1 / th.sqrt_g11, k2 / th.sqrt_g22
+        ro = self.rpsi(k1, k2)
+        duo, dvo = ro[0] / to.sqrt_g11, ro[1] / to.sqrt_g22
+        dpsi = (
+            to.sigma * (to.c2_11 * duo + to.c2_12 * dvo)
+            + th.sigma * (th.c2_11 * duh + th.c2_12 * dvh)
+            - w[2]
+        )
+        return duo, dvo, duh, dvh, dpsi
+
+    def omega(self, qd):
+        """omega_rel from q' (hand rows for (w_x, w_y), Eq 5.31's last row for w_z)."""
+        to, th = self.to, self.th
+        a, b, d, _ = self.hrel
+        zh1, zh2 = th.sqrt_g11 * qd[2], th.sqrt_g22 * qd[3]
+        r1, r2 = a * zh1 + b * zh2, b * zh1 + d * zh2  # H_rel sqrt(G_h) u_h'
+        wz = (
+            to.sigma * (to.c2_11 * qd[0] + to.c2_12 * qd[1])
+            + th.sigma * (th.c2_11 * qd[2] + th.c2_12 * qd[3])
+            - qd[4]
+        )
+        return r2, -r1, wz  # -E1 r
+
+    def rolling_residual(self, qd):
+        to, th = self.to, self.th
+        zo = self.rpsi(to.sqrt_g11 * qd[0], to.sqrt_g22 * qd[1])
+        return zo[0] - th.sqrt_g11 * qd[2], zo[1] - th.sqrt_g22 * qd[3]
+
+    def a_roll(self, qd, w):
+        """(a_x, a_y, a_z) of Eq 5.41 (full form, CONVENTIONS erratum 3)."""
+        to, th = self.to, self.th
+        duo, dvo, duh, dvh = qd[0], qd[1], qd[2], qd[3]
+        zo = self.rpsi(to.sqrt_g11 * duo, to.sqrt_g22 * dvo)
+        lbo = to.L11 * duo * duo + 2.0 * to.L12 * duo * dvo + to.L22 * dvo * dvo
+        lbh = th.L11 * duh * duh + 2.0 * th.L12 * duh * dvh + th.L22 * dvh * dvh
+        return (
+            w[2] * zo[1],
+            -w[2] * zo[0],
+            lbo + lbh + 2.0 * (w[1] * zo[0] - w[0] * zo[1]),
+        )
+
+    def pure_rolling_alpha_z(self, qd, w):
+        """Eq 5.45: -(w_y, -w_x) . R_psi E1 sqrt(G_o)^-1 L_o u_o'."""
+        to = self.to
+        x1 = (to.L11 * qd[0] + to.L12 * qd[1]) / to.sqrt_g11
+        x2 = (to.L12 * qd[0] + to.L22 * qd[1]) / to.sqrt_g22
+        t = self.rpsi(-x2, x1)
+        return -(w[1] * t[0] - w[0] * t[1])
+
+    def second_order(self, qd, w, alpha, a_xy, variant):
+        """q'' from q', omega_rel, alpha_rel and (a_x, a_y) (None: the rolling constraint)."""
+        to, th, so, sh = self.to, self.th, self.so, self.sh
+        a, b, d, det = self.hrel
+        ho11, ho12, ho22 = self.ho
+        hh11, hh12, hh22 = self.hh
+        rpsi = self.rpsi
         duo, dvo, duh, dvh, dpsi = qd
         wx, wy, wz = w
         Wo = (duo * duo, duo * dvo, dvo * dvo)
         Wh = (duh * duh, duh * dvh, dvh * dvh)
         flip = -1.0 if variant == "sarkar1996" else 1.0
 
-        def rpsi(x1, x2):  # R_psi (x1, x2)
-            return c * x1 - s * x2, -s * x1 - c * x2
-
         def e1(x1, x2):  # E1 (x1, x2)
             return -x2, x1
 
         # Contact-point velocity over o in {c_h}: R_psi sqrt(G_o) u_o'.
         zo = rpsi(to.sqrt_g11 * duo, to.sqrt_g22 * dvo)
+        ez = e1(*zo)
         if a_xy is None:  # rolling: (a_x, a_y) = -w_z E1 R_psi sqrt(G_o) u_o'
-            ez = e1(*zo)
             a_xy = (-wz * ez[0], -wz * ez[1])
         gbo = (
             to.c1_11 * Wo[0] + 2.0 * to.c1_12 * Wo[1] + to.c1_22 * Wo[2],
@@ -257,7 +364,6 @@ class RollingPair:
             th.c2_11 * Wh[0] + 2.0 * th.c2_12 * Wh[1] + th.c2_22 * Wh[2],
         )
         rg = rpsi(to.sqrt_g11 * gbo[0], to.sqrt_g22 * gbo[1])
-        ez = e1(*zo)
         b_top = (
             -flip * rg[0] + th.sqrt_g11 * gbh[0] - 2.0 * wz * ez[0] - a_xy[0],
             -flip * rg[1] + th.sqrt_g22 * gbh[1] - 2.0 * wz * ez[1] - a_xy[1],
@@ -267,9 +373,7 @@ class RollingPair:
         t1 = rpsi(*e1(*lbo))  # R_psi E1 sqrt(G_o)^-1 Lbb_o W_o
         t2 = e1(*lbh)  # E1 sqrt(G_h)^-1 Lbb_h W_h
         yo = (to.sqrt_g11 * duo, to.sqrt_g22 * dvo)
-        t3 = rpsi(
-            ho11 * yo[0] + ho12 * yo[1], ho12 * yo[0] + ho22 * yo[1]
-        )  # R_psi H_o sqrt(G_o) u_o'
+        t3 = rpsi(ho11 * yo[0] + ho12 * yo[1], ho12 * yo[0] + ho22 * yo[1])  # R H_o sqrt(G_o) u_o'
         yh = (th.sqrt_g11 * duh, th.sqrt_g22 * dvh)
         t4 = (hh11 * yh[0] + hh12 * yh[1], hh12 * yh[0] + hh22 * yh[1])  # H_h sqrt(G_h) u_h'
         gamma_o_du = to.c2_11 * duo + to.c2_12 * dvo
@@ -299,11 +403,9 @@ class RollingPair:
         dduo, ddvo = yo2[0] / to.sqrt_g11, yo2[1] / to.sqrt_g22
         dduh, ddvh = (z1 - b_top[0]) / th.sqrt_g11, (z2 - b_top[1]) / th.sqrt_g22
         # psi'' (Eq 4.8 with -alpha_z; sarkar1996 flips the curvature-rate term).
-        lo_du = (
-            (to.L11 * duo + to.L12 * dvo) / to.sqrt_g11,
-            (to.L12 * duo + to.L22 * dvo) / to.sqrt_g22,
-        )
-        t5 = rpsi(*e1(*lo_du))
+        lo1 = (to.L11 * duo + to.L12 * dvo) / to.sqrt_g11
+        lo2 = (to.L12 * duo + to.L22 * dvo) / to.sqrt_g22
+        t5 = rpsi(-lo2, lo1)
         spin_term = -(wy * t5[0] - wx * t5[1])
         ddpsi = (
             flip * spin_term
@@ -313,126 +415,42 @@ class RollingPair:
         )
         return dduo, ddvo, dduh, ddvh, ddpsi
 
-    def second_order(
-        self,
-        q: Sequence,
-        omega_rel: Sequence,
-        alpha_rel: Sequence,
-        a_rel: Sequence | None = None,
-        variant: str = "corrected",
-    ) -> np.ndarray:
-        """q'' (Eq 4.7/4.8, 5.38) for a rolling contact with q' = K1(q) omega_rel.
-
-        Args:
-            q: (u_o, v_o, u_h, v_h, psi).
-            omega_rel: (w_x, w_y, w_z) (or (w_x, w_y): pure rolling), in {c_h}.
-            alpha_rel: (alpha_x, alpha_y, alpha_z), derivative of omega_rel in a frame fixed to h,
-                expressed in {c_h}.
-            a_rel: (a_x, a_y[, a_z]) relative acceleration of o's contact point, in {c_h}; None
-                applies the rolling constraint (a_x, a_y) = -w_z E1 R_psi sqrt(G_o) u_o' (Eq 5.41).
-            variant: "corrected" (the thesis's Ch. 4) or "sarkar1996" (the original equations, with
-                the three sign differences of Ch. 4).
-        """
-        if variant not in VARIANTS:
-            raise ValueError(f"second_order: variant must be one of {VARIANTS}, got {variant!r}")
-        q = _as_list(q, 5, "q")
-        w = _omega3(omega_rel)
-        alpha = _as_list(alpha_rel, 3, "alpha_rel")
-        a_xy = None if a_rel is None else _as_list(a_rel, None, "a_rel")[:2]
-        m = math_namespace(*q, *w, *alpha)
-        qd = self._first_order(q, w, m)
-        return _pack(self._second_order(q, qd, w, alpha, a_xy, variant, m))
-
-    def second_order_from_qdot(
-        self, q: Sequence, qdot: Sequence, alpha_rel: Sequence, variant: str = "corrected"
-    ) -> np.ndarray:
-        """q'' from the state (q, q') (omega_rel recovered from q'), rolling constraint applied."""
-        q, qd = _as_list(q, 5, "q"), _as_list(qdot, 5, "qdot")
-        alpha = _as_list(alpha_rel, 3, "alpha_rel")
-        m = math_namespace(*q, *qd, *alpha)
-        w, _ = self._omega_from_qdot(q, qd, m)
-        return _pack(self._second_order(q, qd, w, alpha, None, variant, m))
-
-    def second_order_batch(self, Q, W, A) -> np.ndarray:
-        """Vectorized second_order (rolling constraint): Q (N, 5), W (N, 3), A (N, 3) -> (N, 5)."""
-        Q, W, A = (np.asarray(x, dtype=float) for x in (Q, W, A))
-        q = [Q[:, i] for i in range(5)]
-        w = [W[:, i] for i in range(3)]
-        alpha = [A[:, i] for i in range(3)]
-        m = math_namespace(Q)
-        qd = self._first_order(q, w, m)
-        cols = self._second_order(q, qd, w, alpha, None, "corrected", m)
-        return np.stack(np.broadcast_arrays(*cols), axis=-1)
-
-    def pure_rolling_alpha_z(self, q: Sequence, omega_rel: Sequence, alpha_xy=None):
-        """alpha_z that keeps w_z = 0 (Eq 5.43/5.45): -(w_y, -w_x) . R_psi E1 sqrt(G_o)^-1 L_o u_o'.
-
-        Differentiating w_z = sigma_o Gamma_o u_o' + sigma_h Gamma_h u_h' - psi' and using psi''
-        shows d2 = 0 in Eq 5.43 for every geometry: alpha_z does not depend on (alpha_x, alpha_y),
-        which are accepted for the API's symmetry with Eq 5.43. omega_rel's w_z must be 0.
-        """
-        del alpha_xy  # d2(q) == 0, see the docstring
-        q = _as_list(q, 5, "q")
-        w = _omega3(omega_rel)
-        m = math_namespace(*q, *w)
-        duo, dvo, _, _, _ = self._first_order(q, w, m)
-        to = self.object.first_order_terms(q[0], q[1])
-        c, s = m.cos(q[4]), m.sin(q[4])
-        x1 = (to.L11 * duo + to.L12 * dvo) / to.sqrt_g11
-        x2 = (to.L12 * duo + to.L22 * dvo) / to.sqrt_g22
-        e = (-x2, x1)
-        t = (c * e[0] - s * e[1], -s * e[0] - c * e[1])
-        return -(w[1] * t[0] - w[0] * t[1])
-
-    def a_roll(self, q: Sequence, omega_rel: Sequence) -> np.ndarray:
-        """The rolling acceleration constraint a_roll = (a_x, a_y, a_z) (Eq 5.41, full form)."""
-        q = _as_list(q, 5, "q")
-        w = _omega3(omega_rel)
-        m = math_namespace(*q, *w)
-        duo, dvo, duh, dvh, _ = self._first_order(q, w, m)
-        to = self.object.first_order_terms(q[0], q[1])
-        th = self.hand.first_order_terms(q[2], q[3])
-        c, s = m.cos(q[4]), m.sin(q[4])
-        z1, z2 = to.sqrt_g11 * duo, to.sqrt_g22 * dvo
-        zo = (c * z1 - s * z2, -s * z1 - c * z2)
-        lbo = to.L11 * duo * duo + 2.0 * to.L12 * duo * dvo + to.L22 * dvo * dvo
-        lbh = th.L11 * duh * duh + 2.0 * th.L12 * duh * dvh + th.L22 * dvh * dvh
-        return _pack(
-            (
-                w[2] * zo[1],
-                -w[2] * zo[0],
-                lbo + lbh + 2.0 * (w[1] * zo[0] - w[0] * zo[1]),
-            )
+    def frames(self):
+        """((p_h, R_h), (p_o, R_o)): contact points and Gauss frames in {h} and {o}."""
+        return (
+            self.pair.hand.frame_from(self.th, self.vh, self.nh),
+            self.pair.object.frame_from(self.to, self.vo, self.no),
         )
 
-    # ---- poses -----------------------------------------------------------------------------
-    def contact_frames(self, q: Sequence):
-        """((p_HC, R_HCh), (p_OC, R_OCo)): contact points and Gauss frames in {h} and {o}."""
-        q = _as_list(q, 5, "q")
-        return self.hand.frame(q[2], q[3]), self.object.frame(q[0], q[1])
-
-    def object_pose_arrays(self, q: Sequence) -> tuple[np.ndarray, np.ndarray]:
-        """(R_HO, p_HO) as arrays: the object frame's pose in the hand frame (scalar-generic)."""
-        q = _as_list(q, 5, "q")
-        (p_h, R_h), (p_o, R_o) = self.contact_frames(q)
-        m = math_namespace(q[4])
-        c, s = m.cos(q[4]), m.sin(q[4])
+    def object_pose(self):
+        """(R_HO, p_HO) = X_{H C_h} X_{C_h C_o}(psi) X_{O C_o}^-1 as arrays."""
+        (p_h, R_h), (p_o, R_o) = self.frames()
+        c, s = self.c, self.s
         zero = 0.0 * c
         R_cc = np.array([[c, -s, zero], [-s, -c, zero], [zero, zero, zero - 1.0]])
         R_HO = R_h @ R_cc @ R_o.T
-        p_HO = p_h - R_HO @ p_o
-        return R_HO, p_HO
+        return R_HO, p_h - R_HO @ p_o
 
-    def object_pose(self, q: Sequence):
-        """X_HO: the object's pose in the hand frame, a RigidTransform of q's scalar type."""
-        R, p = self.object_pose_arrays(q)
-        T = _scalar_type(R)
-        return RigidTransform_[T](RotationMatrix_[T](R), p) if T is not float else _rigid(R, p)
 
-    def contact_point_hand(self, q: Sequence) -> np.ndarray:
-        """The contact point in the hand frame, f_h(u_h, v_h) (3,)."""
-        q = _as_list(q, 5, "q")
-        return self.hand.position(q[2], q[3])
+def _check_nondegenerate(pair, det, a, b, d, q) -> None:
+    if type(det) is float:
+        scale = a * a + 2.0 * b * b + d * d
+        if abs(det) > _DEGENERATE_TOLERANCE * scale:
+            return
+    det_v = _float_values(det)
+    if det_v is None:
+        return
+    scale = np.asarray(_float_values(a * a + 2.0 * b * b + d * d))
+    if not np.all(np.isfinite(det_v)):
+        raise NonFiniteError(
+            f"{pair}: the relative curvature is not finite at q = {_describe_q(q)}"
+        )
+    if np.any(np.abs(det_v) <= _DEGENERATE_TOLERANCE * scale):
+        raise DegenerateContactError(
+            f"{pair}: the relative curvature H_rel = R_psi H_o R_psi + H_h is singular at "
+            f"q = {_describe_q(q)} (the surfaces osculate: e.g. a ball in a socket of its own "
+            "radius, or two planes); rolling kinematics are undefined there"
+        )
 
 
 def _rigid(R: np.ndarray, p: np.ndarray):

@@ -148,11 +148,11 @@ class RollingDynamics:
     input_names = INPUT_NAMES
 
     # ---- kinematic quantities -------------------------------------------------------------
-    def _frames(self, s, third_order=False):
+    def _frames(self, s, third_order=False, check_range=True):
         """Frames and twists needed by every quantity below (scalar-generic)."""
         m = math_namespace(*s)
         q, qd = list(s[6:11]), list(s[17:22])
-        ev = ContactEvaluation(self.pair, q, m, third_order)
+        ev = ContactEvaluation(self.pair, q, m, third_order, check_range)
         R_sh = rpy_rotation(s[0], s[1], s[2], m)
         R_ho, p_ho = ev.object_pose()
         (p_hc, R_hc), _ = ev.frames()
@@ -161,13 +161,13 @@ class RollingDynamics:
         p_oc = R_oh @ (p_hc - p_ho)
         return ev, m, q, qd, R_sh, R_ho, p_ho, R_oh, R_oc, p_oc, list(ev.omega(qd))
 
-    def _linear_system(self, s, u):
+    def _linear_system(self, s, u, check_range=True):
         """(A, b, extras) of A x = b with x = (alpha_x, alpha_y, alpha_z | tau_z, f_x, f_y, f_z).
 
         Written with 3-vectors: Ad_T (w, v) = (R w, p x R w + R v), ad_V1 V2 = (w1 x w2,
         v1 x w2 + w1 x v2), ad_V^T G V = (-w x J w, -w x m v) for G = diag(J, m I).
         """
-        ev, m, q, qd, R_sh, R_ho, p_ho, R_oh, R_oc, p_oc, omega = self._frames(s, True)
+        ev, m, q, qd, R_sh, R_ho, p_ho, R_oh, R_oc, p_oc, omega = self._frames(s, True, check_range)
         mass, J = self.mass, self.inertia
         p_oh = -(R_oh @ p_ho)
         w_ho = R_oh @ np.array(s[11:14])  # hand twist expressed in {o}
@@ -201,9 +201,9 @@ class RollingDynamics:
         A = np.column_stack(cols)
         return A, np.concatenate([rhs_w, rhs_v]), (ev, m, q, qd, omega, alpha_z, R_sh, None)
 
-    def _solve(self, s, u):
+    def _solve(self, s, u, check_range=True):
         """alpha_rel (3), contact wrench (6) and context, solving Eq 5.8/5.9."""
-        A, b, (ev, m, q, qd, omega, alpha_z, R_sh, V_o) = self._linear_system(s, u)
+        A, b, (ev, m, q, qd, omega, alpha_z, R_sh, V_o) = self._linear_system(s, u, check_range)
         x = _linear_solve(A, b)
         zero = 0.0 * x[0]
         if self.friction_model == "rolling":
@@ -214,14 +214,24 @@ class RollingDynamics:
             wrench = [zero, zero, x[2], x[3], x[4], x[5]]
         return alpha, wrench, (ev, m, q, qd, omega, R_sh)
 
-    def state_derivative(self, s: Sequence, hand_acceleration: Sequence) -> np.ndarray:
-        """s' (Eq 5.12) for the 22-state model and the hand's body acceleration (6)."""
+    def derivative_and_wrench(
+        self, s: Sequence, hand_acceleration: Sequence, check_range: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(s', contact wrench) from one solve of Eq 5.8/5.9.
+
+        check_range=False lets integrator trial stages step a little past a bounded chart
+        coordinate's range (the plant's chart witness stops the simulation before that).
+        """
         s, u = _as_vector(s, 22, "state"), _as_vector(hand_acceleration, 6, "hand_acceleration")
-        alpha, _, (ev, m, q, qd, omega, R_sh) = self._solve(s, u)
+        alpha, wrench, (ev, m, q, qd, omega, R_sh) = self._solve(s, u, check_range)
         qdd = ev.second_order(qd, omega, alpha, None, "corrected")
         phi_dot = rpy_rates(s[0], s[1], s[11:14], m)
         r_dot = R_sh @ np.array(s[14:17])
-        return _pack([*phi_dot, *r_dot, *qd, *u, *qdd])
+        return _pack([*phi_dot, *r_dot, *qd, *u, *qdd]), _pack(wrench)
+
+    def state_derivative(self, s: Sequence, hand_acceleration: Sequence) -> np.ndarray:
+        """s' (Eq 5.12) for the 22-state model and the hand's body acceleration (6)."""
+        return self.derivative_and_wrench(s, hand_acceleration)[0]
 
     def contact_wrench(self, s: Sequence, hand_acceleration: Sequence) -> np.ndarray:
         """(tau_x, tau_y, tau_z, f_x, f_y, f_z) of the hand on the object in {c_h} (Eq 5.10)."""

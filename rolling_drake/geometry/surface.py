@@ -399,8 +399,9 @@ class Surface:
                     f"chart's open range ({lo:.6g}, {hi:.6g})"
                 )
 
-    def _values(self, u, v, third_order: bool):
-        self.check_point(u, v)
+    def _values(self, u, v, third_order: bool, check_range: bool = True):
+        if check_range:
+            self.check_point(u, v)
         m = math_namespace(u, v)
         fn = self._derivatives3 if third_order else self._derivatives2
         flat = fn(u, v, m)
@@ -421,12 +422,16 @@ class Surface:
         m, vecs = self._values(u, v, third_order=False)
         return self._terms(m, vecs, u, v)[0]
 
-    def evaluate(self, u, v, third_order: bool):
+    def evaluate(self, u, v, third_order: bool, check_range: bool = True):
         """(FirstOrderTerms, SecondOrderTerms or None, (f, f_u, f_v), n): one evaluation of all
-        the chart's local geometry at (u, v), shared by every kinematic quantity."""
+        the chart's local geometry at (u, v), shared by every kinematic quantity.
+
+        check_range=False skips the bounded-range check (singular points still raise): for
+        integrator trial stages a little past a chart margin that a witness function guards.
+        """
         if third_order:
-            return self.second_order_terms(u, v)
-        m, vecs = self._values(u, v, third_order=False)
+            return self.second_order_terms(u, v, check_range)
+        m, vecs = self._values(u, v, third_order=False, check_range=check_range)
         t, n = self._terms(m, vecs, u, v)
         return t, None, vecs[:3], n
 
@@ -500,9 +505,9 @@ class Surface:
                 "pole u = 0 or pi: turn the chart (rotation_rpy) so the motion stays away from it"
             )
 
-    def second_order_terms(self, u, v):
+    def second_order_terms(self, u, v, check_range: bool = True):
         """(FirstOrderTerms, SecondOrderTerms, vectors (f, x, y), normal) at (u, v)."""
-        m, vecs = self._values(u, v, third_order=True)
+        m, vecs = self._values(u, v, third_order=True, check_range=check_range)
         t, n = self._terms(m, vecs, u, v)
         y = vecs[2]
         fuu, fuv, fvv = vecs[3], vecs[4], vecs[5]

@@ -249,11 +249,11 @@ class ContactEvaluation:
     RollingPair.evaluate(q); third_order=True is needed for second_order only.
     """
 
-    def __init__(self, pair: RollingPair, q, m, third_order: bool):
+    def __init__(self, pair: RollingPair, q, m, third_order: bool, check_range: bool = True):
         uo, vo, uh, vh, psi = q
         self.pair, self.q, self.m = pair, q, m
-        self.to, self.so, self.vo, self.no = pair.object.evaluate(uo, vo, third_order)
-        self.th, self.sh, self.vh, self.nh = pair.hand.evaluate(uh, vh, third_order)
+        self.to, self.so, self.vo, self.no = pair.object.evaluate(uo, vo, third_order, check_range)
+        self.th, self.sh, self.vh, self.nh = pair.hand.evaluate(uh, vh, third_order, check_range)
         to, th = self.to, self.th
         c, s = m.cos(psi), m.sin(psi)
         self.c, self.s = c, s

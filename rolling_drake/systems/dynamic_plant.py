@@ -1,0 +1,254 @@
+"""DynamicRollingPlant: the dynamic rolling model (Ch. 5.6) as a Drake LeafSystem."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+from pydrake.common.value import AbstractValue, Value
+from pydrake.math import RigidTransform_, RotationMatrix_
+from pydrake.systems.framework import (
+    EventStatus,
+    LeafSystem_,
+    PublishEvent,
+    ValueProducer,
+    WitnessFunctionDirection,
+)
+from pydrake.systems.scalar_conversion import TemplateSystem
+
+from rolling_drake.dynamics.lie import rpy_rotation
+from rolling_drake.geometry.surface import math_namespace
+
+# A bounded chart coordinate closer than this to its range's end stops the simulation.
+DEFAULT_CHART_MARGIN = 1e-3  # [coordinate units]
+
+
+def _margins(model, wrench):
+    """(normal force, friction-cone margin, spin-torque margin), scalar-generic."""
+    fz, ft2 = wrench[5], wrench[3] * wrench[3] + wrench[4] * wrench[4]
+    cone = model.mu_s**2 * fz * fz - ft2
+    spin = model.mu_spin**2 * fz * fz - wrench[2] * wrench[2]
+    return fz, cone, spin
+
+
+# float and AutoDiffXd only: the per-step linear solve has no symbolic form (by design).
+@TemplateSystem.define("DynamicRollingPlant_", T_list=[float, AutoDiffXd])
+def DynamicRollingPlant_(T):
+    class Impl(LeafSystem_[T]):
+        """An object rolling on an acceleration-controlled hand (Eq 5.12).
+
+        `model` is a RollingDynamics (22 states) or a reduced view (BallOnPlateView: 16,
+        PlanarView: 10); its state ordering is the plant's continuous state.
+
+        Input ports:
+            hand_acceleration: the model's inputs (6: hand body acceleration (alpha, a) in {h}
+                [rad/s^2, m/s^2]), or only those in `input_indices`, the rest held at
+                `fixed_input`.
+        Output ports:
+            state: the continuous state (model.num_states).
+            object_pose: RigidTransform X_SO [m]. hand_pose: RigidTransform X_SH [m].
+            contact_wrench: (tau_x, tau_y, tau_z, f_x, f_y, f_z) of the hand on the object, in
+                {c_h} [N m, N].
+            friction_margin: (f_z, mu_s^2 f_z^2 - f_x^2 - f_y^2, mu_spin^2 f_z^2 - tau_z^2) [N, N^2,
+                N^2 m^2]; all >= 0 while the contact holds (the last only binds for pure rolling).
+
+        Witness functions (float only) stop the simulation with a named reason
+        (SimulatorStatus.FormatMessage()): `contact_lost` (f_z crossing zero),
+        `friction_cone_exceeded`, `spin_friction_exceeded` (pure rolling) and
+        `chart_boundary:<coordinate>` (a bounded coordinate within `chart_margin` of its range's
+        end, e.g. a sphere's pole). AutoDiffXd conversion differentiates through the per-step
+        linear solve; symbolic conversion is not supported.
+        """
+
+        def _construct(
+            self,
+            model,
+            input_indices: Sequence[int] | None = None,
+            fixed_input: Sequence[float] | None = None,
+            chart_margin: float = DEFAULT_CHART_MARGIN,
+            converter=None,
+        ):
+            super().__init__(converter)
+            self.model = model
+            n_in = model.num_inputs if hasattr(model, "num_inputs") else 6
+            self.input_indices = (
+                tuple(range(n_in))
+                if input_indices is None
+                else tuple(int(i) for i in input_indices)
+            )
+            if any(not 0 <= i < n_in for i in self.input_indices):
+                raise ValueError(
+                    f"DynamicRollingPlant: input_indices {self.input_indices} outside 0..{n_in - 1}"
+                )
+            self.fixed_input = (
+                np.zeros(n_in) if fixed_input is None else np.asarray(fixed_input, dtype=float)
+            )
+            if self.fixed_input.shape != (n_in,):
+                raise ValueError(f"DynamicRollingPlant: fixed_input must have {n_in} entries")
+            self.chart_margin = float(chart_margin)
+            n = model.num_states if hasattr(model, "num_states") else 22
+            self._u = self.DeclareVectorInputPort("hand_acceleration", len(self.input_indices))
+            state = self.DeclareContinuousState(n)
+            self.DeclareStateOutputPort("state", state)
+            self.DeclareAbstractOutputPort(
+                "object_pose",
+                lambda: Value[RigidTransform_[T]](),
+                self._calc_object_pose,
+                prerequisites_of_calc={self.all_state_ticket()},
+            )
+            self.DeclareAbstractOutputPort(
+                "hand_pose",
+                lambda: Value[RigidTransform_[T]](),
+                self._calc_hand_pose,
+                prerequisites_of_calc={self.all_state_ticket()},
+            )
+            # One solve of Eq 5.8/5.9 per (state, input), shared by derivatives, outputs, witnesses.
+            self._solution = self.DeclareCacheEntry(
+                description="derivative_and_wrench",
+                value_producer=ValueProducer(
+                    allocate=AbstractValue.Make((None, None)).Clone, calc=self._calc_solution
+                ),
+                prerequisites_of_calc={self.all_state_ticket(), self.all_input_ports_ticket()},
+            )
+            self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench)
+            self.DeclareVectorOutputPort("friction_margin", 3, self._calc_margin)
+            self._witnesses = []
+            if T is float:
+                self._declare_witnesses()
+                self.DeclareInitializationPublishEvent(self._check_initial_contact)
+
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(
+                self,
+                other.model,
+                other.input_indices,
+                other.fixed_input,
+                other.chart_margin,
+                converter=converter,
+            )
+
+        # ---- helpers ------------------------------------------------------------------------
+        def _state(self, context):
+            return list(context.get_continuous_state_vector().CopyToVector())
+
+        def _input(self, context):
+            u = list(self.fixed_input)
+            values = self._u.Eval(context)
+            for i, value in zip(self.input_indices, values, strict=True):
+                u[i] = value
+            return u
+
+        def _full_state(self, x):
+            return self.model.full_state(x) if hasattr(self.model, "full_state") else x
+
+        # ---- dynamics and outputs -----------------------------------------------------------
+        def _calc_solution(self, context, value):
+            # The chart witness guards bounded coordinates; trial stages may overshoot its margin.
+            value.set_value(
+                self.model.derivative_and_wrench(
+                    self._state(context), self._input(context), check_range=False
+                )
+            )
+
+        def _solve(self, context):
+            return self._solution.Eval(context)
+
+        def DoCalcTimeDerivatives(self, context, derivatives):
+            derivatives.get_mutable_vector().SetFromVector(self._solve(context)[0])
+
+        def _calc_wrench(self, context, output):
+            output.SetFromVector(self._solve(context)[1])
+
+        def _calc_margin(self, context, output):
+            output.SetFromVector(np.array(_margins(self.model, self._solve(context)[1])))
+
+        def _check_initial_contact(self, context):
+            # A witness only sees crossings: a contact that starts broken must stop at once.
+            fz, cone, spin = (float(v) for v in _margins(self.model, self._solve(context)[1]))
+            problems = [f"contact_lost: f_z = {fz:.6g} <= 0"] if fz <= 0 else []
+            if cone < 0:
+                problems.append(f"friction_cone_exceeded: cone margin = {cone:.6g}")
+            if self.model.friction_model == "pure_rolling" and spin < 0:
+                problems.append(f"spin_friction_exceeded: spin margin = {spin:.6g}")
+            if problems:
+                return EventStatus.ReachedTermination(
+                    self, "at the initial state: " + "; ".join(problems)
+                )
+            return EventStatus.Succeeded()
+
+        def _calc_object_pose(self, context, output):
+            s = self._full_state(self._state(context))
+            R, p = (
+                self.model.model.object_pose_arrays(s)
+                if hasattr(self.model, "full_state")
+                else self.model.object_pose_arrays(s)
+            )
+            output.set_value(RigidTransform_[T](RotationMatrix_[T](R), p))
+
+        def _calc_hand_pose(self, context, output):
+            s = self._full_state(self._state(context))
+            R = rpy_rotation(s[0], s[1], s[2], math_namespace(*s[:3]))
+            output.set_value(RigidTransform_[T](RotationMatrix_[T](R), np.array(s[3:6])))
+
+        # ---- events ---------------------------------------------------------------------------
+        def _declare_witnesses(self):
+            def stop(reason, quantity):
+                def callback(system, context, event):
+                    t = context.get_time()
+                    return EventStatus.ReachedTermination(
+                        system, f"{reason} at t = {t:.6g} s ({quantity(context)})"
+                    )
+
+                return PublishEvent(system_callback=callback)
+
+            crossing = WitnessFunctionDirection.kPositiveThenNonPositive
+
+            def margin(i):
+                return lambda context: float(_margins(self.model, self._solve(context)[1])[i])
+
+            def describe(i, label):
+                return lambda context: f"{label} = {margin(i)(context):.6g}"
+
+            specs = [("contact_lost", 0, "f_z"), ("friction_cone_exceeded", 1, "cone margin")]
+            if self.model.friction_model == "pure_rolling":
+                specs.append(("spin_friction_exceeded", 2, "spin margin"))
+            for reason, i, label in specs:
+                self._witnesses.append(
+                    self.MakeWitnessFunction(
+                        reason, crossing, margin(i), stop(reason, describe(i, label))
+                    )
+                )
+            full_names = ("u_o", "v_o", "u_h", "v_h")
+            surfaces = (
+                self.model.pair.object,
+                self.model.pair.object,
+                self.model.pair.hand,
+                self.model.pair.hand,
+            )
+            for k, name in enumerate(full_names):
+                surface = surfaces[k]
+                periodic = surface.u_periodic if k % 2 == 0 else surface.v_periodic
+                lo, hi = surface.u_range if k % 2 == 0 else surface.v_range
+                if periodic or not (np.isfinite(lo) or np.isfinite(hi)):
+                    continue
+
+                def distance(context, k=k, lo=lo, hi=hi):
+                    value = self._full_state(self._state(context))[6 + k]
+                    return float(min(value - lo, hi - value)) - self.chart_margin
+
+                def where(context, k=k, name=name):
+                    return f"{name} = {self._full_state(self._state(context))[6 + k]:.6g}"
+
+                reason = f"chart_boundary:{name}"
+                self._witnesses.append(
+                    self.MakeWitnessFunction(reason, crossing, distance, stop(reason, where))
+                )
+
+        def DoGetWitnessFunctions(self, context):
+            return self._witnesses
+
+    return Impl
+
+
+DynamicRollingPlant = DynamicRollingPlant_[None]

@@ -143,7 +143,7 @@ def test_ball_on_plate_view_has_16_states_and_no_world_z_spin_acceleration():
     assert (R @ np.array(full_u[:3]))[2] == pytest.approx(0.0, abs=1e-14)
     np.testing.assert_allclose(
         view.state_derivative(x, u),
-        model.state_derivative(s, full_u)[view.state_indices],
+        model.state_derivative(s, full_u)[list(view.state_indices)],
         atol=1e-12,
     )
     plant = DynamicRollingPlant(view)

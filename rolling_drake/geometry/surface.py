@@ -56,6 +56,8 @@ _ORTHOGONALITY_TOLERANCE = 1e-9
 
 def math_namespace(*values):
     """The math namespace for the scalar type of `values`: math, numpy, or pydrake.math."""
+    if all(type(x) is float for x in values):  # the common case, first
+        return FLOAT_NAMESPACE
     kind = FLOAT_NAMESPACE
     for x in values:
         if isinstance(x, (float, int, np.floating, np.integer)):
@@ -219,13 +221,25 @@ class Surface:
         self.u_periodic = self._detect_period(u_periodic, "u")
         self.v_periodic = self._detect_period(v_periodic, "v")
         variables = (self._u, self._v)
-        # Order: f, f_u, f_v, f_uu, f_uv, f_vv, f_uuu, f_uuv, f_uvv, f_vvv (3 entries each).
-        self._derivatives2 = compile_expressions(
-            [e for vec in d[:6] for e in vec], variables, "chart_derivatives2"
-        )
-        self._derivatives3 = compile_expressions(
-            [e for vec in d for e in vec], variables, "chart_derivatives3"
-        )
+        f0, fu, fv, fuu, fuv, fvv, fuuu, fuuv, fuvv, fvvv = d
+        c = _cross(fu, fv)
+        # Every scalar the geometry needs is a dot product of chart derivatives: generate them
+        # symbolically once so an evaluation is a short straight-line program (Drake folds the
+        # structural zeros of each chart away).
+        first = [
+            _dot(fu, fu), _dot(fv, fv), _dot(c, c),
+            _dot(fuu, c), _dot(fuv, c), _dot(fvv, c),
+            _dot(fuu, fu), _dot(fuv, fu), _dot(fvv, fu),
+            _dot(fuu, fv), _dot(fuv, fv), _dot(fvv, fv),
+        ]  # fmt: skip
+        third = [
+            _dot(fuuu, fv), _dot(fuu, fuv), _dot(fuuv, fv), _dot(fuu, fvv), _dot(fuv, fuv),
+            _dot(fuvv, fv), _dot(fuv, fvv),
+            _dot(fuuu, c), _dot(fuuv, c), _dot(fuvv, c), _dot(fvvv, c),
+        ]  # fmt: skip
+        self._scalars1 = compile_expressions(first, variables, "chart_scalars1")
+        self._scalars3 = compile_expressions(first + third, variables, "chart_scalars3")
+        self._vectors = compile_expressions([*f0, *fu, *fv, *c], variables, "chart_vectors")
 
     @classmethod
     def from_function(
@@ -399,19 +413,10 @@ class Surface:
                     f"chart's open range ({lo:.6g}, {hi:.6g})"
                 )
 
-    def _values(self, u, v, third_order: bool, check_range: bool = True):
-        if check_range:
-            self.check_point(u, v)
-        m = math_namespace(u, v)
-        fn = self._derivatives3 if third_order else self._derivatives2
-        flat = fn(u, v, m)
-        vecs = [flat[i : i + 3] for i in range(0, len(flat), 3)]
-        return m, vecs
-
     def position(self, u, v):
         """f(u, v) in the body frame: (3,), or (..., 3) for arrays of coordinates."""
         self.check_point(u, v)
-        flat = self._derivatives2(u, v, math_namespace(u, v))
+        flat = self._vectors(u, v, math_namespace(u, v))
         return self._rotate(_stack(flat[0:3], (3,)))
 
     def _rotate(self, vec: np.ndarray) -> np.ndarray:
@@ -419,68 +424,101 @@ class Surface:
 
     def first_order_terms(self, u, v) -> FirstOrderTerms:
         """The scalar first-order geometry at (u, v); for the kinematics' inner loops."""
-        m, vecs = self._values(u, v, third_order=False)
-        return self._terms(m, vecs, u, v)[0]
+        return self.evaluate(u, v, third_order=False)[0]
 
-    def evaluate(self, u, v, third_order: bool, check_range: bool = True):
-        """(FirstOrderTerms, SecondOrderTerms or None, (f, f_u, f_v), n): one evaluation of all
-        the chart's local geometry at (u, v), shared by every kinematic quantity.
+    def evaluate(self, u, v, third_order: bool, check_range: bool = True, m=None):
+        """(FirstOrderTerms, SecondOrderTerms or None): one evaluation of the chart's scalar
+        local geometry at (u, v), shared by every kinematic quantity.
 
         check_range=False skips the bounded-range check (singular points still raise): for
         integrator trial stages a little past a chart margin that a witness function guards.
         """
-        if third_order:
-            return self.second_order_terms(u, v, check_range)
-        m, vecs = self._values(u, v, third_order=False, check_range=check_range)
-        t, n = self._terms(m, vecs, u, v)
-        return t, None, vecs[:3], n
+        if check_range:
+            self.check_point(u, v)
+        if m is None:
+            m = math_namespace(u, v)
+        if not third_order:
+            sc = self._scalars1(u, v, m)
+            return self._terms(m, sc, u, v)[0], None
+        sc = self._scalars3(u, v, m)
+        t, norm = self._terms(m, sc, u, v)
+        fuuu_y, fuu_fuv, fuuv_y, fuu_fvv, fuv_fuv, fuvv_y, fuv_fvv = sc[12:19]
+        nuuu, nuuv, nuvv, nvvv = (x / norm for x in sc[19:23])  # f_jkm . n
+        y_fuv, y_fvv = sc[10], sc[11]
+        g22 = t.sqrt_g22 * t.sqrt_g22
+        # Derivatives of Gamma^2_11 = (f_uu . y)/g22 and Gamma^2_12 = (f_uv . y)/g22.
+        d_u_c2_11 = (fuuu_y + fuu_fuv - 2.0 * t.c2_11 * y_fuv) / g22
+        d_v_c2_11 = (fuuv_y + fuu_fvv - 2.0 * t.c2_11 * y_fvv) / g22
+        d_u_c2_12 = (fuuv_y + fuv_fuv - 2.0 * t.c2_12 * y_fuv) / g22
+        d_v_c2_12 = (fuvv_y + fuv_fvv - 2.0 * t.c2_12 * y_fvv) / g22
+        # dL_jk/du_m = f_jkm . n + f_jk . n_m, with the Weingarten equations
+        #   f_jk . n_u = -(L11 Gamma^1_jk + L12 Gamma^2_jk),
+        #   f_jk . n_v = -(L12 Gamma^1_jk + L22 Gamma^2_jk).
+        L11, L12, L22 = t.L11, t.L12, t.L22
+        d_u_L11 = nuuu - (L11 * t.c1_11 + L12 * t.c2_11)
+        d_v_L11 = nuuv - (L12 * t.c1_11 + L22 * t.c2_11)
+        d_u_L12 = nuuv - (L11 * t.c1_12 + L12 * t.c2_12)
+        d_v_L12 = nuvv - (L12 * t.c1_12 + L22 * t.c2_12)
+        d_u_L22 = nuvv - (L11 * t.c1_22 + L12 * t.c2_22)
+        d_v_L22 = nvvv - (L12 * t.c1_22 + L22 * t.c2_22)
+        # sigma_u/sigma = Gamma^2_21 - Gamma^1_11, sigma_v/sigma = Gamma^2_22 - Gamma^1_12.
+        su, sv = t.c2_12 - t.c1_11, t.c2_22 - t.c1_12
+        Gbb = (
+            su * t.c2_11 + d_u_c2_11,
+            su * t.c2_12 + sv * t.c2_11 + d_u_c2_12 + d_v_c2_11,
+            sv * t.c2_12 + d_v_c2_12,
+        )
+        Lbb1 = (
+            t.c1_11 * L11 - d_u_L11,
+            t.c1_11 * L12 + t.c1_12 * L11 - d_u_L12 - d_v_L11,
+            t.c1_12 * L12 - d_v_L12,
+        )
+        Lbb2 = (
+            t.c2_12 * L12 - d_u_L12,
+            t.c2_12 * L22 + t.c2_22 * L12 - d_u_L22 - d_v_L12,
+            t.c2_22 * L22 - d_v_L22,
+        )
+        return t, SecondOrderTerms(Gbb=Gbb, Lbb1=Lbb1, Lbb2=Lbb2)
 
-    def frame(self, u, v) -> tuple[np.ndarray, np.ndarray]:
+    def second_order_terms(self, u, v, check_range: bool = True):
+        """(FirstOrderTerms, SecondOrderTerms) at (u, v)."""
+        return self.evaluate(u, v, third_order=True, check_range=check_range)
+
+    def frame(self, u, v, check_range: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """(p, R): contact point f(u, v) and Gauss frame [x/|x|, y/|y|, n], body frame.
 
         Scalar-generic (float, AutoDiffXd, symbolic); p is (3,) and R is (3, 3).
         """
-        t, _, vecs, n = self.evaluate(u, v, third_order=False)
-        return self.frame_from(t, vecs, n)
-
-    def frame_from(self, t: FirstOrderTerms, vecs, n) -> tuple[np.ndarray, np.ndarray]:
-        """(p, R) from an `evaluate` result (rotated by the chart rotation)."""
-        x, y = vecs[1], vecs[2]
+        if check_range:
+            self.check_point(u, v)
+        m = math_namespace(u, v)
+        vals = self._vectors(u, v, m)
+        p, x, y, c = vals[0:3], vals[3:6], vals[6:9], vals[9:12]
+        nx, ny, nc = m.sqrt(_dot(x, x)), m.sqrt(_dot(y, y)), m.sqrt(_dot(c, c))
         R = np.array(
             [
-                [x[0] / t.sqrt_g11, y[0] / t.sqrt_g22, n[0]],
-                [x[1] / t.sqrt_g11, y[1] / t.sqrt_g22, n[1]],
-                [x[2] / t.sqrt_g11, y[2] / t.sqrt_g22, n[2]],
+                [x[0] / nx, y[0] / ny, c[0] / nc],
+                [x[1] / nx, y[1] / ny, c[1] / nc],
+                [x[2] / nx, y[2] / ny, c[2] / nc],
             ]
         )
-        p = np.array(vecs[0])
+        p = np.array(p)
         if self._R0 is not None:
             return self._R0 @ p, self._R0 @ R
         return p, R
 
-    def _terms(self, m, vecs, u, v):
-        x, y, fuu, fuv, fvv = vecs[1], vecs[2], vecs[3], vecs[4], vecs[5]
-        g11, g22 = _dot(x, x), _dot(y, y)
-        c = _cross(x, y)
-        cc = _dot(c, c)
+    def _terms(self, m, sc, u, v):
+        """FirstOrderTerms and |f_u x f_v| from the generated scalar products."""
+        g11, g22, cc, nuu, nuv, nvv, x11, x12, x22, y11, y12, y22 = sc[:12]
         self._check_regular(cc, (g11 + g22) * (g11 + g22), u, v)
         norm = m.sqrt(cc)
-        n = (c[0] / norm, c[1] / norm, c[2] / norm)
+        # Positional, in FirstOrderTerms' field order (this runs in every inner loop).
         terms = FirstOrderTerms(
-            sqrt_g11=m.sqrt(g11),
-            sqrt_g22=m.sqrt(g22),
-            L11=_dot(fuu, n),
-            L12=_dot(fuv, n),
-            L22=_dot(fvv, n),
-            c1_11=_dot(fuu, x) / g11,
-            c1_12=_dot(fuv, x) / g11,
-            c1_22=_dot(fvv, x) / g11,
-            c2_11=_dot(fuu, y) / g22,
-            c2_12=_dot(fuv, y) / g22,
-            c2_22=_dot(fvv, y) / g22,
-            sigma=m.sqrt(g22 / g11),
-        )
-        return terms, n
+            m.sqrt(g11), m.sqrt(g22), nuu / norm, nuv / norm, nvv / norm,
+            x11 / g11, x12 / g11, x22 / g11, y11 / g22, y12 / g22, y22 / g22,
+            m.sqrt(g22 / g11),
+        )  # fmt: skip
+        return terms, norm
 
     def _check_regular(self, cross_sq, scale, u, v) -> None:
         if (
@@ -505,49 +543,6 @@ class Surface:
                 "pole u = 0 or pi: turn the chart (rotation_rpy) so the motion stays away from it"
             )
 
-    def second_order_terms(self, u, v, check_range: bool = True):
-        """(FirstOrderTerms, SecondOrderTerms, vectors (f, x, y), normal) at (u, v)."""
-        m, vecs = self._values(u, v, third_order=True, check_range=check_range)
-        t, n = self._terms(m, vecs, u, v)
-        y = vecs[2]
-        fuu, fuv, fvv = vecs[3], vecs[4], vecs[5]
-        fuuu, fuuv, fuvv, fvvv = vecs[6], vecs[7], vecs[8], vecs[9]
-        g22 = t.sqrt_g22 * t.sqrt_g22
-        # Derivatives of Gamma^2_11 = (f_uu . y)/g22 and Gamma^2_12 = (f_uv . y)/g22.
-        y_fuv, y_fvv = _dot(y, fuv), _dot(y, fvv)
-        d_u_c2_11 = (_dot(fuuu, y) + _dot(fuu, fuv) - 2.0 * t.c2_11 * y_fuv) / g22
-        d_v_c2_11 = (_dot(fuuv, y) + _dot(fuu, fvv) - 2.0 * t.c2_11 * y_fvv) / g22
-        d_u_c2_12 = (_dot(fuuv, y) + _dot(fuv, fuv) - 2.0 * t.c2_12 * y_fuv) / g22
-        d_v_c2_12 = (_dot(fuvv, y) + _dot(fuv, fvv) - 2.0 * t.c2_12 * y_fvv) / g22
-        # dL_jk/du_m = f_jkm . n + f_jk . n_m, with the Weingarten equations
-        #   f_jk . n_u = -(L11 Gamma^1_jk + L12 Gamma^2_jk),
-        #   f_jk . n_v = -(L12 Gamma^1_jk + L22 Gamma^2_jk).
-        L11, L12, L22 = t.L11, t.L12, t.L22
-        d_u_L11 = _dot(fuuu, n) - (L11 * t.c1_11 + L12 * t.c2_11)
-        d_v_L11 = _dot(fuuv, n) - (L12 * t.c1_11 + L22 * t.c2_11)
-        d_u_L12 = _dot(fuuv, n) - (L11 * t.c1_12 + L12 * t.c2_12)
-        d_v_L12 = _dot(fuvv, n) - (L12 * t.c1_12 + L22 * t.c2_12)
-        d_u_L22 = _dot(fuvv, n) - (L11 * t.c1_22 + L12 * t.c2_22)
-        d_v_L22 = _dot(fvvv, n) - (L12 * t.c1_22 + L22 * t.c2_22)
-        # sigma_u/sigma = Gamma^2_21 - Gamma^1_11, sigma_v/sigma = Gamma^2_22 - Gamma^1_12.
-        su, sv = t.c2_12 - t.c1_11, t.c2_22 - t.c1_12
-        Gbb = (
-            su * t.c2_11 + d_u_c2_11,
-            su * t.c2_12 + sv * t.c2_11 + d_u_c2_12 + d_v_c2_11,
-            sv * t.c2_12 + d_v_c2_12,
-        )
-        Lbb1 = (
-            t.c1_11 * L11 - d_u_L11,
-            t.c1_11 * L12 + t.c1_12 * L11 - d_u_L12 - d_v_L11,
-            t.c1_12 * L12 - d_v_L12,
-        )
-        Lbb2 = (
-            t.c2_12 * L12 - d_u_L12,
-            t.c2_12 * L22 + t.c2_22 * L12 - d_u_L22 - d_v_L12,
-            t.c2_22 * L22 - d_v_L22,
-        )
-        return t, SecondOrderTerms(Gbb=Gbb, Lbb1=Lbb1, Lbb2=Lbb2), vecs[:3], n
-
     def local_geometry(self, u, v) -> LocalGeometry:
         """The exact local geometry at (u, v) (float, AutoDiffXd, symbolic, or arrays of floats).
 
@@ -556,8 +551,13 @@ class Surface:
             SingularPointError: f_u x f_v = 0 at the point (e.g. a sphere's pole).
             NonFiniteError: NaN/inf input or derivatives (float and AutoDiffXd inputs).
         """
-        t, s, (p, x, y), n = self.second_order_terms(u, v)
+        t, s = self.evaluate(u, v, third_order=True)
+        m = math_namespace(u, v)
+        vals = self._vectors(u, v, m)
+        p, x, y, c = vals[0:3], vals[3:6], vals[6:9], vals[9:12]
         sg1, sg2 = t.sqrt_g11, t.sqrt_g22
+        nc = m.sqrt(_dot(c, c))
+        n = tuple(e / nc for e in c)
         zero = 0.0 * sg1
         ex = tuple(e / sg1 for e in x)
         ey = tuple(e / sg2 for e in y)

@@ -252,8 +252,8 @@ class ContactEvaluation:
     def __init__(self, pair: RollingPair, q, m, third_order: bool, check_range: bool = True):
         uo, vo, uh, vh, psi = q
         self.pair, self.q, self.m = pair, q, m
-        self.to, self.so, self.vo, self.no = pair.object.evaluate(uo, vo, third_order, check_range)
-        self.th, self.sh, self.vh, self.nh = pair.hand.evaluate(uh, vh, third_order, check_range)
+        self.to, self.so = pair.object.evaluate(uo, vo, third_order, check_range, m)
+        self.th, self.sh = pair.hand.evaluate(uh, vh, third_order, check_range, m)
         to, th = self.to, self.th
         c, s = m.cos(psi), m.sin(psi)
         self.c, self.s = c, s
@@ -417,9 +417,11 @@ class ContactEvaluation:
 
     def frames(self):
         """((p_h, R_h), (p_o, R_o)): contact points and Gauss frames in {h} and {o}."""
+        uo, vo, uh, vh, _ = self.q
+        # The range was checked (or deliberately skipped) when this evaluation was built.
         return (
-            self.pair.hand.frame_from(self.th, self.vh, self.nh),
-            self.pair.object.frame_from(self.to, self.vo, self.no),
+            self.pair.hand.frame(uh, vh, check_range=False),
+            self.pair.object.frame(uo, vo, check_range=False),
         )
 
     def object_pose(self):
@@ -483,6 +485,8 @@ def _pack(values) -> np.ndarray:
 
 
 def _as_list(x, n: int | None, name: str) -> list:
+    if type(x) is list and (n is None or len(x) == n) and all(type(v) is float for v in x):
+        return x  # fast path: read-only use below
     if isinstance(x, np.ndarray):
         if x.ndim != 1:
             raise ValueError(f"{name} must be a vector, got shape {x.shape}")

@@ -40,6 +40,27 @@ def _time_batch(fn, repeats=5) -> float:
     return best
 
 
+def _measure(pair, rng, N):
+    """(first_order s/call, second_order s/call, batch first states/s, batch second states/s)."""
+    q = [1.2, 0.3, 1.4, -0.5, 0.4]
+    w, alpha = [0.7, -1.1, 0.2], [0.3, 0.1, -0.2]
+    t1 = _time_per_call(lambda: pair.first_order(q, w))
+    t2 = _time_per_call(lambda: pair.second_order(q, w, alpha))
+    Q = np.column_stack(
+        [
+            rng.uniform(0.5, 2.6, N),
+            rng.uniform(-3, 3, N),
+            rng.uniform(0.5, 2.6, N),
+            rng.uniform(-3, 3, N),
+            rng.uniform(-3, 3, N),
+        ]
+    )
+    W, A = rng.normal(size=(N, 3)), rng.normal(size=(N, 3))
+    b1 = _time_batch(lambda: pair.first_order_batch(Q, W))
+    b2 = _time_batch(lambda: pair.second_order_batch(Q, W, A))
+    return t1, t2, N / b1, N / b2
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=100_000, help="states per vectorized call")
@@ -59,26 +80,9 @@ def main(argv=None) -> None:
         t0 = time.perf_counter()
         pair = build()
         build_time = time.perf_counter() - t0
-        q = [1.2, 0.3, 1.4, -0.5, 0.4]
-        w, alpha = [0.7, -1.1, 0.2], [0.3, 0.1, -0.2]
-        t1 = _time_per_call(lambda pair=pair: pair.first_order(q, w))
-        t2 = _time_per_call(lambda pair=pair: pair.second_order(q, w, alpha))
-        N = args.batch
-        Q = np.column_stack(
-            [
-                rng.uniform(0.5, 2.6, N),
-                rng.uniform(-3, 3, N),
-                rng.uniform(0.5, 2.6, N),
-                rng.uniform(-3, 3, N),
-                rng.uniform(-3, 3, N),
-            ]
-        )
-        W, A = rng.normal(size=(N, 3)), rng.normal(size=(N, 3))
-        b1 = _time_batch(lambda pair=pair: pair.first_order_batch(Q, W))
-        b2 = _time_batch(lambda pair=pair: pair.second_order_batch(Q, W, A))
+        t1, t2, b1, b2 = _measure(pair, rng, args.batch)
         print(
-            f"{name:<22}{build_time:>10.3f}{t1 * 1e6:>13.1f}{t2 * 1e6:>13.1f}"
-            f"{N / b1:>16.3g}{N / b2:>16.3g}"
+            f"{name:<22}{build_time:>10.3f}{t1 * 1e6:>13.1f}{t2 * 1e6:>13.1f}{b1:>16.3g}{b2:>16.3g}"
         )
     print("\ntargets: first_order single <= 20 µs/call; vectorized >= 1e6 states/s")
 

@@ -2,13 +2,16 @@
 
 Commands:
     demo        the README's main job: simulate the Fig 3.3 equator roll, write a plot + JSON.
-    simulate    simulate a kinematic scenario (constant or tabulated omega_rel).
+    simulate    simulate a scenario: kinematic (constant or tabulated omega_rel) or dynamic
+                (object_inertia: gravity, contact wrench, hand acceleration; Ch. 5.5-5.6).
     kinematics  print q' and q'' at a scenario's q_start as JSON.
     scenarios   list the built-in scenarios.
 
 Every command that writes files takes --output-dir (default ./rolling_drake_out/<command>-<name>/)
 and writes result.json, whose `artifacts` list names every file written. Bad input (a scenario
-error, a chart error, a missing file) is reported as one line on stderr with exit code 2.
+error, a chart error, a missing file) is reported as one line on stderr with exit code 2. A
+dynamic simulation that stops early (contact lost, friction limit, chart boundary) is a result,
+not an error: result.json lists the event and the command exits 0.
 """
 
 from __future__ import annotations
@@ -120,6 +123,116 @@ def _simulate_and_write(
     return result
 
 
+def _simulate_dynamic_and_write(
+    scenario, *, output_dir: str | None, duration: float | None, animation: bool
+) -> dict:
+    """Runs a dynamic scenario and writes result.json, scenario.yaml, trajectory.npz, the figure
+    and (unless disabled, and if Meshcat can start) animation.html. Returns the result."""
+    from rolling_drake.diagrams import SimulateDynamicScenario
+    from rolling_drake.scenarios import DumpScenario
+    from rolling_drake.visualization import (
+        ExportDynamicMeshcatAnimation,
+        MeshcatUnavailableError,
+        SaveDynamicTrajectoryFigure,
+    )
+
+    command = "simulate"
+    run = SimulateDynamicScenario(scenario, duration=duration)
+    model = run.model
+    out = Path(output_dir) if output_dir else _default_output_dir(command, scenario.name)
+    out.mkdir(parents=True, exist_ok=True)
+    artifacts: list[str] = []
+
+    DumpScenario(scenario, out / "scenario.yaml")
+    artifacts.append("scenario.yaml")
+    np.savez(
+        out / "trajectory.npz",
+        t=run.t,
+        s=run.s,
+        state_names=np.array(run.state_names),
+        contact_point_space=run.contact_point_space,
+        contact_wrench=run.contact_wrench,
+        energy=run.energy,
+    )
+    artifacts.append("trajectory.npz")
+    q = run.s[:, 6:11]
+    SaveDynamicTrajectoryFigure(
+        out / "trajectory.png",
+        model.pair,
+        run.t,
+        q,
+        run.contact_point_space,
+        run.contact_wrench,
+        title=f"{scenario.name}: {scenario.description}" if scenario.description else None,
+    )
+    artifacts.append("trajectory.png")
+
+    if not animation:
+        animation_status = {"written": False, "reason": "disabled by --no-animation"}
+    else:
+        try:
+            ExportDynamicMeshcatAnimation(
+                out / "animation.html",
+                model.pair,
+                run.t,
+                q,
+                [model.object_pose(si) for si in run.s],
+                [model.hand_pose(si) for si in run.s],
+                contact_point_space=run.contact_point_space,
+            )
+            artifacts.append("animation.html")
+            animation_status = {"written": True, "file": "animation.html"}
+        except MeshcatUnavailableError as e:
+            animation_status = {"written": False, "reason": str(e)}
+            print(f"{command}: skipped the animation: {e}", file=sys.stderr)
+
+    requested = scenario.duration if duration is None else float(duration)
+    # Only a hand at rest does no work on the object: then energy must be conserved.
+    spec = scenario.hand_acceleration
+    zero_input = spec is None or not np.any(spec.constant or []) and not np.any(spec.values or [])
+    hand_at_rest = bool(zero_input and not np.any(run.s[0, 11:17]))
+    result = {
+        "command": command,
+        "kind": "dynamic",
+        "scenario": scenario.name,
+        "description": scenario.description,
+        "friction_model": scenario.pair.friction_model,
+        "dynamics_backend": scenario.dynamics_backend or "python",
+        "duration": float(requested),
+        "simulated_duration": float(run.t[-1]),
+        "stopped_early": run.stopped_early,
+        "events": run.events,
+        "status": run.status,
+        "num_samples": int(run.t.size),
+        "state_names": list(run.state_names),
+        "initial_state": dict(zip(run.state_names, _floats(run.s[0]), strict=True)),
+        "final_state": dict(zip(run.state_names, _floats(run.final_state), strict=True)),
+        "final_contact_point_space": _floats(run.contact_point_space[-1]),
+        "final_contact_wrench": _floats(run.contact_wrench[-1]),
+        "energy_initial": float(run.energy[0]),
+        "energy_final": float(run.energy[-1]),
+        "energy_drift": run.energy_drift,
+        "energy_conserved_expected": hand_at_rest,
+        "max_constraint_residual": run.max_constraint_residual,
+        "integration_scheme": scenario.simulator.integration_scheme,
+        "accuracy": float(scenario.simulator.accuracy),
+        "wall_time_s": float(run.wall_time),
+        "real_time_factor": run.real_time_factor,
+        "animation": animation_status,
+    }
+    artifacts.append("result.json")
+    result["artifacts"] = artifacts
+    result["output_dir"] = str(out)
+    (out / "result.json").write_text(json.dumps(result, indent=2) + "\n")
+    ended = (
+        f"stopped at t = {run.t[-1]:.6g} s ({', '.join(e['event'] for e in run.events)})"
+        if run.stopped_early
+        else f"reached t = {run.t[-1]:.6g} s"
+    )
+    print(f"{command} {scenario.name}: {ended}; wrote {', '.join(artifacts)} to {out}")
+    return result
+
+
 def _equator_roll_check(scenario, run) -> dict:
     """Fig 3.3: v_o and v_h change at rho_h w / (rho_o + rho_h) and -rho_o w / (rho_o + rho_h)."""
     rho_o, rho_h = scenario.pair.object.radius, scenario.pair.hand.radius
@@ -156,6 +269,14 @@ def _cmd_simulate(args) -> int:
     scenario = LoadScenario(args.scenario)
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise _CommandError(f"--duration: must be positive and finite, got {args.duration}")
+    if scenario.is_dynamic:
+        _simulate_dynamic_and_write(
+            scenario,
+            output_dir=args.output_dir,
+            duration=args.duration,
+            animation=not args.no_animation,
+        )
+        return 0
     _simulate_and_write(
         scenario,
         command="simulate",
@@ -172,7 +293,12 @@ def _cmd_kinematics(args) -> int:
     scenario = LoadScenario(args.scenario)
     pair = scenario.make_pair()
     q = np.asarray(scenario.q_start, dtype=float)
-    omega = scenario.omega_rel3_at(0.0)
+    if scenario.is_dynamic and not scenario.has_omega():
+        # A dynamic scenario's omega_rel is its initial one.
+        w = list(scenario.initial_spec().omega_rel)
+        omega = np.array(w + [0.0] * (3 - len(w)))
+    else:
+        omega = scenario.omega_rel3_at(0.0)
     qdot = pair.first_order(q, omega)
     qddot = pair.second_order(q, omega, np.zeros(3), a_rel=None)
     result = {
@@ -228,7 +354,14 @@ def _make_parser() -> argparse.ArgumentParser:
     no_animation(demo)
     demo.set_defaults(run=_cmd_demo)
 
-    simulate = commands.add_parser("simulate", help="simulate a kinematic scenario")
+    simulate = commands.add_parser(
+        "simulate",
+        help="simulate a kinematic or a dynamic scenario (one with object_inertia)",
+        description="Simulates SCENARIO. Kinematic scenarios integrate the prescribed omega_rel; "
+        "dynamic ones (with object_inertia) integrate the rolling dynamics under gravity and "
+        "the hand's acceleration and stop early, with a named event in result.json, if the "
+        "contact is lost, friction is exceeded or the contact reaches a chart boundary.",
+    )
     simulate.add_argument("scenario", metavar="SCENARIO")
     simulate.add_argument(
         "--duration", type=float, metavar="S", help="override the scenario's duration [s]"

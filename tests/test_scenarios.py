@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rolling_drake.dynamics import InconsistentStateError, RollingDynamics
 from rolling_drake.errors import ScenarioError
 from rolling_drake.scenarios import (
     SHAPE_PARAMETERS,
@@ -16,13 +17,15 @@ from rolling_drake.scenarios import (
     SurfaceSpec,
 )
 
-BUILTINS = [
+KINEMATIC_BUILTINS = [
     "ball_on_torus",
     "ellipsoid_on_ellipsoid",
     "sphere_equator_roll",
     "sphere_on_plane",
     "sphere_on_sphere",
 ]
+DYNAMIC_BUILTINS = ["ball_on_rotating_plate", "ball_on_tilted_rotating_plate", "ellipsoid_in_dish"]
+BUILTINS = sorted(KINEMATIC_BUILTINS + DYNAMIC_BUILTINS)
 PI = math.pi
 
 EQUATOR_YAML = """\
@@ -41,9 +44,10 @@ def test_builtin_names_are_the_packaged_files():
     assert BuiltinScenarioNames() == BUILTINS
 
 
-@pytest.mark.parametrize("name", BUILTINS)
+@pytest.mark.parametrize("name", KINEMATIC_BUILTINS)
 def test_every_builtin_loads_builds_its_pair_and_round_trips(name):
     scenario = LoadScenario(name)
+    assert not scenario.is_dynamic
     assert scenario.name == name
     assert scenario.description.strip() and "\n" not in scenario.description
     assert len(scenario.q_start) == 5
@@ -255,3 +259,237 @@ def test_dump_writes_a_file_that_loads(tmp_path):
     assert again.name == "ball_on_torus"
     assert again.omega_rel_table.values == s.omega_rel_table.values
     assert Path(path).read_text() == DumpScenario(again)
+
+
+# ---- dynamic scenarios (object_inertia, Ch. 5.5-5.6) -----------------------------------------
+
+DYNAMIC_YAML = """\
+name: ball_plate
+pair:
+  object: {shape: sphere, radius: 2.0}
+  hand: {shape: plane}
+  friction_model: rolling
+object_inertia:
+  mass: 1.0
+  inertia: [1.6, 1.6, 1.6]
+friction: {mu_s: 0.8, mu_spin: 0.1}
+initial:
+  q: [1.5707963267948966, 0.0, 0.0, 0.0, 0.0]
+  V_sh: [0.0, 0.0, 7.0, 0.0, 0.0, 0.0]
+  omega_rel: [1.0, 0.0, -7.0]
+duration: 0.5
+"""
+
+
+@pytest.mark.parametrize("name", DYNAMIC_BUILTINS)
+def test_every_dynamic_builtin_loads_builds_its_model_and_round_trips(name):
+    scenario = LoadScenario(name)
+    assert scenario.name == name and scenario.is_dynamic
+    assert scenario.description.strip() and "\n" not in scenario.description
+    model = scenario.make_dynamics()
+    assert isinstance(model, RollingDynamics)
+    s0 = scenario.initial_state(model)
+    assert s0.shape == (22,)
+    model.check_consistent(s0)
+    np.testing.assert_allclose(s0[6:11], scenario.q_start)  # q_start is filled from initial.q
+    assert model.friction_margins(s0, scenario.hand_acceleration_at(0.0)).normal_force > 0
+    text = DumpScenario(scenario)
+    assert DumpScenario(LoadScenario(data=text)) == text
+
+
+def test_dynamic_builtins_are_the_thesis_examples():
+    plate = LoadScenario("ball_on_rotating_plate")
+    assert (plate.pair.object.radius, plate.pair.hand.shape) == (2.0, "plane")
+    assert plate.object_inertia.mass == 1.0
+    np.testing.assert_allclose(plate.object_inertia.inertia_matrix(), 1.6 * np.eye(3))
+    s0 = plate.initial_state()
+    # Eq 5.31 from omega_rel0 = (1, 0, -7): q'0 = (0, 1, 0, -2, +7) (CONVENTIONS erratum 8).
+    np.testing.assert_allclose(s0[17:22], [0, 1, 0, -2, 7], atol=1e-12)
+    np.testing.assert_allclose(s0[11:17], [0, 0, 7, 0, 0, 0])
+    tilted = LoadScenario("ball_on_tilted_rotating_plate")
+    np.testing.assert_allclose(tilted.initial_state()[0:3], [0.1, 0, 0])
+    assert tilted.hand_acceleration is None
+    np.testing.assert_allclose(tilted.hand_acceleration_at(1.0), np.zeros(6))
+    dish = LoadScenario("ellipsoid_in_dish")
+    a, b, c = 1.0, 1.0, 1.5
+    J = np.diag([b**2 + c**2, a**2 + c**2, a**2 + b**2]) / 5
+    np.testing.assert_allclose(dish.object_inertia.inertia_matrix(), J)
+    assert dish.pair.hand.inward and dish.pair.hand.rotation_rpy == [0.0, PI / 2, 0.0]
+    assert (dish.duration, dish.pair.friction_model) == (10.0, "rolling")
+    s0 = dish.initial_state()
+    np.testing.assert_allclose(s0[6:11], [PI / 2, 0, PI / 2, 0, 0])
+    np.testing.assert_allclose(s0[11:17], np.zeros(6))
+
+
+def test_dish_also_loads_with_pure_rolling():
+    text = LoadScenario("ellipsoid_in_dish")
+    text.pair.friction_model = "pure_rolling"
+    s = LoadScenario(data=DumpScenario(text))
+    model = s.make_dynamics()
+    assert model.friction_model == "pure_rolling"
+    model.check_consistent(s.initial_state(model))
+
+
+def test_inertia_forms_principal_row_major_and_nested_agree():
+    principal = LoadScenario(
+        data=DYNAMIC_YAML.replace("[1.6, 1.6, 1.6]", "[1.0, 2.0, 3.0]")
+    ).object_inertia.inertia_matrix()
+    flat = LoadScenario(data=DYNAMIC_YAML.replace("[1.6, 1.6, 1.6]", "[1, 0, 0, 0, 2, 0, 0, 0, 3]"))
+    nested_block = DYNAMIC_YAML.replace(
+        "  inertia: [1.6, 1.6, 1.6]\n",
+        "  inertia:\n    - [1, 0, 0]\n    - [0, 2, 0]\n    - [0, 0, 3]\n",
+    )
+    nested = LoadScenario(data=nested_block)
+    for s in (flat, nested):
+        np.testing.assert_allclose(s.object_inertia.inertia_matrix(), principal)
+    assert nested.object_inertia.inertia == [1.0, 0, 0, 0, 2.0, 0, 0, 0, 3.0]
+    assert nested.friction.mu_s == 0.8  # the fields after the rewritten matrix are kept
+    # A full (non-diagonal) matrix reaches the model unchanged and round-trips as 9 values.
+    full = LoadScenario(
+        data=DYNAMIC_YAML.replace("[1.6, 1.6, 1.6]", "[[1.6, 0.1, 0], [0.1, 1.6, 0], [0, 0, 1.6]]")
+    )
+    np.testing.assert_allclose(full.make_dynamics().inertia[0, 1], 0.1)
+    text = DumpScenario(full)
+    assert DumpScenario(LoadScenario(data=text)) == text
+
+
+def test_dynamic_defaults_and_q_start_instead_of_initial_q():
+    text = DYNAMIC_YAML.replace("friction: {mu_s: 0.8, mu_spin: 0.1}\n", "").replace(
+        "  q: [1.5707963267948966, 0.0, 0.0, 0.0, 0.0]\n", ""
+    )
+    s = LoadScenario(data=text + "q_start: [1.5707963267948966, 0.0, 0.0, 0.0, 0.0]\n")
+    np.testing.assert_allclose(s.gravity_vector(), [0, 0, -9.81])
+    assert (s.friction_spec().mu_s, s.friction_spec().mu_spin) == (1.0, 1.0)
+    assert s.initial.q == s.q_start
+    np.testing.assert_allclose(s.hand_acceleration_at(0.3), np.zeros(6))
+    model = s.make_dynamics()
+    assert model.mu_s == 1.0 and model.gravity[2] == -9.81
+    # No `initial` at all: the hand at rest, q from q_start, omega_rel zero.
+    bare = LoadScenario(
+        data="pair: {object: {shape: sphere, radius: 1}, hand: {shape: plane}}\n"
+        "object_inertia: {mass: 2, inertia: [0.8, 0.8, 0.8]}\n"
+        "q_start: [1.5707963267948966, 0, 0, 0, 0]\n"
+    )
+    s0 = bare.initial_state()
+    np.testing.assert_allclose(s0[11:], np.zeros(11))
+
+
+def test_hand_acceleration_constant_and_table():
+    s = LoadScenario(data=DYNAMIC_YAML + "hand_acceleration: {constant: [0, 0, 0, 0, 0, -2]}\n")
+    np.testing.assert_allclose(s.hand_acceleration_at(5.0), [0, 0, 0, 0, 0, -2])
+    s = LoadScenario(
+        data=DYNAMIC_YAML + "hand_acceleration:\n  t: [0.0, 1.0]\n"
+        "  values: [[0, 0, 0, 0, 0, 0], [0, 0, 1, 0, 0, -12]]\n"
+    )
+    np.testing.assert_allclose(s.hand_acceleration_at(0.5), [0, 0, 0.5, 0, 0, -6])
+    np.testing.assert_allclose(s.hand_acceleration_at(3.0), [0, 0, 1, 0, 0, -12])
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("mass: 1.0", "mass: -1.0", "object_inertia.mass: must be positive"),
+        ("mass: 1.0", "mass: heavy", "object_inertia.mass: expected a number"),
+        (
+            "[1.6, 1.6, 1.6]",
+            "[1.6, -1.6, 1.6]",
+            "object_inertia.inertia: must be positive definite",
+        ),
+        (
+            "[1.6, 1.6, 1.6]",
+            "[[1, 2, 0], [2, 1, 0], [0, 0, 1]]",
+            "object_inertia.inertia: must be positive definite",
+        ),
+        (
+            "[1.6, 1.6, 1.6]",
+            "[[1, 0.5, 0], [0, 1, 0], [0, 0, 1]]",
+            "object_inertia.inertia: the matrix must be symmetric",
+        ),
+        ("[1.6, 1.6, 1.6]", "[1.6, 1.6]", "object_inertia.inertia: expected 3 or 9 values"),
+        ("[1.6, 1.6, 1.6]", "[[1, 0, 0], [0, 1, 0]]", "object_inertia.inertia: a nested matrix"),
+        ("[1.6, 1.6, 1.6]", "[[1, 0, 0], [0, 1, 0], [0, x, 1]]", "object_inertia.inertia[2][1]"),
+        ("  inertia: [1.6, 1.6, 1.6]\n", "", "object_inertia.inertia: missing required field"),
+        ("  mass: 1.0\n", "  mass: 1.0\n  density: 3\n", "object_inertia.density: unknown field"),
+        ("friction_model: rolling", "friction_model: sticky", "pair.friction_model: unknown"),
+        ("mu_s: 0.8", "mu_s: -0.8", "friction.mu_s: must be >= 0"),
+        ("mu_spin: 0.1}", "mu_spin: 0.1, mu_k: 1}", "friction.mu_k: unknown field"),
+        ("duration: 0.5\n", "duration: 0.5\ngravity: [0, -9.81]\n", "gravity: expected 3 values"),
+        ("omega_rel: [1.0, 0.0, -7.0]", "omega_rel: [1.0, 0.0]", "initial.omega_rel: expected 3"),
+        ("V_sh: [0.0, 0.0, 7.0, 0.0, 0.0, 0.0]", "V_sh: [0, 0, 7]", "initial.V_sh: expected 6"),
+        ("  q: [1.5707963267948966, 0.0,", "  q: [1.57, 0.0, 0.0,", "initial.q: expected 5"),
+        ("  q: [1.5707963267948966, 0.0, 0.0, 0.0, 0.0]\n", "", "initial.q: missing"),
+        ("  V_sh:", "  Phi_sh: [0, 1.5707963267948966, 0]\n  V_sh:", "initial.Phi_sh: pitch"),
+        ("  V_sh:", "  omega: [1, 2, 3]\n  V_sh:", "initial.omega: unknown field"),
+        (
+            "duration: 0.5\n",
+            "duration: 0.5\nq_start: [1.0, 0.0, 0.0, 0.0, 0.0]\n",
+            "initial.q: differs from q_start",
+        ),
+        (
+            "duration: 0.5\n",
+            "duration: 0.5\nhand_acceleration: {constant: [0, 0, 0]}\n",
+            "hand_acceleration.constant: expected 6 values",
+        ),
+        (
+            "duration: 0.5\n",
+            "duration: 0.5\nhand_acceleration: {t: [0, 0], values: [[0, 0, 0, 0, 0, 0], "
+            "[0, 0, 0, 0, 0, 0]]}\n",
+            "hand_acceleration.t: times must be strictly increasing",
+        ),
+        (
+            "duration: 0.5\n",
+            "duration: 0.5\nhand_acceleration: {t: [0, 1], values: [[0, 0, 0, 0, 0, 0]]}\n",
+            "hand_acceleration.values: 1 rows for 2 times",
+        ),
+        (
+            "duration: 0.5\n",
+            "duration: 0.5\nhand_acceleration: {t: [0, 1]}\n",
+            "hand_acceleration.values: missing",
+        ),
+        (
+            "duration: 0.5\n",
+            "duration: 0.5\nhand_acceleration: {constant: [0, 0, 0, 0, 0, 0], t: [0, 1], "
+            "values: [[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]]}\n",
+            "not both",
+        ),
+        ("duration: 0.5\n", "duration: 0.5\ndynamics_backend: cuda\n", "dynamics_backend: unknown"),
+        (
+            "object_inertia:\n  mass: 1.0\n  inertia: [1.6, 1.6, 1.6]\n",
+            "",
+            "friction: only for dynamic scenarios; add object_inertia",
+        ),
+    ],
+)
+def test_dynamic_bad_input_names_the_field(old, new, expected):
+    assert old in DYNAMIC_YAML
+    with pytest.raises(ScenarioError) as info:
+        LoadScenario(data=DYNAMIC_YAML.replace(old, new))
+    message = str(info.value)
+    assert expected in message
+    assert "line" in message and "\n" not in message
+
+
+def test_pure_rolling_with_spin_is_an_inconsistent_initial_state():
+    text = DYNAMIC_YAML.replace("friction_model: rolling", "friction_model: pure_rolling")
+    with pytest.raises(InconsistentStateError) as info:
+        LoadScenario(data=text)
+    assert isinstance(info.value, ScenarioError)
+    assert "initial.omega_rel: pure_rolling needs w_z = 0" in str(info.value)
+    assert "line 13" in str(info.value)
+    # Two values (wx, wy) or w_z = 0 are consistent.
+    for omega in ("[1.0, 0.0]", "[1.0, 0.0, 0.0]"):
+        s = LoadScenario(data=text.replace("[1.0, 0.0, -7.0]", omega))
+        s.make_dynamics().check_consistent(s.initial_state())
+
+
+def test_initial_q_outside_the_chart_names_the_field():
+    s = LoadScenario(data=DYNAMIC_YAML.replace("[1.5707963267948966, 0.0, 0.0,", "[0.0, 0.0, 0.0,"))
+    with pytest.raises(ScenarioError, match=r"^initial\.q: "):
+        s.initial_state()
+
+
+def test_kinematic_scenario_has_no_dynamics():
+    s = LoadScenario("sphere_on_plane")
+    assert s.object_inertia is None
+    with pytest.raises(ScenarioError, match="object_inertia: .* is kinematic"):
+        s.make_dynamics()

@@ -1,5 +1,11 @@
 """Diagram builders: wiring of systems into runnable Diagrams (no math of their own)."""
 
+from rolling_drake.diagrams.dynamic_rolling import (
+    DynamicRun,
+    MakeDynamicRollingDiagram,
+    MakeHandAccelerationSource,
+    SimulateDynamicScenario,
+)
 from rolling_drake.diagrams.kinematic_rolling import (
     KinematicRun,
     MakeKinematicRollingDiagram,
@@ -8,8 +14,12 @@ from rolling_drake.diagrams.kinematic_rolling import (
 )
 
 __all__ = [
+    "DynamicRun",
     "KinematicRun",
+    "MakeDynamicRollingDiagram",
+    "MakeHandAccelerationSource",
     "MakeKinematicRollingDiagram",
     "MakeOmegaSource",
+    "SimulateDynamicScenario",
     "SimulateKinematicScenario",
 ]

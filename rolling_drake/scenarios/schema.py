@@ -13,6 +13,18 @@ One schema serves every `rolling-drake` command. A scenario file holds one scena
     omega_rel: [4.1887902047863905, 0.0]         # [rad/s] in {c_h}
     simulator: {integration_scheme: runge_kutta5, accuracy: 1.0e-10}
 
+A scenario with `object_inertia` is *dynamic* (thesis Ch. 5.5-5.6): it adds the object's mass
+and inertia, gravity, friction limits, the initial state and the hand's acceleration::
+
+    object_inertia: {mass: 1.0, inertia: [1.6, 1.6, 1.6]}   # [kg], [kg m^2] principal values
+    gravity: [0.0, 0.0, -9.81]                               # [m/s^2] in {s}
+    friction: {mu_s: 1.0, mu_spin: 1.0}                      # [-], [m]
+    initial: {q: [1.5707963267948966, 0, 0, 0, 0], V_sh: [0, 0, 7, 0, 0, 0], omega_rel: [1, 0, -7]}
+    hand_acceleration: {constant: [0, 0, 0, 0, 0, 0]}        # or {t: [...], values: [[6], ...]}
+
+`inertia` is 3 principal values, 9 values (a row-major 3x3 matrix) or a nested 3x3 list; the
+nested form is flattened to 9 values before typed loading (the typed field is one `list[float]`).
+
 Loading goes in two passes: the raw YAML (safe loading only) is first checked against the
 dataclasses below so that every problem is reported with its field path and line
 ("pair.object.a: ..."), then `pydrake.common.yaml.yaml_load_typed` builds the objects. This
@@ -33,6 +45,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_data, yaml_load_typed
 from pydrake.systems.analysis import SimulatorConfig
 
+from rolling_drake.dynamics.rolling_dynamics import InconsistentStateError
 from rolling_drake.errors import RollingDrakeError, ScenarioError
 
 # Parameters of each shape, in the order the geometry constructor takes them [m].
@@ -134,6 +147,97 @@ class OmegaTable:
     values: list[list[float]] = dc.field(default_factory=list)
 
 
+@dc.dataclass
+class ObjectInertiaSpec:
+    """The object's mass properties about its centre of mass, in the object frame {o}.
+
+    Attributes:
+        mass: [kg], positive.
+        inertia: rotational inertia [kg m^2]: 3 principal values (a diagonal matrix), or 9
+            values of a row-major symmetric 3x3 matrix (a nested 3x3 list in YAML is accepted
+            and flattened to 9 values on loading). Must be positive definite.
+    """
+
+    REQUIRED_FIELDS: ClassVar[tuple[str, ...]] = ("mass", "inertia")
+
+    mass: float = 0.0
+    inertia: list[float] = dc.field(default_factory=list)
+
+    def inertia_matrix(self) -> np.ndarray:
+        """The 3x3 rotational inertia [kg m^2]."""
+        values = np.asarray(self.inertia, dtype=float)
+        return np.diag(values) if values.size == 3 else values.reshape(3, 3)
+
+
+@dc.dataclass
+class FrictionSpec:
+    """Friction limits the dynamic simulation checks (it stops when they are exceeded).
+
+    Attributes:
+        mu_s: static (Coulomb) friction coefficient [-]: |f_t| <= mu_s f_z.
+        mu_spin: spin (torsional) friction coefficient [m]: |tau_z| <= mu_spin f_z (binds for
+            pure_rolling only).
+    """
+
+    mu_s: float = 1.0
+    mu_spin: float = 1.0
+
+
+@dc.dataclass
+class InitialStateSpec:
+    """The dynamic scenario's initial state, made consistent by RollingDynamics.initial_state
+    (q' = K1(q) omega_rel, Eq 5.1): the contact velocities are never given directly.
+
+    Attributes:
+        Phi_sh: hand roll-pitch-yaw (theta, beta, gamma) [rad], R_sh = Rz Ry Rx.
+        r_sh: hand origin in the space frame {s} [m].
+        q: contact coordinates (u_o, v_o, u_h, v_h, psi); defaults to the scenario's q_start.
+        V_sh: hand body twist (w_x, w_y, w_z, v_x, v_y, v_z) in {h} [rad/s, m/s].
+        omega_rel: angular velocity of o relative to h in {c_h} [rad/s]: (wx, wy, wz), or
+            (wx, wy) for pure_rolling (wz = 0).
+    """
+
+    Phi_sh: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    r_sh: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+    q: list[float] | None = None
+    V_sh: list[float] = dc.field(default_factory=lambda: [0.0] * 6)
+    omega_rel: list[float] = dc.field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+
+@dc.dataclass
+class HandAccelerationSpec:
+    """The hand's body acceleration u = d/dt V_sh = (alpha_x, alpha_y, alpha_z, a_x, a_y, a_z)
+    in {h} [rad/s^2, m/s^2] (CONVENTIONS.md: the component-wise derivative of the body twist).
+    Give `constant`, or the table `t` + `values` (first-order hold, held after the last time);
+    absent means zero.
+
+    Attributes:
+        constant: 6 values.
+        t: strictly increasing times [s], at least two.
+        values: one 6-value row per time.
+    """
+
+    constant: list[float] | None = None
+    t: list[float] | None = None
+    values: list[list[float]] | None = None
+
+
+DYNAMIC_FIELDS: tuple[str, ...] = (
+    "gravity",
+    "friction",
+    "initial",
+    "hand_acceleration",
+    "dynamics_backend",
+)
+DYNAMICS_BACKENDS: tuple[str, ...] = ("python", "compiled")
+DEFAULT_GRAVITY: tuple[float, float, float] = (0.0, 0.0, -9.81)  # [m/s^2]
+
+
+class InconsistentInitialStateError(ScenarioError, InconsistentStateError):
+    """The scenario's initial velocities violate the rolling constraints (Eq 5.32/5.33); both a
+    ScenarioError (naming the field) and the dynamics' InconsistentStateError."""
+
+
 def _default_simulator_config() -> SimulatorConfig:
     # Dormand-Prince RK5 with a tight error tolerance: the kinematics is smooth and cheap.
     return SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-10)
@@ -141,21 +245,33 @@ def _default_simulator_config() -> SimulatorConfig:
 
 @dc.dataclass
 class Scenario:
-    """Everything a run needs. Later issues add fields (planner, controller, dynamics).
+    """Everything a run needs. Later issues add fields (planner, controller).
+
+    A scenario is *kinematic* (omega_rel prescribed, Ch. 3-4) unless it has `object_inertia`,
+    which makes it *dynamic* (Ch. 5.5-5.6: the object moves under gravity and the contact wrench
+    of an acceleration-controlled hand); the fields from `gravity` on apply to dynamic scenarios
+    only.
 
     Attributes:
         name: the scenario's name (defaults to the file's stem).
         description: one line saying what the scenario shows.
         pair: the two surfaces and the friction model.
-        q_start: initial contact coordinates (u_o, v_o, u_h, v_h, psi) [rad or m, per chart].
+        q_start: initial contact coordinates (u_o, v_o, u_h, v_h, psi) [rad or m, per chart];
+            optional for dynamic scenarios (then initial.q), filled from initial.q on loading.
         q_goal: optional goal contact coordinates (plotted as stars; used by planners).
         duration: simulated time [s].
         omega_rel: constant angular velocity of o relative to h in {c_h} [rad/s].
         omega_rel_table: or a tabulated omega_rel (give at most one of the two).
         simulator: Drake's SimulatorConfig, applied with ApplySimulatorConfig.
+        object_inertia: the object's mass and inertia; makes the scenario dynamic.
+        gravity: gravity in the space frame [m/s^2] (default DEFAULT_GRAVITY).
+        friction: friction limits (default mu_s = mu_spin = 1).
+        initial: the initial state (hand pose and twist, q, omega_rel).
+        hand_acceleration: the hand's body acceleration input (default zero).
+        dynamics_backend: python (RollingDynamics, default) or compiled (CompiledRollingDynamics).
     """
 
-    REQUIRED_FIELDS: ClassVar[tuple[str, ...]] = ("pair", "q_start")
+    REQUIRED_FIELDS: ClassVar[tuple[str, ...]] = ("pair",)
 
     name: str = ""
     description: str = ""
@@ -166,6 +282,111 @@ class Scenario:
     omega_rel: list[float] | None = None
     omega_rel_table: OmegaTable | None = None
     simulator: SimulatorConfig = dc.field(default_factory=_default_simulator_config)
+    object_inertia: ObjectInertiaSpec | None = None
+    gravity: list[float] | None = None
+    friction: FrictionSpec | None = None
+    initial: InitialStateSpec | None = None
+    hand_acceleration: HandAccelerationSpec | None = None
+    dynamics_backend: str | None = None
+
+    @property
+    def is_dynamic(self) -> bool:
+        """True for a dynamic scenario (it has object_inertia)."""
+        return self.object_inertia is not None
+
+    def gravity_vector(self) -> np.ndarray:
+        """Gravity in {s} [m/s^2] (DEFAULT_GRAVITY unless given)."""
+        return np.array(DEFAULT_GRAVITY if self.gravity is None else self.gravity, dtype=float)
+
+    def friction_spec(self) -> FrictionSpec:
+        """The friction limits (defaults unless given)."""
+        return FrictionSpec() if self.friction is None else self.friction
+
+    def initial_spec(self) -> InitialStateSpec:
+        """The initial-state spec with q filled in from q_start when absent."""
+        spec = dc.replace(self.initial) if self.initial is not None else InitialStateSpec()
+        if spec.q is None:
+            spec.q = list(self.q_start)
+        return spec
+
+    def make_dynamics(self, pair=None):
+        """Builds the scenario's dynamic model (RollingDynamics, or CompiledRollingDynamics
+        when dynamics_backend is "compiled").
+
+        Args:
+            pair: the scenario's RollingPair if already built.
+
+        Raises:
+            ScenarioError: not a dynamic scenario, or the model rejects a value (named).
+        """
+        from rolling_drake.dynamics import RollingDynamics
+
+        if not self.is_dynamic:
+            raise ScenarioError(
+                f"object_inertia: scenario {self.name!r} is kinematic (give object_inertia "
+                "to simulate its dynamics)"
+            )
+        pair = self.make_pair() if pair is None else pair
+        friction = self.friction_spec()
+        try:
+            model = RollingDynamics(
+                pair,
+                self.object_inertia.mass,
+                self.object_inertia.inertia_matrix(),
+                friction_model=self.pair.friction_model,
+                gravity=self.gravity_vector(),
+                mu_s=friction.mu_s,
+                mu_spin=friction.mu_spin,
+            )
+        except (RollingDrakeError, ValueError, TypeError) as e:
+            raise ScenarioError(f"object_inertia: {e}") from e
+        if (self.dynamics_backend or "python") == "compiled":
+            try:
+                from rolling_drake.dynamics.compiled import CompiledRollingDynamics
+            except ImportError as e:
+                raise ScenarioError(
+                    f"dynamics_backend: the compiled backend is not available ({e})"
+                ) from e
+            return CompiledRollingDynamics(model)
+        return model
+
+    def initial_state(self, model=None) -> np.ndarray:
+        """The consistent initial state s0 (22,) of a dynamic scenario (Eq 5.1).
+
+        Args:
+            model: the scenario's dynamics if already built (else make_dynamics()).
+
+        Raises:
+            InconsistentInitialStateError: pure rolling with omega_rel's w_z != 0 (names
+                initial.omega_rel).
+            ScenarioError: initial.q outside the charts (names initial.q).
+        """
+        model = self.make_dynamics() if model is None else model
+        spec = self.initial_spec()
+        omega = list(spec.omega_rel) + [0.0] * (3 - len(spec.omega_rel))
+        try:
+            model.pair.check_state(spec.q)
+        except (RollingDrakeError, ValueError) as e:
+            raise ScenarioError(f"initial.q: {e}") from e
+        try:
+            s0 = model.initial_state(spec.Phi_sh, spec.r_sh, spec.q, spec.V_sh, omega)
+        except InconsistentStateError as e:
+            raise InconsistentInitialStateError(f"initial.omega_rel: {e}") from e
+        except (RollingDrakeError, ValueError) as e:
+            raise ScenarioError(f"initial: {e}") from e
+        model.check_consistent(s0)
+        return s0
+
+    def hand_acceleration_at(self, t: float) -> np.ndarray:
+        """The hand's body acceleration at time t (6,) [rad/s^2, m/s^2]."""
+        spec = self.hand_acceleration
+        if spec is None or (spec.constant is None and spec.t is None):
+            return np.zeros(6)
+        if spec.constant is not None:
+            return np.array(spec.constant, dtype=float)
+        times = np.asarray(spec.t, dtype=float)
+        values = np.asarray(spec.values, dtype=float)
+        return np.array([np.interp(t, times, values[:, i]) for i in range(6)])
 
     @property
     def omega_size(self) -> int:
@@ -289,7 +510,9 @@ def _load_text(text: str, *, source: str, default_name: str) -> Scenario:
     context = _Context(source=source, lines=lines)
     if raw is None:
         raise ScenarioError(f"{source}: the scenario file is empty")
+    text = _flatten_inertia_matrix(text, root, raw, context)
     _check_schema(Scenario, raw, "", context)
+    _check_kind(raw, context)
     try:
         scenario = yaml_load_typed(schema=Scenario, data=text, defaults=Scenario())
     except (RuntimeError, ValueError, TypeError) as e:  # backstop: the check above should catch
@@ -297,7 +520,74 @@ def _load_text(text: str, *, source: str, default_name: str) -> Scenario:
     if not scenario.name:
         scenario.name = default_name
     _check_values(scenario, context)
+    if scenario.is_dynamic:
+        _check_dynamic_values(scenario, context)
     return scenario
+
+
+def _mapping_child(node, key: str):
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            if k.value == key:
+                return v
+    return None
+
+
+def _is_number(x) -> bool:
+    return (isinstance(x, int | float) and not isinstance(x, bool)) or (
+        isinstance(x, str) and _parses(float, x)
+    )
+
+
+def _flatten_inertia_matrix(text: str, root, raw, ctx: "_Context") -> str:
+    """A nested 3x3 `object_inertia.inertia` becomes 9 row-major values, in `raw` and in the
+    text handed to yaml_load_typed (whose schema has one `list[float]` field for both forms)."""
+    block = raw.get("object_inertia") if isinstance(raw, dict) else None
+    matrix = block.get("inertia") if isinstance(block, dict) else None
+    if not (isinstance(matrix, list) and any(isinstance(row, list) for row in matrix)):
+        return text
+    path = "object_inertia.inertia"
+    if len(matrix) != 3:
+        raise ctx.error(path, f"{path}: a nested matrix needs 3 rows, got {len(matrix)}")
+    for i, row in enumerate(matrix):
+        if not isinstance(row, list) or len(row) != 3:
+            raise ctx.error(
+                f"{path}[{i}]", f"{path}[{i}]: expected a row of 3 numbers, got {row!r}"
+            )
+        for j, x in enumerate(row):
+            if not _is_number(x):
+                raise ctx.error(f"{path}[{i}]", f"{path}[{i}][{j}]: expected a number, got {x!r}")
+    flat = [float(x) for row in matrix for x in row]
+    block["inertia"] = flat
+    node = _mapping_child(_mapping_child(root, "object_inertia"), "inertia")
+    # repr() of a float always has a dot or an exponent sign that YAML 1.1 reads as a float.
+    flow = "[" + ", ".join(repr(x) for x in flat) + "]"
+    start, end = node.start_mark.index, node.end_mark.index
+    replaced = text[start:end]
+    # A block sequence ends at the next token: keep the line breaks (and comments) it spans.
+    tail = replaced[len(replaced.rstrip()) :] if "\n" in replaced else ""
+    return text[:start] + flow + tail + text[end:]
+
+
+def _check_kind(raw: dict, ctx: "_Context") -> None:
+    """Kinematic scenarios need q_start; dynamic-only fields need object_inertia."""
+    if "object_inertia" in raw:
+        initial = raw.get("initial") or {}
+        if "q_start" not in raw and "q" not in initial:
+            raise ctx.error(
+                "initial" if "initial" in raw else "",
+                "initial.q: missing (a dynamic scenario needs initial.q or q_start)",
+            )
+        return
+    for name in DYNAMIC_FIELDS:
+        if name in raw:
+            raise ctx.error(
+                name,
+                f"{name}: only for dynamic scenarios; add object_inertia: {{mass, inertia}} "
+                "(or remove the field)",
+            )
+    if "q_start" not in raw:
+        raise ctx.error("", "q_start: missing required field")
 
 
 @dc.dataclass
@@ -455,7 +745,8 @@ def _check_values(s: Scenario, ctx: _Context) -> None:
             f"pair.friction_model: unknown model {s.pair.friction_model!r} "
             f"(one of {', '.join(FRICTION_MODELS)})",
         )
-    finite_vector("q_start", s.q_start, 5)
+    if s.q_start or not s.is_dynamic:
+        finite_vector("q_start", s.q_start, 5)
     if s.q_goal is not None:
         finite_vector("q_goal", s.q_goal, 5)
     if not (math.isfinite(s.duration) and s.duration > 0):
@@ -493,3 +784,108 @@ def _check_values(s: Scenario, ctx: _Context) -> None:
                     f"values {what}, got {len(row)}",
                 )
             finite_vector(f"{path}.values[{i}]", row)
+
+
+def _check_dynamic_values(s: Scenario, ctx: _Context) -> None:
+    """Checks a dynamic scenario's values: mass, inertia, gravity, friction, initial state and
+    hand acceleration. Fills q_start from initial.q (or initial.q from q_start)."""
+
+    def finite_vector(path: str, values, sizes: tuple[int, ...]) -> None:
+        if len(values) not in sizes:
+            expected = " or ".join(str(n) for n in sizes)
+            raise ctx.error(path, f"{path}: expected {expected} values, got {len(values)}")
+        for i, x in enumerate(values):
+            if not math.isfinite(x):
+                raise ctx.error(f"{path}[{i}]", f"{path}[{i}]: not finite ({x})")
+
+    inertia = s.object_inertia
+    mass = inertia.mass
+    if not (math.isfinite(mass) and mass > 0):
+        raise ctx.error(
+            "object_inertia.mass", f"object_inertia.mass: must be positive and finite, got {mass}"
+        )
+    finite_vector("object_inertia.inertia", inertia.inertia, (3, 9))
+    J = inertia.inertia_matrix()
+    if not np.allclose(J, J.T, rtol=0.0, atol=1e-12 * max(1.0, float(np.abs(J).max()))):
+        raise ctx.error(
+            "object_inertia.inertia",
+            f"object_inertia.inertia: the matrix must be symmetric, got {J.tolist()}",
+        )
+    eigenvalues = np.linalg.eigvalsh(J)
+    if eigenvalues.min() <= 0:
+        raise ctx.error(
+            "object_inertia.inertia",
+            "object_inertia.inertia: must be positive definite, eigenvalues "
+            f"{[float(f'{e:.6g}') for e in eigenvalues]}",
+        )
+    if s.gravity is not None:
+        finite_vector("gravity", s.gravity, (3,))
+    if s.friction is not None:
+        for name in ("mu_s", "mu_spin"):
+            value = getattr(s.friction, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ctx.error(
+                    f"friction.{name}", f"friction.{name}: must be >= 0 and finite, got {value}"
+                )
+    if s.dynamics_backend is not None and s.dynamics_backend not in DYNAMICS_BACKENDS:
+        raise ctx.error(
+            "dynamics_backend",
+            f"dynamics_backend: unknown backend {s.dynamics_backend!r} "
+            f"(one of {', '.join(DYNAMICS_BACKENDS)})",
+        )
+
+    initial = s.initial if s.initial is not None else InitialStateSpec()
+    for name, size in (("Phi_sh", 3), ("r_sh", 3), ("V_sh", 6)):
+        finite_vector(f"initial.{name}", getattr(initial, name), (size,))
+    n_omega = FRICTION_MODELS[s.pair.friction_model]
+    finite_vector("initial.omega_rel", initial.omega_rel, (2, 3) if n_omega == 2 else (3,))
+    if n_omega == 2 and len(initial.omega_rel) == 3 and initial.omega_rel[2] != 0.0:
+        raise InconsistentInitialStateError(
+            str(
+                ctx.error(
+                    "initial.omega_rel",
+                    "initial.omega_rel: pure_rolling needs w_z = 0 (no spin, Eq 5.33), got "
+                    f"w_z = {initial.omega_rel[2]}",
+                )
+            )
+        )
+    if initial.q is not None:
+        finite_vector("initial.q", initial.q, (5,))
+        if s.q_start and list(s.q_start) != list(initial.q):
+            raise ctx.error(
+                "initial.q", "initial.q: differs from q_start (give one, or the same values)"
+            )
+        s.q_start = list(initial.q)
+    elif s.initial is not None:
+        s.initial.q = list(s.q_start)
+    if abs(initial.Phi_sh[1]) >= 0.5 * math.pi - 1e-6:
+        raise ctx.error(
+            "initial.Phi_sh",
+            f"initial.Phi_sh: pitch beta = {initial.Phi_sh[1]} is at the roll-pitch-yaw "
+            "singularity (|beta| must be < pi/2)",
+        )
+
+    spec = s.hand_acceleration
+    if spec is not None:
+        path = "hand_acceleration"
+        has_table = spec.t is not None or spec.values is not None
+        if spec.constant is not None and has_table:
+            raise ctx.error(path, f"{path}: give constant or the table (t, values), not both")
+        if spec.constant is not None:
+            finite_vector(f"{path}.constant", spec.constant, (6,))
+        if has_table:
+            if spec.t is None or spec.values is None:
+                missing = "t" if spec.t is None else "values"
+                raise ctx.error(path, f"{path}.{missing}: missing (a table needs t and values)")
+            if len(spec.t) < 2:
+                raise ctx.error(f"{path}.t", f"{path}.t: needs at least two times")
+            finite_vector(f"{path}.t", spec.t, (len(spec.t),))
+            if any(t1 <= t0 for t0, t1 in zip(spec.t[:-1], spec.t[1:], strict=True)):
+                raise ctx.error(f"{path}.t", f"{path}.t: times must be strictly increasing")
+            if len(spec.values) != len(spec.t):
+                raise ctx.error(
+                    f"{path}.values",
+                    f"{path}.values: {len(spec.values)} rows for {len(spec.t)} times",
+                )
+            for i, row in enumerate(spec.values):
+                finite_vector(f"{path}.values[{i}]", row, (6,))

@@ -1,6 +1,7 @@
 """Pictures of rolling: matplotlib figures (Agg, no display) and Meshcat HTML animations."""
 
 from rolling_drake.visualization.meshcat_animation import (
+    ExportDynamicMeshcatAnimation,
     ExportMeshcatAnimation,
     MeshcatUnavailableError,
     StartMeshcat,
@@ -8,16 +9,19 @@ from rolling_drake.visualization.meshcat_animation import (
 from rolling_drake.visualization.plots import (
     PlotBodiesAndPaths,
     PlotContactCoordinates,
+    SaveDynamicTrajectoryFigure,
     SaveTrajectoryFigure,
 )
 from rolling_drake.visualization.surface_mesh import SampleSurfaceMesh, SurfaceSampleRanges
 
 __all__ = [
+    "ExportDynamicMeshcatAnimation",
     "ExportMeshcatAnimation",
     "MeshcatUnavailableError",
     "PlotBodiesAndPaths",
     "PlotContactCoordinates",
     "SampleSurfaceMesh",
+    "SaveDynamicTrajectoryFigure",
     "SaveTrajectoryFigure",
     "StartMeshcat",
     "SurfaceSampleRanges",

@@ -130,3 +130,100 @@ def SaveTrajectoryFigure(
     path = Path(filename)
     fig.savefig(path, dpi=dpi)
     return path
+
+
+WRENCH_LABELS = (r"$\tau_x$", r"$\tau_y$", r"$\tau_z$", "$f_x$", "$f_y$", "$f_z$")
+
+
+def _plot_surface_path(ax, surface, uv: np.ndarray, color: str, title: str) -> None:
+    """One surface in its own body frame with the contact path (u(t), v(t)) drawn on it."""
+    u_range, v_range = SurfaceSampleRanges(surface, uv)
+    _, _, grid = SampleSurfaceMesh(surface, u_range=u_range, v_range=v_range, num_u=25, num_v=35)
+    ax.plot_surface(*grid.transpose(2, 0, 1), color=color, alpha=0.2, linewidth=0)
+    path = np.asarray(surface.position(uv[:, 0], uv[:, 1]), dtype=float).reshape(-1, 3)
+    ax.plot(*path.T, color="k", linewidth=2.0)
+    ax.scatter(*path[0], color="k", marker="o")
+    ax.scatter(*path[-1], color="k", marker="*", s=80)
+    _set_equal_3d(ax, np.vstack([grid.reshape(-1, 3), path]))
+    ax.set_title(title, fontsize="medium")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+
+
+def SaveDynamicTrajectoryFigure(
+    filename: str | Path,
+    pair,
+    t: np.ndarray,
+    q: np.ndarray,
+    contact_point_space: np.ndarray,
+    contact_wrench: np.ndarray | None = None,
+    *,
+    title: str | None = None,
+    dpi: int = 110,
+) -> Path:
+    """Writes a PNG of a dynamic run: the contact path on the object (in {o}), on the hand (in
+    {h}) and in space (top view and height), and the contact wrench over time.
+
+    Args:
+        filename: the PNG to write.
+        pair: the RollingPair.
+        t: times (N,) [s].
+        q: contact coordinates (N, 5).
+        contact_point_space: the contact point in the space frame (N, 3) [m].
+        contact_wrench: optional (N, 6) wrench of the hand on the object in {c_h} [N m, N].
+        title: figure title.
+        dpi: resolution.
+
+    Returns:
+        The path written.
+    """
+    t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
+    p = np.asarray(contact_point_space, dtype=float)
+    fig = Figure(figsize=(12, 8.5))
+    FigureCanvasAgg(fig)
+    _plot_surface_path(
+        fig.add_subplot(2, 2, 1, projection="3d"),
+        pair.object,
+        q[:, 0:2],
+        OBJECT_COLOR,
+        "contact path $U_o(t)$ on the object, in {o}",
+    )
+    _plot_surface_path(
+        fig.add_subplot(2, 2, 2, projection="3d"),
+        pair.hand,
+        q[:, 2:4],
+        HAND_COLOR,
+        "contact path $U_h(t)$ on the hand, in {h}",
+    )
+    ax = fig.add_subplot(2, 2, 3)
+    scatter = ax.scatter(p[:, 0], p[:, 1], c=t, s=4, cmap="viridis")
+    ax.plot(p[:, 0], p[:, 1], color="0.6", linewidth=0.6)
+    ax.plot(*p[0, :2], "ko", label="start")
+    ax.plot(*p[-1, :2], "k*", markersize=10, label="end")
+    fig.colorbar(scatter, ax=ax, label="t [s]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title("contact point in space (top view)", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+    ax = fig.add_subplot(2, 2, 4)
+    if contact_wrench is not None:
+        w = np.asarray(contact_wrench, dtype=float)
+        for i, label in enumerate(WRENCH_LABELS):
+            ax.plot(t, w[:, i], label=label, linestyle="--" if i < 3 else "-")
+        ax.set_ylabel("contact wrench [N m, N] in {c_h}")
+        ax.set_title("contact wrench of the hand on the object", fontsize="medium")
+    else:
+        ax.plot(t, p[:, 2], color="k", label="z")
+        ax.set_ylabel("contact point height z [m]")
+    ax.set_xlabel("t [s]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small", ncol=2)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(filename)
+    fig.savefig(path, dpi=dpi)
+    return path

@@ -235,3 +235,125 @@ def test_simulate_writes_the_meshcat_animation(tmp_path):
     assert result["animation"] == {"written": True, "file": "animation.html"}
     html = (out / "animation.html").read_text()
     assert html.lstrip().lower().startswith("<!doctype html") or "<html" in html[:1000].lower()
+
+
+# ---- dynamic scenarios ---------------------------------------------------------------------
+
+FALLING_PLATE = """\
+name: falling_plate
+description: "The plate accelerates downward harder than gravity: the ball leaves it."
+pair: {object: {shape: sphere, radius: 1.0}, hand: {shape: plane}, friction_model: rolling}
+object_inertia: {mass: 1.0, inertia: [0.4, 0.4, 0.4]}
+initial: {q: [1.5707963267948966, 0, 0, 0, 0], omega_rel: [1, 0, 0]}
+hand_acceleration: {t: [0, 1], values: [[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -12]]}
+duration: 1.0
+simulator: {integration_scheme: runge_kutta5, accuracy: 1.0e-8}
+"""
+
+
+def test_simulate_dynamic_ball_on_rotating_plate_writes_the_artifacts(tmp_path, capsys):
+    out = tmp_path / "plate"
+    argv = ["simulate", "ball_on_rotating_plate", "--duration", "0.5", "--no-animation"]
+    assert main([*argv, "--output-dir", str(out)]) == 0
+    assert "reached t = 0.5 s" in capsys.readouterr().out
+    result = _result(out)
+    assert sorted(result["artifacts"]) == sorted(
+        ["scenario.yaml", "trajectory.npz", "trajectory.png", "result.json"]
+    )
+    assert result["kind"] == "dynamic" and result["events"] == []
+    assert result["duration"] == 0.5 and result["simulated_duration"] == pytest.approx(0.5)
+    assert result["max_constraint_residual"] < 1e-7
+    assert result["energy_conserved_expected"] is False  # the spinning plate does work
+    assert result["animation"]["written"] is False
+    assert (
+        set(result["final_state"]) == set(result["state_names"])
+        and len(result["state_names"]) == 22
+    )
+    data = np.load(out / "trajectory.npz")
+    n = data["t"].size
+    assert data["s"].shape == (n, 22) and data["contact_point_space"].shape == (n, 3)
+    assert data["contact_wrench"].shape == (n, 6)
+    assert list(data["state_names"]) == result["state_names"]
+    assert data["t"][-1] == pytest.approx(0.5)
+    # Sec 5.6.3: the contact point lies on the circle of radius 1 m about (1, 0).
+    p = data["contact_point_space"]
+    np.testing.assert_allclose(np.hypot(p[:, 0] - 1.0, p[:, 1]), 1.0, atol=1e-5)
+    np.testing.assert_allclose(data["contact_wrench"][:, 5], 9.81, atol=1e-6)
+    assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # The dumped scenario loads back to the same scenario.
+    again = LoadScenario(out / "scenario.yaml")
+    assert again.is_dynamic and again.initial.V_sh == [0.0, 0.0, 7.0, 0.0, 0.0, 0.0]
+
+
+def test_simulate_plate_falling_faster_than_gravity_reports_the_event(tmp_path, capsys):
+    path = tmp_path / "falling_plate.yaml"
+    path.write_text(FALLING_PLATE)
+    out = tmp_path / "fall"
+    assert main(["simulate", str(path), "--no-animation", "--output-dir", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    result = _result(out)
+    assert result["stopped_early"] is True
+    event = result["events"][0]
+    assert event["event"] in ("contact_lost", "friction_cone_exceeded")
+    assert event["time"] == pytest.approx(9.81 / 12.0, abs=1e-6)
+    assert "contact_lost" in event["message"]
+    assert result["simulated_duration"] == pytest.approx(event["time"])
+    assert result["final_contact_wrench"][5] == pytest.approx(0.0, abs=1e-6)
+    assert "stopped at t = 0.8175 s (contact_lost" in captured.out
+
+
+def test_simulate_ellipsoid_in_dish_reports_energy_conservation(tmp_path):
+    out = tmp_path / "dish"
+    argv = ["simulate", "ellipsoid_in_dish", "--duration", "0.5", "--no-animation"]
+    assert main([*argv, "--output-dir", str(out)]) == 0
+    result = _result(out)
+    assert result["energy_conserved_expected"] is True
+    assert result["energy_drift"] < 1e-7
+    assert result["real_time_factor"] > 0 and result["wall_time_s"] > 0
+
+
+PURE_ROLLING = ("friction_model: rolling", "friction_model: pure_rolling")
+
+
+@pytest.mark.parametrize(
+    "replacements, field",
+    [
+        ([("mass: 1.0", "mass: -1.0")], "object_inertia.mass"),
+        ([("[0.4, 0.4, 0.4]", "[0.4, 0.4, -0.4]")], "object_inertia.inertia"),
+        ([("friction_model: rolling", "friction_model: skidding")], "pair.friction_model"),
+        # Pure rolling forbids spin (Eq 5.33); the rolling model accepts any w_z.
+        ([PURE_ROLLING, ("omega_rel: [1, 0, 0]", "omega_rel: [1, 0, 5]")], "initial.omega_rel"),
+        ([("q: [1.5707963267948966, 0, 0, 0, 0]", "q: [0, 0, 0, 0, 0]")], "initial.q"),
+    ],
+)
+def test_bad_dynamic_scenario_is_a_one_line_error(tmp_path, capsys, replacements, field):
+    text = FALLING_PLATE
+    for old, new in replacements:
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert main(["simulate", str(path), "--output-dir", str(tmp_path / "o")]) == 2
+    assert field in _one_line_error(capsys)
+
+
+def test_kinematics_of_a_dynamic_scenario_uses_its_initial_omega(capsys):
+    assert main(["kinematics", "ball_on_rotating_plate"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(result["qdot"], [0, 1, 0, -2, 7], atol=1e-12)
+
+
+@pytest.mark.meshcat
+def test_simulate_dynamic_writes_the_meshcat_animation(tmp_path):
+    if "meshcat" not in os.environ.get("DRAKE_ALLOW_NETWORK", "meshcat").split(":"):
+        pytest.skip("Meshcat is disabled: run with DRAKE_ALLOW_NETWORK=meshcat (as CI does)")
+    out = tmp_path / "anim"
+    assert (
+        main(["simulate", "ball_on_rotating_plate", "--duration", "0.3", "--output-dir", str(out)])
+        == 0
+    )
+    result = _result(out)
+    assert result["animation"] == {"written": True, "file": "animation.html"}
+    html = (out / "animation.html").read_text()
+    assert "<html" in html[:2000].lower() and len(html) > 100_000

@@ -4,13 +4,16 @@ import math
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RollPitchYaw
 
 from rolling_drake.geometry import Plane, Sphere, Torus
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.visualization import (
+    ExportDynamicMeshcatAnimation,
     ExportMeshcatAnimation,
     MeshcatUnavailableError,
     SampleSurfaceMesh,
+    SaveDynamicTrajectoryFigure,
     SaveTrajectoryFigure,
     StartMeshcat,
     SurfaceSampleRanges,
@@ -89,4 +92,44 @@ def test_meshcat_animation_exports_standalone_html(tmp_path):
     assert "<html" in html[:2000].lower() and len(html) > 100_000
     # The scene holds both bodies and the object's animated pose.
     for name in ("rolling/hand/surface", "rolling/object/surface", "rolling/object"):
+        assert meshcat.HasPath(f"/{name}"), name
+
+
+def _ball_on_spinning_plate(num=81):
+    # Sec 5.6.3 in closed form: the contact circles (1, 0) at 2 rad/s; the plate spins at 7.
+    t = np.linspace(0.0, 1.0, num)
+    p_S = np.stack([1 - np.cos(2 * t), -np.sin(2 * t), np.zeros(num)], axis=1)
+    q = np.zeros((num, 5))
+    q[:, 0] = math.pi / 2
+    q[:, 1] = t
+    X_SH = [RigidTransform(RollPitchYaw(0, 0, 7 * ti), [0, 0, 0]) for ti in t]
+    q[:, 2:4] = [(X.inverse() @ p)[:2] for X, p in zip(X_SH, p_S, strict=True)]
+    X_SO = [RigidTransform(p + [0, 0, 2.0]) for p in p_S]
+    pair = RollingPair(object=Sphere(2.0), hand=Plane())
+    wrench = np.tile([0, 0, 0, 4.0, 0, 9.81], (num, 1))
+    return pair, t, q, p_S, wrench, X_SO, X_SH
+
+
+def test_dynamic_trajectory_figure_is_written(tmp_path):
+    pair, t, q, p_S, wrench, _, _ = _ball_on_spinning_plate()
+    path = SaveDynamicTrajectoryFigure(tmp_path / "dyn.png", pair, t, q, p_S, wrench, title="x")
+    assert path.read_bytes()[:8] == PNG_MAGIC and path.stat().st_size > 20_000
+    # Without a wrench the last panel shows the contact height instead.
+    path = SaveDynamicTrajectoryFigure(tmp_path / "dyn2.png", pair, t, q, p_S)
+    assert path.read_bytes()[:8] == PNG_MAGIC
+
+
+@pytest.mark.meshcat
+def test_dynamic_meshcat_animation_moves_object_and_hand(tmp_path):
+    pair, t, q, p_S, _, X_SO, X_SH = _ball_on_spinning_plate()
+    try:
+        meshcat = StartMeshcat()
+    except MeshcatUnavailableError as e:  # run with DRAKE_ALLOW_NETWORK=meshcat (as CI does)
+        pytest.skip(str(e))
+    path = ExportDynamicMeshcatAnimation(
+        tmp_path / "dyn.html", pair, t, q, X_SO, X_SH, contact_point_space=p_S, meshcat=meshcat
+    )
+    html = path.read_text()
+    assert "<html" in html[:2000].lower() and len(html) > 100_000
+    for name in ("rolling/hand/surface", "rolling/object/surface", "rolling/space_contact_path"):
         assert meshcat.HasPath(f"/{name}"), name

@@ -347,7 +347,10 @@ class Scenario:
                 raise ScenarioError(
                     f"dynamics_backend: the compiled backend is not available ({e})"
                 ) from e
-            return CompiledRollingDynamics(model)
+            try:
+                return CompiledRollingDynamics(model)
+            except RollingDrakeError as e:  # e.g. no C compiler on this machine
+                raise ScenarioError(f"dynamics_backend: compiled: {e}") from e
         return model
 
     def initial_state(self, model=None) -> np.ndarray:

@@ -20,20 +20,32 @@ from rolling_drake.control.nominal import (
     NominalTrajectory,
     simulate_nominal,
 )
+from rolling_drake.control.tvlqr import (
+    ComputeTvlqr,
+    MakeLinearizedPlant,
+    MakeTvlqrController,
+    TvlqrOptions,
+    periodic_state_indices,
+)
 
 __all__ = [
     "GRAMIAN_RTOL",
     "RANK_TOLERANCE",
     "RANK_TOLERANCE_FACTOR",
+    "ComputeTvlqr",
     "ConstantCommandTrajectory",
     "Gramian",
     "LinearizedTrajectory",
+    "MakeLinearizedPlant",
+    "MakeTvlqrController",
     "NominalTrajectory",
     "TrajectoryLinearization",
+    "TvlqrOptions",
     "controllability_gramian",
     "discrete_gramian_metrics",
     "kalman_controllability_matrix",
     "kalman_rank",
     "linearize_along",
+    "periodic_state_indices",
     "simulate_nominal",
 ]

@@ -1,5 +1,6 @@
 """Diagram builders: wiring of systems into runnable Diagrams (no math of their own)."""
 
+from rolling_drake.diagrams.closed_loop import *  # noqa: F403 - MakeClosedLoopDiagram, ...
 from rolling_drake.diagrams.dynamic_rolling import (
     DynamicRun,
     MakeDynamicRollingDiagram,

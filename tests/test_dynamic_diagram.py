@@ -12,7 +12,7 @@ from rolling_drake.diagrams import (
     SimulateDynamicScenario,
 )
 from rolling_drake.dynamics import STATE_NAMES
-from rolling_drake.scenarios import LoadScenario
+from rolling_drake.scenarios import DumpScenario, LoadScenario
 
 PI = math.pi
 G = 9.81
@@ -156,3 +156,16 @@ def test_simulation_context_can_be_driven_directly():
     simulator.AdvanceTo(0.1)
     log = diagram.GetSubsystemByName("state_log").FindLog(context)
     assert log.data().shape[0] == 22 and log.num_samples() > 10
+
+
+def test_compiled_backend_matches_the_python_model():
+    compiled = pytest.importorskip("rolling_drake.dynamics.compiled")
+    if compiled.find_c_compiler() is None:
+        pytest.skip("no C compiler: the compiled backend is unavailable")
+    python = LoadScenario("ball_on_rotating_plate")
+    fast = LoadScenario(data=DumpScenario(python) + "dynamics_backend: compiled\n")
+    assert type(fast.make_dynamics()).__name__ == "CompiledRollingDynamics"
+    a = SimulateDynamicScenario(python, duration=0.3)
+    b = SimulateDynamicScenario(fast, duration=0.3)
+    np.testing.assert_allclose(b.s[-1], a.s[-1], atol=1e-6)
+    np.testing.assert_allclose(b.contact_wrench[-1], a.contact_wrench[-1], atol=1e-6)

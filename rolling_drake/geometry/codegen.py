@@ -1,16 +1,21 @@
-"""Compile pydrake.symbolic expressions into plain Python functions.
+"""Compile pydrake.symbolic expressions into straight-line programs (Python or C).
 
 A surface's chart f(u, v) is differentiated symbolically once, when the surface is built; the
 derivatives are then compiled (with common subexpressions shared) into one Python function whose
 math namespace is chosen per call: `math` for a single float state (fast), `numpy` for arrays of
 states (vectorized) and `pydrake.math` for AutoDiffXd or symbolic scalars. The same generated code
 therefore serves every scalar type without re-deriving anything.
+
+`ssa_program` is the shared tree walker: it flattens expressions into one list of SsaNode
+(name, op, args) with common subexpressions shared. The Python printer below and the C printer
+(`c_value`, `c_partial`, used by rolling_drake.dynamics.compiled) both print that list.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from pydrake.symbolic import Expression, ExpressionKind, Variable
 
@@ -31,16 +36,39 @@ _UNARY = {
 }
 
 
-class _Emitter:
-    def __init__(self, variables: Sequence[Variable]):
-        self.lines: list[str] = []
-        self.names: dict[str, str] = {}  # structural key -> local name
-        self.variables = {v.get_id(): name for v, name in zip(variables, ("u", "v"), strict=False)}
+@dataclasses.dataclass(frozen=True)
+class SsaNode:
+    """One operation of a straight-line program: `name = op(*args)`.
 
-    def emit(self, e: Expression) -> str:
+    op is "add", "mul" (n-ary), "div", "pow" (base, exponent), "atan2" (y, x) or a unary function
+    name ("sin", "sqrt", ...). args are node or variable names (str) or constants (float).
+    """
+
+    name: str
+    op: str
+    args: tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class SsaProgram:
+    """A straight-line program with common subexpressions shared (one node per distinct
+    subexpression, in dependency order); outputs are names or constants."""
+
+    nodes: tuple[SsaNode, ...]
+    outputs: tuple
+
+
+class _SsaBuilder:
+    def __init__(self, variables: Mapping[int, str], prefix: str):
+        self.nodes: list[SsaNode] = []
+        self.names: dict[str, str] = {}  # structural key -> node name
+        self.variables = variables
+        self.prefix = prefix
+
+    def walk(self, e: Expression):
         kind = e.get_kind()
         if kind == ExpressionKind.Constant:
-            return repr(float(e.Evaluate()))
+            return float(e.Evaluate())
         if kind == ExpressionKind.Var:
             var = next(iter(e.GetVariables()))
             if var.get_id() not in self.variables:
@@ -49,38 +77,70 @@ class _Emitter:
         key = e.to_string()
         if key in self.names:
             return self.names[key]
-        _, args = e.Unapply()
+        _, raw = e.Unapply()
         if kind == ExpressionKind.Add:
-            code = " + ".join(self._arg(a) for a in args)
+            op, args = "add", [a for a in map(self._arg, raw) if not (type(a) is float and a == 0)]
         elif kind == ExpressionKind.Mul:
-            code = " * ".join(self._arg(a) for a in args)
+            op, args = "mul", [a for a in map(self._arg, raw) if not (type(a) is float and a == 1)]
         elif kind == ExpressionKind.Div:
-            code = f"{self._arg(args[0])} / {self._arg(args[1])}"
+            op, args = "div", [self._arg(a) for a in raw]
         elif kind == ExpressionKind.Pow:
-            base, exponent = self._arg(args[0]), as_expression(args[1])
-            if exponent.get_kind() == ExpressionKind.Constant:
-                p = float(exponent.Evaluate())
-                if p == 0.5:
-                    code = f"m.sqrt({base})"
-                elif p.is_integer() and abs(p) <= 4:
-                    code = f"{base} ** {int(p)}" if p > 0 else f"1.0 / {base} ** {int(-p)}"
-                else:
-                    code = f"m.pow({base}, {p!r})"
-            else:
-                code = f"m.pow({base}, {self._arg(args[1])})"
-        elif kind in _UNARY:
-            code = f"m.{_UNARY[kind]}({self._arg(args[0])})"
+            op, args = "pow", [self._arg(a) for a in raw]
         elif kind == ExpressionKind.Atan2:
-            code = f"m.atan2({self._arg(args[0])}, {self._arg(args[1])})"
+            op, args = "atan2", [self._arg(a) for a in raw]
+        elif kind in _UNARY:
+            op, args = _UNARY[kind], [self._arg(raw[0])]
         else:
-            raise ValueError(f"unsupported operation {kind} in a surface function: {e}")
-        name = f"t{len(self.names)}"
-        self.lines.append(f"    {name} = {code}")
-        self.names[key] = name
-        return name
+            raise ValueError(f"unsupported operation {kind} in a compiled expression: {e}")
+        if op in ("add", "mul") and len(args) == 1:
+            result = args[0]  # x + 0, 1 * x
+        else:
+            result = f"{self.prefix}{len(self.nodes)}"
+            self.nodes.append(SsaNode(result, op, tuple(args)))
+        self.names[key] = result
+        return result
 
-    def _arg(self, a) -> str:
-        return self.emit(as_expression(a))
+    def _arg(self, a):
+        return self.walk(as_expression(a))
+
+
+def ssa_program(
+    expressions: Sequence, variables: Sequence[tuple[Variable, str]], prefix: str = "t"
+) -> SsaProgram:
+    """Flattens expression trees into one SsaProgram (shared by the Python and C printers).
+
+    Args:
+        expressions: Expressions, Variables or numbers.
+        variables: (Variable, name) pairs; every variable the expressions use must be listed.
+        prefix: node names are prefix + index.
+    """
+    builder = _SsaBuilder({v.get_id(): name for v, name in variables}, prefix)
+    outputs = tuple(builder.walk(as_expression(e)) for e in expressions)
+    return SsaProgram(tuple(builder.nodes), outputs)
+
+
+def _python_code(node: SsaNode) -> str:
+    def arg(a):
+        return repr(a) if type(a) is float else a
+
+    op, args = node.op, node.args
+    if op == "add":
+        return " + ".join(map(arg, args))
+    if op == "mul":
+        return " * ".join(map(arg, args))
+    if op == "div":
+        return f"{arg(args[0])} / {arg(args[1])}"
+    if op == "pow":
+        base, exponent = arg(args[0]), args[1]
+        if type(exponent) is float:
+            if exponent == 0.5:
+                return f"m.sqrt({base})"
+            if exponent.is_integer() and abs(exponent) <= 4:
+                p = int(exponent)
+                return f"{base} ** {p}" if p > 0 else f"1.0 / {base} ** {-p}"
+            return f"m.pow({base}, {exponent!r})"
+        return f"m.pow({base}, {exponent})"
+    return f"m.{op}({', '.join(map(arg, args))})"
 
 
 def as_expression(a) -> Expression:
@@ -88,14 +148,100 @@ def as_expression(a) -> Expression:
     return a if isinstance(a, Expression) else Expression(a)
 
 
+def _c_number(a: float) -> str:
+    if math.isnan(a):
+        return "NAN"
+    if math.isinf(a):
+        return "INFINITY" if a > 0 else "(-INFINITY)"
+    text = repr(float(a))
+    return f"({text})" if a < 0 else text
+
+
+def _c_arg(a) -> str:
+    return _c_number(a) if type(a) is float else a
+
+
+def _c_power(base: str, p: float) -> str:
+    if p == 0.5:
+        return f"sqrt({base})"
+    if p.is_integer() and 1 <= abs(p) <= 4:
+        product = " * ".join([base] * int(abs(p)))
+        return f"({product})" if p > 0 else f"(1.0 / ({product}))"
+    return f"pow({base}, {_c_number(p)})"
+
+
+_C_UNARY = {"abs": "fabs"}
+
+
+def c_value(node: SsaNode) -> str:
+    """The C expression (double arithmetic, <math.h>) computing `node` from its arguments."""
+    op, args = node.op, [_c_arg(a) for a in node.args]
+    if op == "add":
+        return " + ".join(args)
+    if op == "mul":
+        return " * ".join(args)
+    if op == "div":
+        return f"{args[0]} / {args[1]}"
+    if op == "pow":
+        if type(node.args[1]) is float:
+            return _c_power(args[0], node.args[1])
+        return f"pow({args[0]}, {args[1]})"
+    return f"{_C_UNARY.get(op, op)}({', '.join(args)})"
+
+
+def c_partial(node: SsaNode, i: int) -> str:
+    """The C expression of d node / d args[i] (may use the node's own value, `node.name`)."""
+    op, t = node.op, node.name
+    args = [_c_arg(a) for a in node.args]
+    a = args[0]
+    if op == "add":
+        return "1.0"
+    if op == "mul":
+        return " * ".join(args[:i] + args[i + 1 :]) or "1.0"
+    if op == "div":
+        return f"1.0 / {args[1]}" if i == 0 else f"-{t} / {args[1]}"
+    if op == "pow":
+        exponent = node.args[1]
+        if i == 1:
+            return f"{t} * log({a})"
+        if type(exponent) is not float:
+            return f"{args[1]} * pow({a}, {args[1]} - 1.0)"
+        if exponent == 0.5:
+            return f"0.5 / {t}"
+        return f"{_c_number(exponent)} * {_c_power(a, exponent - 1.0)}" if exponent != 1 else "1.0"
+    if op == "atan2":  # atan2(y, x)
+        y, x = args
+        return f"{x} / ({x} * {x} + {y} * {y})" if i == 0 else f"-{y} / ({x} * {x} + {y} * {y})"
+    unary = {
+        "sqrt": f"0.5 / {t}",
+        "sin": f"cos({a})",
+        "cos": f"-sin({a})",
+        "tan": f"1.0 + {t} * {t}",
+        "asin": f"1.0 / sqrt(1.0 - {a} * {a})",
+        "acos": f"-1.0 / sqrt(1.0 - {a} * {a})",
+        "atan": f"1.0 / (1.0 + {a} * {a})",
+        "sinh": f"cosh({a})",
+        "cosh": f"sinh({a})",
+        "tanh": f"1.0 - {t} * {t}",
+        "exp": t,
+        "log": f"1.0 / {a}",
+        "abs": f"(({a} > 0.0) ? 1.0 : (({a} < 0.0) ? -1.0 : 0.0))",
+    }
+    return unary[op]
+
+
 def compile_expressions(
     expressions: Sequence[Expression], variables: Sequence[Variable], name: str
 ) -> Callable:
     """Returns fn(u, v, m) -> tuple of values of `expressions`, with `m` the math namespace."""
-    emitter = _Emitter(variables)
-    outputs = [emitter.emit(as_expression(e)) for e in expressions]
+    program = ssa_program(expressions, list(zip(variables, ("u", "v"), strict=False)))
+    outputs = [repr(a) if type(a) is float else a for a in program.outputs]
     source = "\n".join(
-        [f"def {name}(u, v, m):", *emitter.lines, f"    return ({', '.join(outputs)},)"]
+        [
+            f"def {name}(u, v, m):",
+            *(f"    {node.name} = {_python_code(node)}" for node in program.nodes),
+            f"    return ({', '.join(outputs)},)",
+        ]
     )
     namespace: dict = {}
     exec(compile(source, f"<rolling_drake generated {name}>", "exec"), namespace)  # noqa: S102

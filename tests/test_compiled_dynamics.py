@@ -1,0 +1,155 @@
+"""CompiledRollingDynamics: the generated C agrees with the Python model (values, Jacobian)."""
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import AutoDiffXd
+
+from rolling_drake.dynamics import RollingDynamics
+from rolling_drake.dynamics.compiled import CompiledRollingDynamics, find_c_compiler
+from rolling_drake.errors import OutOfChartError
+from rolling_drake.geometry import Ellipsoid, Plane, Sphere
+from rolling_drake.kinematics import RollingPair
+
+if find_c_compiler() is None:
+    pytest.skip("no C compiler (cc/gcc/$CC) on PATH", allow_module_level=True)
+
+PI = math.pi
+GEOMETRIES = ("sphere_on_plane", "ellipsoid_on_ellipsoid", "ellipsoid_in_dish")
+FRICTION = ("rolling", "pure_rolling")
+
+
+def make_model(geometry, friction_model):
+    if geometry == "sphere_on_plane":
+        pair = RollingPair(object=Sphere(2.0), hand=Plane())
+        return RollingDynamics(pair, 1.0, [1.6] * 3, friction_model=friction_model)
+    if geometry == "ellipsoid_on_ellipsoid":
+        pair = RollingPair(object=Ellipsoid(1, 1, 1.5), hand=Ellipsoid(3, 3, 5))
+    else:
+        dish = Ellipsoid(4, 4, 8, inward=True, rotation_rpy=(0, PI / 2, 0))
+        pair = RollingPair(object=Ellipsoid(1, 1, 1.2), hand=dish)
+    J = np.diag([0.6, 0.6, 0.4])
+    J[0, 1] = J[1, 0] = 0.05  # off-diagonal inertia exercises every Newton-Euler term
+    return RollingDynamics(pair, 1.3, J, friction_model=friction_model, gravity=(0.3, -1.0, -9.81))
+
+
+_CACHE = {}
+
+
+@pytest.fixture(params=[(g, f) for g in GEOMETRIES for f in FRICTION], ids=lambda p: "-".join(p))
+def compiled(request):
+    if request.param not in _CACHE:
+        _CACHE[request.param] = CompiledRollingDynamics(make_model(*request.param))
+    return _CACHE[request.param]
+
+
+def random_states(model, count, seed=3):
+    rng = np.random.default_rng(seed)
+    plane = model.pair.hand.name == "Plane"
+    states, inputs = [], []
+    for _ in range(count):
+        omega = rng.normal(size=3)
+        if model.friction_model == "pure_rolling":
+            omega[2] = 0.0
+        q = [
+            rng.uniform(0.6, 2.5),
+            rng.uniform(-3, 3),
+            rng.uniform(-2, 2) if plane else rng.uniform(0.6, 2.5),
+            rng.uniform(-2, 2) if plane else rng.uniform(-3, 3),
+            rng.uniform(-3, 3),
+        ]
+        s = model.initial_state(
+            rng.normal(scale=0.5, size=3), rng.normal(size=3), q, rng.normal(size=6), omega
+        )
+        states.append(s)
+        inputs.append(rng.normal(size=6))
+    return np.array(states), np.array(inputs)
+
+
+def assert_close(actual, expected, rtol=1e-10):
+    scale = max(1.0, float(np.max(np.abs(expected))))
+    np.testing.assert_allclose(actual, expected, rtol=rtol, atol=rtol * scale)
+
+
+def test_values_match_python_model(compiled):
+    model = compiled.model
+    S, U = random_states(model, 5)
+    for s, u in zip(S, U, strict=True):
+        sdot, wrench = compiled.derivative_and_wrench(s, u)
+        sdot_py, wrench_py = model.derivative_and_wrench(s, u)
+        assert_close(sdot, sdot_py)
+        assert_close(wrench, wrench_py)
+        assert_close(compiled.state_derivative(list(s), list(u)), sdot_py)
+    SD, W = compiled.derivative_and_wrench_batch(S, U)
+    assert SD.shape == (5, 22) and W.shape == (5, 6)
+    for i in range(5):
+        np.testing.assert_array_equal(SD[i], compiled.state_derivative(S[i], U[i]))
+
+
+def test_jacobian_matches_autodiff_through_python_model(compiled):
+    model = compiled.model
+    S, U = random_states(model, 2, seed=11)
+    SD, J = compiled.jacobian_batch(S, U)
+    assert J.shape == (2, 22, 28)
+    for i, (s, u) in enumerate(zip(S, U, strict=True)):
+        z = np.concatenate([s, u])
+        ad = [AutoDiffXd(z[k], np.eye(28)[k]) for k in range(28)]
+        sdot_ad, wrench_ad = model.derivative_and_wrench(ad[:22], ad[22:])
+        J_ref = np.array([e.derivatives() for e in sdot_ad])
+        sdot, J_s, J_u = compiled.jacobian(s, u)
+        assert_close(sdot, [e.value() for e in sdot_ad])
+        assert_close(np.hstack([J_s, J_u]), J_ref, rtol=1e-9)
+        np.testing.assert_array_equal(J[i], np.hstack([J_s, J_u]))
+        # AutoDiffXd inputs to the compiled model: chain rule through the compiled Jacobian.
+        sdot_c, wrench_c = compiled.derivative_and_wrench(ad[:22], ad[22:])
+        assert_close(np.array([e.derivatives() for e in sdot_c]), J_ref, rtol=1e-9)
+        W_ref = np.array([e.derivatives() for e in wrench_ad])
+        assert_close(np.array([e.derivatives() for e in wrench_c]), W_ref, rtol=1e-9)
+
+
+def test_delegates_model_attributes_and_reports_named_errors():
+    compiled = _CACHE.get(("ellipsoid_on_ellipsoid", "rolling")) or CompiledRollingDynamics(
+        make_model("ellipsoid_on_ellipsoid", "rolling")
+    )
+    _CACHE[("ellipsoid_on_ellipsoid", "rolling")] = compiled
+    model = compiled.model
+    assert (compiled.num_states, compiled.num_inputs) == (22, 6)
+    assert compiled.friction_model == "rolling" and compiled.pair is model.pair
+    assert compiled.mu_s == model.mu_s and compiled.compile_time_s > 0
+    S, U = random_states(model, 3)
+    s = S[0].copy()
+    s[6] = 3.5  # u_o outside the ellipsoid's chart (0, pi)
+    with pytest.raises(OutOfChartError):
+        compiled.derivative_and_wrench(s, U[0])
+    S[2, 6] = 3.5
+    with pytest.raises(OutOfChartError, match="knot 2"):
+        compiled.jacobian_batch(S, U)
+    # The plant's integrator stages may step past a range (its witness guards the margin).
+    assert_close(
+        compiled.derivative_and_wrench(s, U[0], check_range=False)[0],
+        model.derivative_and_wrench(s, U[0], check_range=False)[0],
+    )
+    with pytest.raises(ValueError, match="22 entries"):
+        compiled.derivative_and_wrench(s[:5], U[0])
+
+
+def test_drops_into_dynamic_rolling_plant():
+    from rolling_drake.systems.dynamic_plant import DynamicRollingPlant
+
+    compiled = _CACHE.get(("sphere_on_plane", "rolling")) or CompiledRollingDynamics(
+        make_model("sphere_on_plane", "rolling")
+    )
+    model = compiled.model
+    s0 = model.initial_state(
+        [0, 0, 0], [0, 0, 0], [PI / 2, 0, 0, 0, 0], [0, 0, 7, 0, 0, 0], [1, 0, -7]
+    )
+    xdots = []
+    for m in (model, compiled):
+        plant = DynamicRollingPlant(m)
+        context = plant.CreateDefaultContext()
+        plant.get_input_port().FixValue(context, np.zeros(6))
+        context.SetContinuousState(s0)
+        xdots.append(plant.EvalTimeDerivatives(context).CopyToVector())
+        assert plant.ToAutoDiffXdMaybe() is not None
+    assert_close(xdots[1], xdots[0])

@@ -1,0 +1,19 @@
+"""Kinematic motion planning of rolling bodies (thesis Ch. 3.6): two-state control and
+iterative direct collocation."""
+
+from rolling_drake.planning.kinematic_planner import plan_kinematic, plan_kinematic_problem
+from rolling_drake.planning.options import (
+    STATUSES,
+    PlannerOptions,
+    PlanResult,
+    TrajectoryArrays,
+)
+
+__all__ = [
+    "PlanResult",
+    "PlannerOptions",
+    "STATUSES",
+    "TrajectoryArrays",
+    "plan_kinematic",
+    "plan_kinematic_problem",
+]

@@ -1,0 +1,184 @@
+"""Direct collocation of the first-order rolling kinematics (thesis Eq 3.5-3.7).
+
+Trapezoidal collocation is written directly on a MathematicalProgram. The defects
+    q_{k+1} - q_k - dt/2 (F(q_{k+1}) Omega_{k+1} + F(q_k) Omega_k) = 0        (Eq 3.6)
+are added as a few vectorized Python constraints, each covering a block of consecutive
+segments: one evaluation computes q' and its exact Jacobian at all of the block's knots with
+numpy (forward-mode duals through the library's own kinematics), so the solver's inner loop runs
+a handful of numpy passes instead of one Python call per knot, and the declared gradient
+sparsity (block bidiagonal) keeps IPOPT's KKT system sparse. The Eq 3.5 cost is quadratic and
+added as Drake quadratic costs (evaluated in C++).
+
+Hermite-Simpson collocation uses Drake's DirectCollocation on the KinematicRollingPlant.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import time
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
+
+from rolling_drake.kinematics import RollingPair
+from rolling_drake.planning.forward_mode import first_order_jacobian_batch
+
+# Segments per defect constraint: large enough to amortize numpy's per-call overhead, small
+# enough that the dense AutoDiff identity Drake passes in (O(variables^2)) stays cheap.
+BLOCK_SEGMENTS = 25
+
+
+@dc.dataclass
+class CollocationProblem:
+    """The data of one collocation solve (all arrays in the planning chart)."""
+
+    pair: RollingPair
+    q_start: np.ndarray
+    q_goal: np.ndarray  # the goal's nearest representative (periodic coordinates unwrapped)
+    duration: float
+    segments: int
+    P1: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    control_limit: float
+    q_lower: np.ndarray  # (5,) bounds of the interior knots (chart range minus margin)
+    q_upper: np.ndarray
+    hard_goal: bool
+
+
+@dc.dataclass
+class CollocationSolution:
+    t: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
+    success: bool
+    solver_status: str
+    cost: float
+    solve_time_s: float
+
+
+def make_solver(name: str):
+    return IpoptSolver() if name == "ipopt" else SnoptSolver()
+
+
+def solver_options(name: str, user: dict) -> SolverOptions:
+    opts = SolverOptions()
+    solver_id = IpoptSolver.id() if name == "ipopt" else SnoptSolver.id()
+    defaults = {"print_level": 0} if name == "ipopt" else {}
+    for key, value in (defaults | dict(user)).items():
+        if isinstance(value, bool):
+            value = int(value)
+        opts.SetOption(solver_id, key, value)
+    return opts
+
+
+def _defect_constraint(pair: RollingPair, n_knots: int, h: float):
+    """f(x) for x = (q_a..q_b, Omega_a..Omega_b): the trapezoidal defects of n_knots - 1
+    segments, with the exact gradient; and the gradient's sparsity pattern."""
+    n_seg = n_knots - 1
+    n_var = 7 * n_knots
+    k = np.arange(n_seg)
+    rows, cols = [], []
+    # Block (segment k, knot j) of the gradient: rows 5k..5k+4; q columns 5j..5j+4, Omega
+    # columns 5 n_knots + 2j..+1; knots j = k and k + 1.
+    for j_off in (0, 1):
+        j = k + j_off
+        r = 5 * k[:, None, None] + np.arange(5)[None, :, None]
+        cq = 5 * j[:, None, None] + np.arange(5)[None, None, :]
+        cw = 5 * n_knots + 2 * j[:, None, None] + np.arange(2)[None, None, :]
+        rows.append(np.broadcast_to(r, (n_seg, 5, 5)).ravel())
+        cols.append(np.broadcast_to(cq, (n_seg, 5, 5)).ravel())
+        rows.append(np.broadcast_to(r, (n_seg, 5, 2)).ravel())
+        cols.append(np.broadcast_to(cw, (n_seg, 5, 2)).ravel())
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    eye = np.eye(5)
+    identity = np.eye(n_var)
+
+    def split(v):
+        return v[: 5 * n_knots].reshape(n_knots, 5), v[5 * n_knots :].reshape(n_knots, 2)
+
+    def defects(x):
+        if x.dtype != object:
+            Qk, Wk = split(np.asarray(x, dtype=float))
+            f = pair.first_order_batch(Qk, Wk)
+            return (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+        v = ExtractValue(x).ravel()
+        Qk, Wk = split(v)
+        f, J = first_order_jacobian_batch(pair, Qk, Wk)
+        d = (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+        Jq, Jw = 0.5 * h * J[:, :, :5], 0.5 * h * J[:, :, 5:]
+        vals = np.concatenate(
+            [
+                (-eye - Jq[:-1]).ravel(),
+                (-Jw[:-1]).ravel(),
+                (eye - Jq[1:]).ravel(),
+                (-Jw[1:]).ravel(),
+            ]
+        )
+        G = np.zeros((5 * n_seg, n_var))
+        G[rows, cols] = vals
+        dx = ExtractGradient(x)
+        # Drake's solvers seed x with the identity; chain through anything else.
+        if dx.shape != identity.shape or not np.array_equal(dx, identity):
+            G = G @ dx
+        return InitializeAutoDiff(d, G)
+
+    pattern = list(zip(rows.tolist(), cols.tolist(), strict=True))
+    return defects, pattern
+
+
+def solve_trapezoidal(
+    problem: CollocationProblem, guess_q: np.ndarray, guess_omega: np.ndarray, solver, options
+) -> CollocationSolution:
+    """One trapezoidal collocation solve (Eq 3.7), warm-started from (guess_q, guess_omega)."""
+    p = problem
+    N = p.segments
+    h = p.duration / N
+    t = np.linspace(0.0, p.duration, N + 1)
+    prog = MathematicalProgram()
+    q = prog.NewContinuousVariables(N + 1, 5, "q")
+    w = prog.NewContinuousVariables(N + 1, 2, "w")
+    # Boundary conditions and chart/control bounds as bounding boxes.
+    lower = np.tile(p.q_lower, (N + 1, 1))
+    upper = np.tile(p.q_upper, (N + 1, 1))
+    lower[0] = upper[0] = p.q_start
+    if p.hard_goal:
+        lower[N] = upper[N] = p.q_goal
+    prog.AddBoundingBoxConstraint(lower.ravel(), upper.ravel(), q.ravel())
+    lim = p.control_limit
+    prog.AddBoundingBoxConstraint(-lim, lim, w.ravel())
+    # Trapezoidal defects, in blocks of consecutive segments.
+    for a in range(0, N, BLOCK_SEGMENTS):
+        b = min(a + BLOCK_SEGMENTS, N)
+        fn, pattern = _defect_constraint(p.pair, b - a + 1, h)
+        zeros = np.zeros(5 * (b - a))
+        variables = np.concatenate([q[a : b + 1].ravel(), w[a : b + 1].ravel()])
+        binding = prog.AddConstraint(fn, zeros, zeros, variables, description=f"defects_{a}_{b}")
+        binding.evaluator().SetGradientSparsityPattern(pattern)
+    # Eq 3.5/3.7: sum_k l(q_k, Omega_k) dt + terminal cost.
+    q_des = np.linspace(0.0, 1.0, N + 1)[:, None] * (p.q_goal - p.q_start) + p.q_start
+    Qd, Rd = np.diag(0.5 * h * p.Q), np.diag(0.5 * h * p.R)
+    for k in range(N + 1):
+        prog.AddQuadraticErrorCost(Qd, q_des[k], q[k])
+        prog.AddQuadraticErrorCost(Rd, np.zeros(2), w[k])
+    prog.AddQuadraticErrorCost(np.diag(0.5 * p.P1), p.q_goal, q[N])
+    prog.SetInitialGuess(q, guess_q)
+    prog.SetInitialGuess(w, guess_omega)
+    start = time.perf_counter()
+    result = solver.Solve(prog, None, options)
+    details = result.get_solver_details()
+    status = str(result.get_solution_result()).replace("SolutionResult.", "")
+    if hasattr(details, "ConvertStatusToString"):
+        status = f"{status} ({details.ConvertStatusToString()})"
+    elif hasattr(details, "info"):
+        status = f"{status} (info {details.info})"
+    return CollocationSolution(
+        t=t,
+        q=result.GetSolution(q),
+        omega=result.GetSolution(w),
+        success=result.is_success(),
+        solver_status=status,
+        cost=float(result.get_optimal_cost()),
+        solve_time_s=time.perf_counter() - start,
+    )

@@ -1,0 +1,209 @@
+"""PlannerOptions (the scenario's `planner:` block) and PlanResult (what a plan returns).
+
+This module must not use `from __future__ import annotations`: the scenario loader's
+`yaml_load_typed` reads the dataclass field types, which would then be strings.
+"""
+
+import dataclasses as dc
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from pydrake.trajectories import PiecewisePolynomial
+
+INITIAL_GUESSES = ("tsc_hand", "tsc_object", "linear", "stationary")
+COLLOCATIONS = ("trapezoidal", "hermite_simpson")
+SOLVERS = ("ipopt", "snopt")
+GOAL_CONSTRAINTS = ("hard", "soft")
+STATUSES = (
+    "converged",
+    "tolerance_not_met",
+    "solver_failed",
+    "solver_unavailable",
+    "invalid_problem",
+    "uncontrollable",
+    "interrupted",
+)
+
+
+@dc.dataclass
+class PlannerOptions:
+    """Kinematic motion planner settings; the defaults are the thesis's Table 3.1.
+
+    Attributes:
+        initial_guess: tsc_hand (two-state control on the hand's coordinates, Eq 3.4, the
+            thesis's default) | tsc_object | linear (q = q_des, Omega = 0) | stationary.
+        collocation: trapezoidal (Eq 3.6, written on MathematicalProgram) | hermite_simpson
+            (Drake's DirectCollocation on the KinematicRollingPlant).
+        segments: N of the first iDC iteration; doubled at every iteration.
+        max_iterations: iDC iterations at most.
+        goal_tolerance: eta, on the fine re-simulated Euclidean goal error (wrapped angles).
+        control_limit: |w_x|, |w_y| <= control_limit [rad/s].
+        P1, Q, R: diagonals of the terminal, tracking and control weights of Eq 3.5.
+        solver: ipopt | snopt.
+        goal_constraint: hard (q(T) = q_goal, Eq 3.7) | soft (only through P1).
+        solver_options: passed to the solver unchanged (e.g. {max_iter: 3000, tol: 1e-8}).
+        chart_margin: bounded chart coordinates are kept this far inside their open range
+            (a sphere's or ellipsoid's colatitude u stays in [margin, pi - margin]) [rad or m].
+        second_chart: plan tasks whose start or goal lies within `pole_distance` of a sphere's
+            pole in a second chart of the same sphere (the chart turned so that its poles lie
+            away from the motion) and map the result back.
+        pole_distance: see second_chart [rad].
+        fine_rtol: relative tolerance of the DOP853 re-simulation (absolute: fine_rtol / 100).
+    """
+
+    initial_guess: str = "tsc_hand"
+    collocation: str = "trapezoidal"
+    segments: int = 25
+    max_iterations: int = 4
+    goal_tolerance: float = 0.01
+    control_limit: float = 30.0
+    P1: list[float] = dc.field(default_factory=lambda: [100.0] * 5)
+    Q: list[float] = dc.field(default_factory=lambda: [1.0] * 5)
+    R: list[float] = dc.field(default_factory=lambda: [0.1, 0.1])
+    solver: str = "ipopt"
+    goal_constraint: str = "hard"
+    solver_options: dict[str, float | int | str] = dc.field(default_factory=dict)
+    chart_margin: float = 0.2
+    second_chart: bool = True
+    pole_distance: float = 0.3
+    fine_rtol: float = 1e-10
+
+    def validate(self) -> list[str]:
+        """Problems with the options, as messages naming the field (empty when valid)."""
+        errors = []
+
+        def choice(name, allowed):
+            value = getattr(self, name)
+            if value not in allowed:
+                errors.append(f"planner.{name}: {value!r} is not one of {', '.join(allowed)}")
+
+        choice("initial_guess", INITIAL_GUESSES)
+        choice("collocation", COLLOCATIONS)
+        choice("solver", SOLVERS)
+        choice("goal_constraint", GOAL_CONSTRAINTS)
+        for name in ("segments", "max_iterations"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                errors.append(f"planner.{name}: must be a positive integer, got {value!r}")
+        for name, positive in (
+            ("goal_tolerance", True),
+            ("control_limit", True),
+            ("chart_margin", False),
+            ("pole_distance", False),
+            ("fine_rtol", True),
+        ):
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and math.isfinite(value)
+            ok = ok and (value > 0 if positive else value >= 0)
+            if not ok:
+                kind = "positive" if positive else "non-negative"
+                errors.append(f"planner.{name}: must be {kind} and finite, got {value!r}")
+        for name, n in (("P1", 5), ("Q", 5), ("R", 2)):
+            value = np.asarray(getattr(self, name), dtype=float)
+            if value.shape != (n,) or not np.all(np.isfinite(value)) or np.any(value < 0):
+                errors.append(f"planner.{name}: needs {n} non-negative finite weights")
+        if np.any(np.asarray(self.R, dtype=float) <= 0):
+            errors.append("planner.R: control weights must be positive")
+        return errors
+
+
+@dc.dataclass
+class TrajectoryArrays:
+    """Knot times t (K,), contact coordinates q (K, 5) and controls omega (K, 2)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
+
+
+@dc.dataclass
+class PlanResult:
+    """What the kinematic planner returns (also written as result.json + trajectory.npz).
+
+    Attributes:
+        success: the fine re-simulated goal error is within goal_tolerance.
+        status: one of STATUSES.
+        message: a human-readable explanation (includes the solver's own message).
+        final_error: |q_fine(T) - q_goal| (Euclidean, wrapped angles) of the returned
+            controls re-simulated with DOP853; inf when there is no trajectory.
+        cost: the collocation cost of Eq 3.7 at the returned iteration (terminal term included).
+        solve_time_s: total wall time of the plan [s].
+        iterations: per iDC iteration {segments, solve_time_s, solver_status,
+            collocation_final_error, fine_final_error}.
+        path_length_hand, path_length_object: metric lengths of the contact paths on each
+            surface (of the re-simulated trajectory) [m].
+        t, q, omega: the returned collocation trajectory at its knots.
+        q_fine: the re-simulated q at the knot times.
+        q_trajectory, omega_trajectory: PiecewisePolynomial (cubic Hermite q, first-order-hold
+            omega), or None.
+        initial_guess, first_iteration: the iDC's initial trajectory and its first solution (for
+            Fig 3.8-style plots).
+        chart: "original", or a description of the second chart the plan was made in.
+        q_start, q_goal, duration: the problem.
+    """
+
+    success: bool = False
+    status: str = "invalid_problem"
+    message: str = ""
+    final_error: float = math.inf
+    cost: float = math.nan
+    solve_time_s: float = 0.0
+    iterations: list[dict] = dc.field(default_factory=list)
+    path_length_hand: float = math.nan
+    path_length_object: float = math.nan
+    t: np.ndarray = dc.field(default_factory=lambda: np.zeros(0))
+    q: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 5)))
+    omega: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 2)))
+    q_fine: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 5)))
+    q_trajectory: PiecewisePolynomial | None = None
+    omega_trajectory: PiecewisePolynomial | None = None
+    initial_guess: TrajectoryArrays | None = None
+    first_iteration: TrajectoryArrays | None = None
+    chart: str = "original"
+    q_start: list[float] = dc.field(default_factory=list)
+    q_goal: list[float] = dc.field(default_factory=list)
+    duration: float = math.nan
+
+    def to_json_dict(self) -> dict:
+        """The scalar results and iteration log as JSON-ready values (no arrays)."""
+
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        return {
+            "success": bool(self.success),
+            "status": self.status,
+            "message": self.message,
+            "final_error": num(self.final_error),
+            "cost": num(self.cost),
+            "solve_time_s": num(self.solve_time_s),
+            "iterations": [
+                {k: (num(v) if isinstance(v, float) else v) for k, v in it.items()}
+                for it in self.iterations
+            ],
+            "path_length_hand": num(self.path_length_hand),
+            "path_length_object": num(self.path_length_object),
+            "chart": self.chart,
+            "q_start": [num(x) for x in self.q_start],
+            "q_goal": [num(x) for x in self.q_goal],
+            "duration": num(self.duration),
+            "knots": int(len(self.t)),
+        }
+
+    def save(self, output_dir) -> tuple[Path, Path]:
+        """Writes output_dir/result.json and output_dir/trajectory.npz (t, q, omega, q_fine, and
+        the initial guess and first iteration as guess_* / first_*). Returns the two paths."""
+        out = Path(output_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        json_path, npz_path = out / "result.json", out / "trajectory.npz"
+        json_path.write_text(json.dumps(self.to_json_dict(), indent=2) + "\n")
+        arrays = {"t": self.t, "q": self.q, "omega": self.omega, "q_fine": self.q_fine}
+        for prefix, stage in (("guess", self.initial_guess), ("first", self.first_iteration)):
+            if stage is not None:
+                arrays |= {f"{prefix}_t": stage.t, f"{prefix}_q": stage.q}
+                arrays[f"{prefix}_omega"] = stage.omega
+        np.savez(npz_path, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
+        return json_path, npz_path

@@ -6,13 +6,12 @@ from collections.abc import Sequence
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
-from pydrake.common.value import AbstractValue, Value
+from pydrake.common.value import Value
 from pydrake.math import RigidTransform_, RotationMatrix_
 from pydrake.systems.framework import (
     EventStatus,
     LeafSystem_,
     PublishEvent,
-    ValueProducer,
     WitnessFunctionDirection,
 )
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -24,11 +23,11 @@ from rolling_drake.geometry.surface import math_namespace
 DEFAULT_CHART_MARGIN = 1e-3  # [coordinate units]
 
 
-def _margins(model, wrench):
+def _margins(mu_s, mu_spin, wrench):
     """(normal force, friction-cone margin, spin-torque margin), scalar-generic."""
     fz, ft2 = wrench[5], wrench[3] * wrench[3] + wrench[4] * wrench[4]
-    cone = model.mu_s**2 * fz * fz - ft2
-    spin = model.mu_spin**2 * fz * fz - wrench[2] * wrench[2]
+    cone = mu_s * mu_s * fz * fz - ft2
+    spin = mu_spin * mu_spin * fz * fz - wrench[2] * wrench[2]
     return fz, cone, spin
 
 
@@ -87,6 +86,8 @@ def DynamicRollingPlant_(T):
             if self.fixed_input.shape != (n_in,):
                 raise ValueError(f"DynamicRollingPlant: fixed_input must have {n_in} entries")
             self.chart_margin = float(chart_margin)
+            self._mu_s, self._mu_spin = float(model.mu_s), float(model.mu_spin)
+            self._all_inputs = self.input_indices == tuple(range(n_in))
             n = model.num_states if hasattr(model, "num_states") else 22
             self._u = self.DeclareVectorInputPort("hand_acceleration", len(self.input_indices))
             state = self.DeclareContinuousState(n)
@@ -103,14 +104,11 @@ def DynamicRollingPlant_(T):
                 self._calc_hand_pose,
                 prerequisites_of_calc={self.all_state_ticket()},
             )
-            # One solve of Eq 5.8/5.9 per (state, input), shared by derivatives, outputs, witnesses.
-            self._solution = self.DeclareCacheEntry(
-                description="derivative_and_wrench",
-                value_producer=ValueProducer(
-                    allocate=AbstractValue.Make((None, None)).Clone, calc=self._calc_solution
-                ),
-                prerequisites_of_calc={self.all_state_ticket(), self.all_input_ports_ticket()},
-            )
+            # One solve of Eq 5.8/5.9 per (state, input), shared by derivatives, outputs and
+            # witnesses. A Drake cache entry is not used: after a rejected error-controlled step
+            # the integrator restores the state without invalidating it, so it returned stale
+            # solutions (seen with RK5). This memo of a pure function keys on the values.
+            self._memo_key, self._memo_value = None, None
             self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench)
             self.DeclareVectorOutputPort("friction_margin", 3, self._calc_margin)
             self._witnesses = []
@@ -133,26 +131,29 @@ def DynamicRollingPlant_(T):
             return list(context.get_continuous_state_vector().CopyToVector())
 
         def _input(self, context):
-            u = list(self.fixed_input)
             values = self._u.Eval(context)
-            for i, value in zip(self.input_indices, values, strict=True):
-                u[i] = value
+            if self._all_inputs:
+                return values
+            u = self.fixed_input.astype(values.dtype)
+            u[list(self.input_indices)] = values
             return u
 
         def _full_state(self, x):
             return self.model.full_state(x) if hasattr(self.model, "full_state") else x
 
         # ---- dynamics and outputs -----------------------------------------------------------
-        def _calc_solution(self, context, value):
-            # The chart witness guards bounded coordinates; trial stages may overshoot its margin.
-            value.set_value(
-                self.model.derivative_and_wrench(
-                    self._state(context), self._input(context), check_range=False
-                )
-            )
-
         def _solve(self, context):
-            return self._solution.Eval(context)
+            x = context.get_continuous_state_vector().CopyToVector()
+            u = self._input(context)
+            if T is float:
+                key = x.tobytes() + np.asarray(u, dtype=float).tobytes()
+                if key == self._memo_key:
+                    return self._memo_value
+            # The chart witness guards bounded coordinates; trial stages may overshoot its margin.
+            value = self.model.derivative_and_wrench(list(x), u, check_range=False)
+            if T is float:
+                self._memo_key, self._memo_value = key, value
+            return value
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             derivatives.get_mutable_vector().SetFromVector(self._solve(context)[0])
@@ -161,11 +162,15 @@ def DynamicRollingPlant_(T):
             output.SetFromVector(self._solve(context)[1])
 
         def _calc_margin(self, context, output):
-            output.SetFromVector(np.array(_margins(self.model, self._solve(context)[1])))
+            output.SetFromVector(
+                np.array(_margins(self._mu_s, self._mu_spin, self._solve(context)[1]))
+            )
 
         def _check_initial_contact(self, context):
             # A witness only sees crossings: a contact that starts broken must stop at once.
-            fz, cone, spin = (float(v) for v in _margins(self.model, self._solve(context)[1]))
+            fz, cone, spin = (
+                float(v) for v in _margins(self._mu_s, self._mu_spin, self._solve(context)[1])
+            )
             problems = [f"contact_lost: f_z = {fz:.6g} <= 0"] if fz <= 0 else []
             if cone < 0:
                 problems.append(f"friction_cone_exceeded: cone margin = {cone:.6g}")
@@ -205,7 +210,9 @@ def DynamicRollingPlant_(T):
             crossing = WitnessFunctionDirection.kPositiveThenNonPositive
 
             def margin(i):
-                return lambda context: float(_margins(self.model, self._solve(context)[1])[i])
+                return lambda context: float(
+                    _margins(self._mu_s, self._mu_spin, self._solve(context)[1])[i]
+                )
 
             def describe(i, label):
                 return lambda context: f"{label} = {margin(i)(context):.6g}"

@@ -49,7 +49,7 @@ def make_backend(model, backend: str):
     return CompiledRollingDynamics(model)
 
 
-def simulate_ours(duration: float, accuracy: float, backend: str, log_period: float = 0.01):
+def simulate_ours(duration: float, accuracy: float, backend: str):
     """(drift, wall time [s], steps) of our plant on the horizontal case."""
     model, s0 = ball_on_rotating_plate_model()
     fast = make_backend(model, backend)
@@ -57,7 +57,8 @@ def simulate_ours(duration: float, accuracy: float, backend: str, log_period: fl
     plant = builder.AddNamedSystem("plant", DynamicRollingPlant(fast))
     zero = builder.AddNamedSystem("hand_acceleration", ConstantVectorSource(np.zeros(6)))
     builder.Connect(zero.get_output_port(), plant.GetInputPort("hand_acceleration"))
-    logger = builder.AddNamedSystem("log", VectorLogSink(22, log_period))
+    # Log every accepted step (a periodic log would force the integrator to stop at each sample).
+    logger = builder.AddNamedSystem("log", VectorLogSink(22))
     builder.Connect(plant.GetOutputPort("state"), logger.get_input_port())
     diagram = builder.Build()
     simulator = Simulator(diagram)

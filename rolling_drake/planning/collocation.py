@@ -22,7 +22,10 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.planning.forward_mode import first_order_jacobian_batch
+from rolling_drake.planning.forward_mode import (
+    first_order_jacobian_batch,
+    first_order_values_batch,
+)
 
 # Segments per defect constraint: large enough to amortize numpy's per-call overhead, small
 # enough that the dense AutoDiff identity Drake passes in (O(variables^2)) stays cheap.
@@ -73,7 +76,7 @@ def solver_options(name: str, user: dict) -> SolverOptions:
     return opts
 
 
-def _defect_constraint(pair: RollingPair, n_knots: int, h: float):
+def _defect_constraint(pair: RollingPair, n_knots: int, h: float, hermite: bool = False):
     """f(x) for x = (q_a..q_b, Omega_a..Omega_b): the trapezoidal defects of n_knots - 1
     segments, with the exact gradient; and the gradient's sparsity pattern."""
     n_seg = n_knots - 1
@@ -101,21 +104,44 @@ def _defect_constraint(pair: RollingPair, n_knots: int, h: float):
     def defects(x):
         if x.dtype != object:
             Qk, Wk = split(np.asarray(x, dtype=float))
-            f = pair.first_order_batch(Qk, Wk)
-            return (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+            if not hermite:
+                f = first_order_values_batch(pair, Qk, Wk)
+                return (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+            f = first_order_values_batch(pair, Qk, Wk)
+            qc = 0.5 * (Qk[:-1] + Qk[1:]) + 0.125 * h * (f[:-1] - f[1:])
+            fc = first_order_values_batch(pair, qc, 0.5 * (Wk[:-1] + Wk[1:]))
+            return (Qk[1:] - Qk[:-1] - h / 6.0 * (f[:-1] + 4.0 * fc + f[1:])).ravel()
         v = ExtractValue(x).ravel()
         Qk, Wk = split(v)
         f, J = first_order_jacobian_batch(pair, Qk, Wk)
-        d = (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
-        Jq, Jw = 0.5 * h * J[:, :, :5], 0.5 * h * J[:, :, 5:]
-        vals = np.concatenate(
-            [
-                (-eye - Jq[:-1]).ravel(),
-                (-Jw[:-1]).ravel(),
-                (eye - Jq[1:]).ravel(),
-                (-Jw[1:]).ravel(),
-            ]
-        )
+        Jq, Jw = J[:, :, :5], J[:, :, 5:]
+        if not hermite:
+            d = (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+            blocks = (
+                -eye - 0.5 * h * Jq[:-1],
+                -0.5 * h * Jw[:-1],
+                eye - 0.5 * h * Jq[1:],
+                -0.5 * h * Jw[1:],
+            )
+        else:
+            # Hermite-Simpson (compressed): cubic q through the knots with slopes f, midpoint
+            # q_c = (q_a + q_b)/2 + h/8 (f_a - f_b), Omega_c = (Omega_a + Omega_b)/2, and
+            # q_b - q_a = h/6 (f_a + 4 f_c + f_b); the gradient by the chain rule through q_c.
+            qc = 0.5 * (Qk[:-1] + Qk[1:]) + 0.125 * h * (f[:-1] - f[1:])
+            fc, Jc = first_order_jacobian_batch(pair, qc, 0.5 * (Wk[:-1] + Wk[1:]))
+            Jqc, Jwc = Jc[:, :, :5], Jc[:, :, 5:]
+            d = (Qk[1:] - Qk[:-1] - h / 6.0 * (f[:-1] + 4.0 * fc + f[1:])).ravel()
+            dfc_dqa = Jqc @ (0.5 * eye + 0.125 * h * Jq[:-1])
+            dfc_dqb = Jqc @ (0.5 * eye - 0.125 * h * Jq[1:])
+            dfc_dwa = Jqc @ (0.125 * h * Jw[:-1]) + 0.5 * Jwc
+            dfc_dwb = Jqc @ (-0.125 * h * Jw[1:]) + 0.5 * Jwc
+            blocks = (
+                -eye - h / 6.0 * (Jq[:-1] + 4.0 * dfc_dqa),
+                -h / 6.0 * (Jw[:-1] + 4.0 * dfc_dwa),
+                eye - h / 6.0 * (Jq[1:] + 4.0 * dfc_dqb),
+                -h / 6.0 * (Jw[1:] + 4.0 * dfc_dwb),
+            )
+        vals = np.concatenate([b.ravel() for b in blocks])
         G = np.zeros((5 * n_seg, n_var))
         G[rows, cols] = vals
         dx = ExtractGradient(x)
@@ -128,10 +154,16 @@ def _defect_constraint(pair: RollingPair, n_knots: int, h: float):
     return defects, pattern
 
 
-def solve_trapezoidal(
-    problem: CollocationProblem, guess_q: np.ndarray, guess_omega: np.ndarray, solver, options
+def solve_collocation(
+    problem: CollocationProblem,
+    guess_q: np.ndarray,
+    guess_omega: np.ndarray,
+    solver,
+    options,
+    scheme: str = "trapezoidal",
 ) -> CollocationSolution:
-    """One trapezoidal collocation solve (Eq 3.7), warm-started from (guess_q, guess_omega)."""
+    """One collocation solve of Eq 3.7 (scheme trapezoidal, Eq 3.6, or hermite_simpson),
+    warm-started from (guess_q, guess_omega)."""
     p = problem
     N = p.segments
     h = p.duration / N
@@ -151,7 +183,7 @@ def solve_trapezoidal(
     # Trapezoidal defects, in blocks of consecutive segments.
     for a in range(0, N, BLOCK_SEGMENTS):
         b = min(a + BLOCK_SEGMENTS, N)
-        fn, pattern = _defect_constraint(p.pair, b - a + 1, h)
+        fn, pattern = _defect_constraint(p.pair, b - a + 1, h, scheme == "hermite_simpson")
         zeros = np.zeros(5 * (b - a))
         variables = np.concatenate([q[a : b + 1].ravel(), w[a : b + 1].ravel()])
         binding = prog.AddConstraint(fn, zeros, zeros, variables, description=f"defects_{a}_{b}")

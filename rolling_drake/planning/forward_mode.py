@@ -12,8 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from rolling_drake.geometry.codegen import numpy_namespace
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
+
+_NUMPY = numpy_namespace()
 
 
 class Dual:
@@ -119,6 +122,14 @@ class DualMath:
         return Dual(np.arctan2(yv, xv), der)
 
 
+def first_order_values_batch(pair: RollingPair, Q: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """q' = F(q) Omega at N states (float arrays), without the chart-range check."""
+    Q, W = np.asarray(Q, dtype=float), np.asarray(W, dtype=float)
+    ev = ContactEvaluation(pair, [Q[:, i] for i in range(5)], _NUMPY, False, check_range=False)
+    cols = ev.first_order([W[:, 0], W[:, 1], 0.0])
+    return np.stack(np.broadcast_arrays(*cols), axis=-1)
+
+
 def first_order_jacobian_batch(pair: RollingPair, Q: np.ndarray, W: np.ndarray):
     """q' = F(q) Omega and its exact Jacobian at N states at once (pure rolling).
 
@@ -139,7 +150,9 @@ def first_order_jacobian_batch(pair: RollingPair, Q: np.ndarray, W: np.ndarray):
     eye = np.eye(7)
     x = [Dual(Q[:, i], np.broadcast_to(eye[i], (n, 7))) for i in range(5)]
     w = [Dual(W[:, i], np.broadcast_to(eye[5 + i], (n, 7))) for i in range(2)] + [0.0]
-    cols = ContactEvaluation(pair, x, DualMath, False).first_order(w)
+    # No range check: solver iterates (and Hermite-Simpson midpoints) may step a little past a
+    # bounded coordinate's range, where the chart continues analytically; singular points raise.
+    cols = ContactEvaluation(pair, x, DualMath, False, check_range=False).first_order(w)
     qdot = np.empty((n, 5))
     J = np.empty((n, 5, 7))
     for i, c in enumerate(cols):

@@ -15,7 +15,7 @@ from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning.collocation import (
     CollocationProblem,
     make_solver,
-    solve_trapezoidal,
+    solve_collocation,
     solver_options,
 )
 from rolling_drake.planning.initial_guess import initial_guess
@@ -218,12 +218,9 @@ def _plan_idc(pair, q_start, q_goal, duration, options, report) -> PlanResult:
             hard_goal=options.goal_constraint == "hard",
         )
         try:
-            if options.collocation == "trapezoidal":
-                sol = solve_trapezoidal(problem, guess_q, guess_w, solver, solver_opts)
-            else:
-                from rolling_drake.planning.hermite_simpson import solve_hermite_simpson
-
-                sol = solve_hermite_simpson(problem, guess_q, guess_w, solver, solver_opts)
+            sol = solve_collocation(
+                problem, guess_q, guess_w, solver, solver_opts, options.collocation
+            )
         except (RuntimeError, RollingDrakeError, ValueError) as err:
             status, message = "solver_failed", f"iteration {it + 1} (N = {N}): {err}"
             break

@@ -1,0 +1,162 @@
+"""Kinematic motion planner (thesis Ch. 3.6, 3.8): the worked examples converge, as checked by
+re-simulating the returned controls independently; constraints hold; bad input gets a status."""
+
+import math
+import types
+
+import numpy as np
+import pytest
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from scipy.integrate import solve_ivp
+
+from rolling_drake.geometry import Ellipsoid, Sphere
+from rolling_drake.kinematics import RollingPair
+from rolling_drake.planning import (
+    PlannerOptions,
+    kinematic_planner,
+    plan_kinematic,
+    plan_kinematic_problem,
+)
+from rolling_drake.planning.forward_mode import first_order_jacobian_batch
+from rolling_drake.planning.initial_guess import initial_guess
+
+PI = math.pi
+SPHERES = (
+    RollingPair(object=Sphere(2.0), hand=Sphere(10.0)),
+    [1.5707963, 0.7853982, 1.5707963, 0.0, 0.0],
+    [2.19, -2.3561945, 0.96, 0.7853982, 0.0],
+)
+ELLIPSOIDS = (
+    RollingPair(object=Ellipsoid(1, 1, 1.5), hand=Ellipsoid(3, 3, 5)),
+    [PI / 2, 0.0, PI / 2, 0.0, 0.0],
+    [PI / 2, 0.0, PI / 4, -PI / 2, -PI / 4],
+)
+
+
+def _independent_final_error(pair, q_start, q_goal, t, omega):
+    """Integrates q' = F(q) Omega(t) for the piecewise-linear Omega over [0, T] in one go
+    (scipy RK45, tight tolerances, the kinks handled by max_step), wrapped Euclidean error."""
+
+    def rhs(s, q):
+        w = [np.interp(s, t, omega[:, 0]), np.interp(s, t, omega[:, 1])]
+        return pair.F(q) @ w
+
+    sol = solve_ivp(
+        rhs, (t[0], t[-1]), q_start, method="RK45", rtol=1e-11, atol=1e-12, max_step=t[1] - t[0]
+    )
+    assert sol.status == 0
+    return float(np.linalg.norm(pair.coordinate_error(sol.y[:, -1], q_goal)))
+
+
+@pytest.mark.parametrize("case", [SPHERES, ELLIPSOIDS], ids=["sphere_on_sphere", "ellipsoids"])
+def test_worked_examples_converge(case, tmp_path):
+    pair, q_start, q_goal = case
+    records = []
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0, PlannerOptions(), records.append)
+    assert result.status == "converged", result.message
+    assert result.success and result.final_error <= 0.01
+    assert len(records) == len(result.iterations) >= 1
+    assert records[0]["segments"] == 25
+    # The returned controls, re-simulated without the planner's code, reach the goal.
+    err = _independent_final_error(pair, np.array(q_start), q_goal, result.t, result.omega)
+    assert err <= 0.01
+    assert err == pytest.approx(result.final_error, abs=1e-4)
+    # Hard goal constraint at the collocation solution, start fixed, controls within limits.
+    assert np.abs(pair.coordinate_error(result.q[-1], q_goal)).max() < 1e-6
+    assert np.abs(result.q[0] - q_start).max() < 1e-9
+    assert np.abs(result.omega).max() <= 30.0 + 1e-6
+    # Rolling without slip: equal contact-path lengths on both bodies.
+    assert result.path_length_hand == pytest.approx(result.path_length_object, rel=1e-3)
+    assert result.q_trajectory.value(1.0).ravel() == pytest.approx(result.q[-1])
+    json_path, npz_path = result.save(tmp_path)
+    assert json_path.exists() and npz_path.exists()
+    data = np.load(npz_path)
+    assert data["q"].shape == (len(result.t), 5) and "guess_q" in data
+
+
+def test_forward_mode_jacobian_matches_autodiff():
+    pair = ELLIPSOIDS[0]
+    rng = np.random.default_rng(3)
+    Q = np.column_stack(
+        [rng.uniform(0.4, 2.7, 6), rng.uniform(-3, 3, 6), rng.uniform(0.4, 2.7, 6)]
+        + [rng.uniform(-3, 3, 6), rng.uniform(-3, 3, 6)]
+    )
+    W = rng.normal(size=(6, 2))
+    f, J = first_order_jacobian_batch(pair, Q, W)
+    for k in range(6):
+        x = InitializeAutoDiff(np.r_[Q[k], W[k]]).ravel()
+        y = pair.first_order(x[:5], x[5:])
+        np.testing.assert_allclose(ExtractValue(y).ravel(), f[k], atol=1e-12)
+        np.testing.assert_allclose(ExtractGradient(y), J[k], atol=1e-11)
+
+
+@pytest.mark.parametrize("kind", ["tsc_hand", "tsc_object"])
+def test_two_state_control_is_admissible_and_reaches_its_coordinates(kind):
+    pair, q_start, q_goal = ELLIPSOIDS
+    q_goal_rep = np.array(q_start) + pair.coordinate_error(q_goal, q_start)
+    t = np.linspace(0.0, 1.0, 26)
+    guess = initial_guess(kind, pair, q_start, q_goal_rep, t, 1.0)
+    rows = slice(2, 4) if kind == "tsc_hand" else slice(0, 2)
+    np.testing.assert_allclose(guess.q[-1, rows], q_goal_rep[rows], atol=1e-6)
+    # Admissible: the guess's q is the integral of its own controls.
+    qdot = pair.first_order_batch(guess.q, guess.omega)
+    np.testing.assert_allclose(
+        np.gradient(guess.q, t, axis=0)[5:-5], qdot[5:-5], rtol=0.05, atol=2e-2
+    )
+
+
+def test_plan_kinematic_reads_a_scenario():
+    pair, q_start, q_goal = SPHERES
+    scenario = types.SimpleNamespace(
+        pair=pair, q_start=q_start, q_goal=q_goal, duration=1.0,
+        planner=PlannerOptions(collocation="hermite_simpson"),
+    )  # fmt: skip
+    assert plan_kinematic(scenario).status == "converged"
+    scenario.q_goal = None
+    assert plan_kinematic(scenario).status == "invalid_problem"
+
+
+@pytest.mark.parametrize(
+    "q_goal, duration, options, status, words",
+    [
+        ([2.19, -2.36, 4.0, 0.78, 0.0], 1.0, None, "invalid_problem", "q_goal"),
+        ([2.19, math.nan, 0.96, 0.78, 0.0], 1.0, None, "invalid_problem", "not finite"),
+        ([2.19, -2.36, 0.96, 0.78, 0.0], 0.0, None, "invalid_problem", "duration"),
+        ([2.19, -2.36, 0.96, 0.78, 0.0], -1.0, None, "invalid_problem", "duration"),
+        ([2.19, -2.36, 0.96, 0.78, 0.0], math.inf, None, "invalid_problem", "duration"),
+        ([2.19, -2.36], 1.0, None, "invalid_problem", "5 entries"),
+        (
+            [2.19, -2.36, 0.96, 0.78, 0.0],
+            1.0,
+            PlannerOptions(solver="fmincon"),
+            "invalid_problem",
+            "planner.solver",
+        ),
+    ],
+)
+def test_bad_input_gets_a_status(q_goal, duration, options, status, words):
+    pair, q_start, _ = SPHERES
+    result = plan_kinematic_problem(pair, q_start, q_goal, duration, options)
+    assert result.status == status and not result.success
+    assert words in result.message
+    assert result.to_json_dict()["status"] == status
+
+
+def test_equal_spheres_are_uncontrollable():
+    pair = RollingPair(object=Sphere(3.0), hand=Sphere(3.0))
+    result = plan_kinematic_problem(pair, SPHERES[1], SPHERES[2], 1.0)
+    assert result.status == "uncontrollable"
+    assert "equal radius" in result.message
+
+
+def test_solver_unavailable(monkeypatch):
+    class Unavailable:
+        def available(self):
+            return False
+
+        def enabled(self):
+            return False
+
+    monkeypatch.setattr(kinematic_planner, "make_solver", lambda name: Unavailable())
+    result = plan_kinematic_problem(*SPHERES, 1.0, PlannerOptions(solver="snopt"))
+    assert result.status == "solver_unavailable" and "snopt" in result.message

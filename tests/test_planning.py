@@ -160,3 +160,38 @@ def test_solver_unavailable(monkeypatch):
     monkeypatch.setattr(kinematic_planner, "make_solver", lambda name: Unavailable())
     result = plan_kinematic_problem(*SPHERES, 1.0, PlannerOptions(solver="snopt"))
     assert result.status == "solver_unavailable" and "snopt" in result.message
+
+
+def test_second_chart_mapping_preserves_the_contact_state():
+    from rolling_drake.planning.charts import map_controls, map_state, second_chart_pair
+
+    pair = SPHERES[0]
+    q_start, q_goal = np.array([PI / 2, 0, PI / 2, 0, 0]), np.array([0.05, 1.0, 3.1, -2.0, 0.5])
+    pair2 = second_chart_pair(pair, q_start, q_goal, 0.3)
+    assert pair2 is not None and pair2.hand.rotation_rpy is not None
+    for q in (q_start, q_goal, np.array([1.0, 0.3, 2.0, -1.0, 0.7])):
+        q2 = map_state(pair, pair2, q)
+        assert min(q2[0], PI - q2[0]) > 0.3 or q is not q_goal  # the goal is off the new poles
+        np.testing.assert_allclose(
+            pair.object_pose(q).GetAsMatrix4(), pair2.object_pose(q2).GetAsMatrix4(), atol=1e-12
+        )
+        np.testing.assert_allclose(
+            pair.coordinate_error(map_state(pair2, pair, q2), q), 0, atol=1e-12
+        )
+        # The same motion: mapped controls give the mapped velocity (pushed forward exactly).
+        w = np.array([0.3, -1.2])
+        w2 = map_controls(pair, pair2, q, w)
+        eps = 1e-7
+        q2_next = map_state(pair, pair2, q + eps * pair.first_order(q, w))
+        np.testing.assert_allclose((q2_next - q2) / eps, pair2.first_order(q2, w2), atol=1e-4)
+
+
+def test_near_pole_goal_is_planned_in_a_second_chart():
+    pair = SPHERES[0]
+    q_start, q_goal = [PI / 2, 0, PI / 2, 0, 0], [0.05, 1.0, 3.1, -2.0, 0.5]
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
+    assert result.status == "converged", result.message
+    assert result.chart.startswith("second chart")
+    # The controls, mapped back, drive the original chart's pair to the goal too.
+    err = _independent_final_error(pair, np.array(q_start), q_goal, result.t, result.omega)
+    assert err <= 0.02

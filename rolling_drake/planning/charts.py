@@ -1,9 +1,168 @@
-"""Second charts (placeholder, filled in below)."""
+"""Second charts: planning near a sphere's poles in the same sphere's chart turned away.
+
+The thesis's planner works in one chart per body and loses tasks near the poles u -> 0, pi of
+the sphere/ellipsoid chart (v' grows as 1/sin u). A sphere has other charts of the same form:
+the standard chart turned by a rotation R1 in the body frame (`Sphere(radius, rotation_rpy=...)`).
+We choose R1 so that the new poles lie on the axis p_start x p_goal: start and goal contact
+points then lie on the new equator, and so does the great circle between them. States map
+between charts through the body-frame contact points and contact frames (the object's pose
+X_HO is preserved exactly); controls rotate with the hand's contact frame.
+
+Ellipsoids of revolution have no turned chart of the same family (turning the chart turns the
+body): for them the hook reports False and the planner keeps the chart margin instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.math import RollPitchYaw, RotationMatrix
+
+from rolling_drake.geometry import Sphere
+from rolling_drake.geometry.surface import Surface
+from rolling_drake.kinematics import RollingPair
+
+
+def sphere_radius(surface: Surface) -> float | None:
+    """The radius if `surface` is the library's sphere chart (any rotation/orientation)."""
+    if surface.u_range != (0.0, math.pi) or not surface.v_periodic:
+        return None
+    u = np.array([0.4, 1.1, 1.9, 2.6])
+    v = np.array([-2.5, -0.7, 0.9, 2.2])
+    p = np.asarray(surface.position(u, v), dtype=float)
+    r = np.linalg.norm(p, axis=1)
+    if not np.allclose(r, r[0], rtol=1e-12):
+        return None
+    ref = Sphere(float(r[0]), inward=surface.inward, rotation_rpy=surface.rotation_rpy)
+    if not np.allclose(np.asarray(ref.position(u, v), dtype=float), p, atol=1e-12 * r[0]):
+        return None
+    return float(r[0])
+
+
+def sphere_chart_inverse(surface: Surface, p) -> tuple[float, float]:
+    """(u, v) of the body-frame point p on a sphere chart (see sphere_radius)."""
+    x, y, z = surface.rotation.T @ np.asarray(p, dtype=float)
+    rho = math.sqrt(x * x + y * y + z * z)
+    u = math.acos(max(-1.0, min(1.0, z / rho)))
+    v = math.atan2(y, x)
+    return u, (-v if surface.inward else v)
+
+
+def _turned_sphere(surface: Surface, p_a, p_b) -> Surface:
+    """The same sphere with its chart turned so that p_a and p_b lie on its equator."""
+    a = np.asarray(p_a, dtype=float) / np.linalg.norm(p_a)
+    n = np.cross(a, np.asarray(p_b, dtype=float))
+    if np.linalg.norm(n) < 1e-9:
+        n = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    n /= np.linalg.norm(n)
+    R1 = np.column_stack([a, np.cross(n, a), n])
+    rpy = RollPitchYaw(RotationMatrix(R1)).vector()
+    return Sphere(sphere_radius(surface), inward=surface.inward, rotation_rpy=tuple(rpy))
+
+
+def _psi_of(M: np.ndarray) -> float:
+    # R_cc(psi) = [[c, -s, 0], [-s, -c, 0], [0, 0, -1]].
+    return math.atan2(-M[0, 1], M[0, 0])
+
+
+def _R_cc(psi: float) -> np.ndarray:
+    c, s = math.cos(psi), math.sin(psi)
+    return np.array([[c, -s, 0.0], [-s, -c, 0.0], [0.0, 0.0, -1.0]])
+
+
+def _surface_point(src: Surface, dst: Surface, u, v):
+    if src is dst:
+        return u, v
+    p, _ = src.frame(u, v, check_range=False)
+    return sphere_chart_inverse(dst, p)
+
+
+def map_state(pair_from: RollingPair, pair_to: RollingPair, q) -> np.ndarray:
+    """q in pair_from's charts -> the same contact state in pair_to's charts (same surfaces,
+    different sphere charts): contact points by the chart inverse, psi by preserving the
+    relative rotation R_HO = R_h R_cc(psi) R_o^T."""
+    q = np.asarray(q, dtype=float)
+    uo, vo = _surface_point(pair_from.object, pair_to.object, q[0], q[1])
+    uh, vh = _surface_point(pair_from.hand, pair_to.hand, q[2], q[3])
+    _, R_h = pair_from.hand.frame(q[2], q[3], check_range=False)
+    _, R_o = pair_from.object.frame(q[0], q[1], check_range=False)
+    _, R_h2 = pair_to.hand.frame(uh, vh, check_range=False)
+    _, R_o2 = pair_to.object.frame(uo, vo, check_range=False)
+    M = R_h2.T @ R_h @ _R_cc(q[4]) @ R_o.T @ R_o2
+    return np.array([uo, vo, uh, vh, _psi_of(M)])
+
+
+def map_controls(pair_from: RollingPair, pair_to: RollingPair, q_from, omega) -> np.ndarray:
+    """Omega (in pair_from's {c_h} at q_from) expressed in pair_to's {c_h} at the same state."""
+    q_to = map_state(pair_from, pair_to, q_from)
+    _, R_h = pair_from.hand.frame(q_from[2], q_from[3], check_range=False)
+    _, R_h2 = pair_to.hand.frame(q_to[2], q_to[3], check_range=False)
+    w = R_h2.T @ R_h @ np.array([omega[0], omega[1], 0.0])
+    return w[:2]
+
+
+def _near_pole(surface: Surface, u_values, distance: float) -> bool:
+    return any(min(u, math.pi - u) < distance for u in u_values)
+
+
+def second_chart_pair(pair: RollingPair, q_start, q_goal, distance: float) -> RollingPair | None:
+    """The pair with each sphere whose start or goal contact lies within `distance` of a pole
+    re-charted (poles away from the motion); None when no sphere needs it."""
+    surfaces = []
+    changed = False
+    for surface, i in ((pair.object, 0), (pair.hand, 2)):
+        if sphere_radius(surface) is not None and _near_pole(
+            surface, (q_start[i], q_goal[i]), distance
+        ):
+            p_a, _ = surface.frame(q_start[i], q_start[i + 1], check_range=False)
+            p_b, _ = surface.frame(q_goal[i], q_goal[i + 1], check_range=False)
+            surfaces.append(_turned_sphere(surface, p_a, p_b))
+            changed = True
+        else:
+            surfaces.append(surface)
+    return RollingPair(object=surfaces[0], hand=surfaces[1]) if changed else None
 
 
 def needs_second_chart(pair, q_start, q_goal, options) -> bool:
-    return False
+    """Whether plan_kinematic_problem should plan in a second chart."""
+    return second_chart_pair(pair, q_start, q_goal, options.pole_distance) is not None
 
 
 def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
-    raise NotImplementedError
+    """Plans in the second chart and maps the trajectory back to the pair's charts."""
+    from rolling_drake.planning.kinematic_planner import _plan_idc
+
+    pair2 = second_chart_pair(pair, q_start, q_goal, options.pole_distance)
+    qs2, qg2 = map_state(pair, pair2, q_start), map_state(pair, pair2, q_goal)
+    result = _plan_idc(pair2, qs2, qg2, duration, options, report)
+    back = lambda Q: np.array([pair.wrap(map_state(pair2, pair, q)) for q in Q])  # noqa: E731
+    if len(result.t):
+        result.omega = np.array(
+            [map_controls(pair2, pair, q, w) for q, w in zip(result.q, result.omega, strict=True)]
+        )
+        result.q = back(result.q)
+        if len(result.q_fine):
+            result.q_fine = back(result.q_fine)
+            # The goal error in the original chart's coordinates.
+            result.final_error = float(
+                np.linalg.norm(pair.coordinate_error(result.q_fine[-1], q_goal))
+            )
+            result.success = result.final_error <= options.goal_tolerance
+            if not result.success and result.status == "converged":
+                result.status = "tolerance_not_met"
+        from pydrake.trajectories import PiecewisePolynomial
+
+        result.q_trajectory = PiecewisePolynomial.FirstOrderHold(result.t, result.q.T)
+        result.omega_trajectory = PiecewisePolynomial.FirstOrderHold(result.t, result.omega.T)
+    for stage in (result.initial_guess, result.first_iteration):
+        if stage is not None:
+            stage.omega = np.array(
+                [map_controls(pair2, pair, q, w) for q, w in zip(stage.q, stage.omega, strict=True)]
+            )
+            stage.q = back(stage.q)
+    result.chart = (
+        f"second chart: object {pair2.object!r}, hand {pair2.hand!r} (planned there, mapped back)"
+    )
+    result.q_start, result.q_goal = list(map(float, q_start)), list(map(float, q_goal))
+    return result

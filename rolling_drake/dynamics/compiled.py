@@ -694,9 +694,9 @@ class CompiledRollingDynamics:
         """S (N, 22), U (N, 6) -> s' (N, 22)."""
         return self.derivative_and_wrench_batch(S, U, check_range)[0]
 
-    def jacobian_batch(self, S, U, check_range: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    def jacobian_batch(self, S, U, check_range: bool = True, with_wrench: bool = False):
         """S (N, 22), U (N, 6) -> (s' (N, 22), d s'/d(s, u) (N, 22, 28): columns 0..21 are
-        d/ds, 22..27 d/du)."""
+        d/ds, 22..27 d/du); with_wrench=True also returns (wrench (N, 6), its (N, 6, 28))."""
         S, U = _batch(S, U)
         n = S.shape[0]
         SD, W = np.empty((n, NS)), np.empty((n, NU))
@@ -709,7 +709,7 @@ class CompiledRollingDynamics:
         )
         if code:
             self._raise(code, S[bad.value], U[bad.value], check_range, knot=bad.value)
-        return SD, J
+        return (SD, J, W, JW) if with_wrench else (SD, J)
 
     # ---- errors --------------------------------------------------------------------------------
     def _raise(self, code: int, s, u, check_range: bool, knot: int | None = None):

@@ -29,6 +29,8 @@ class ReducedRollingModel:
         input_completion: maps (full state s, reduced input u) to the full 6-vector input.
         input_names: names of the reduced inputs.
         name: for messages.
+        input_map_batch: (X (N, n), U (N, m)) -> (U6 (N, 6), dU6/dX (N, 6, n), dU6/dU (N, 6, m)),
+            the input completion over many knots with its exact Jacobians (for optimization).
     """
 
     def __init__(
@@ -39,6 +41,7 @@ class ReducedRollingModel:
         input_completion: Callable,
         input_names: Sequence[str],
         name: str,
+        input_map_batch: Callable | None = None,
     ):
         self.model = model
         self.state_indices = tuple(int(i) for i in state_indices)
@@ -51,6 +54,13 @@ class ReducedRollingModel:
         self.num_inputs = len(self.input_names)
         self.pair = model.pair
         self.friction_model = model.friction_model
+        self._input_map_batch = input_map_batch
+
+    def input_map_batch(self, X, U):
+        """(U6 (N, 6), dU6/dX (N, 6, n), dU6/dU (N, 6, m)) for knots X (N, n), U (N, m)."""
+        if self._input_map_batch is None:
+            raise NotImplementedError(f"{self.name}: no batch input map with Jacobians")
+        return self._input_map_batch(np.asarray(X, float), np.asarray(U, float))
 
     def full_state(self, x: Sequence) -> list:
         """The 22-state vector of the view's state x (scalar-generic)."""
@@ -115,9 +125,33 @@ def BallOnPlateView(model: RollingDynamics) -> ReducedRollingModel:
         zero = 0.0 * u[0]
         return [u[0], u[1], alpha_z, zero, zero, zero]
 
+    def input_map_batch(X, U):
+        # alpha_z = (sin b alpha_x - cos b sin t alpha_y) / (cos b cos t)
+        #         = tan b / cos t alpha_x - tan t alpha_y   (theta = X[:, 0], beta = X[:, 1]).
+        t, b = X[:, 0], X[:, 1]
+        ax, ay = U[:, 0], U[:, 1]
+        ct, tt, tb, cb = np.cos(t), np.tan(t), np.tan(b), np.cos(b)
+        N = len(X)
+        U6 = np.zeros((N, 6))
+        U6[:, 0], U6[:, 1] = ax, ay
+        U6[:, 2] = tb / ct * ax - tt * ay
+        dX = np.zeros((N, 6, X.shape[1]))
+        dX[:, 2, 0] = tb * tt / ct * ax - ay / ct**2
+        dX[:, 2, 1] = ax / (cb**2 * ct)
+        dU = np.zeros((N, 6, 2))
+        dU[:, 0, 0] = dU[:, 1, 1] = 1.0
+        dU[:, 2, 0], dU[:, 2, 1] = tb / ct, -tt
+        return U6, dX, dU
+
     indices = [0, 1, 2, 6, 7, 8, 9, 10, 11, 12, 13, 17, 18, 19, 20, 21]
     return ReducedRollingModel(
-        model, indices, np.zeros(22), complete, INPUT_NAMES[:2], "ball_on_plate_16"
+        model,
+        indices,
+        np.zeros(22),
+        complete,
+        INPUT_NAMES[:2],
+        "ball_on_plate_16",
+        input_map_batch,
     )
 
 
@@ -138,5 +172,48 @@ def PlanarView(model: RollingDynamics, v_o: float = 0.0, v_h: float = 0.0, psi: 
 
     indices = [1, 3, 5, 6, 8, 12, 14, 16, 17, 19]
     return ReducedRollingModel(
-        model, indices, fixed, complete, ("alpha_y", "a_x", "a_z"), "planar_10"
+        model,
+        indices,
+        fixed,
+        complete,
+        ("alpha_y", "a_x", "a_z"),
+        "planar_10",
+        _constant_input_map([1, 3, 5], 10),
     )
+
+
+def ControlSubsetView(model: RollingDynamics, input_indices: Sequence[int], name=None):
+    """All 22 states, only the inputs `input_indices` (the others held at zero): e.g. (0, 1, 2)
+    for rotational control, (3, 4, 5) for linear control."""
+    input_indices = [int(i) for i in input_indices]
+    if not input_indices or any(not 0 <= i < 6 for i in input_indices):
+        raise ValueError(f"ControlSubsetView: input indices must be in 0..5, got {input_indices}")
+
+    def complete(s, u):
+        zero = 0.0 * u[0]
+        full = [zero] * 6
+        for i, value in zip(input_indices, u, strict=True):
+            full[i] = value
+        return full
+
+    return ReducedRollingModel(
+        model,
+        range(22),
+        np.zeros(22),
+        complete,
+        tuple(INPUT_NAMES[i] for i in input_indices),
+        name or f"inputs_{'_'.join(map(str, input_indices))}",
+        _constant_input_map(input_indices, 22),
+    )
+
+
+def _constant_input_map(input_indices: Sequence[int], n: int) -> Callable:
+    G = np.zeros((6, len(input_indices)))
+    for j, i in enumerate(input_indices):
+        G[i, j] = 1.0
+
+    def input_map_batch(X, U):
+        N = len(X)
+        return U @ G.T, np.zeros((N, 6, n)), np.broadcast_to(G, (N, 6, len(input_indices)))
+
+    return input_map_batch

@@ -1,6 +1,7 @@
 """Kinematic motion planner (thesis Ch. 3.6, 3.8): the worked examples converge, as checked by
 re-simulating the returned controls independently; constraints hold; bad input gets a status."""
 
+import json
 import math
 import types
 
@@ -16,6 +17,7 @@ from rolling_drake.planning import (
     kinematic_planner,
     plan_kinematic,
     plan_kinematic_problem,
+    write_plan_artifacts,
 )
 from rolling_drake.planning.forward_mode import first_order_jacobian_batch
 from rolling_drake.planning.initial_guess import initial_guess
@@ -70,6 +72,8 @@ def test_worked_examples_converge(case, tmp_path):
     assert result.q_trajectory.value(1.0).ravel() == pytest.approx(result.q[-1])
     json_path, npz_path = result.save(tmp_path)
     assert json_path.exists() and npz_path.exists()
+    paths = write_plan_artifacts(result, pair, tmp_path / "artifacts")
+    assert paths["plan.png"].stat().st_size > 1000
     data = np.load(npz_path)
     assert data["q"].shape == (len(result.t), 5) and "guess_q" in data
 
@@ -140,6 +144,7 @@ def test_bad_input_gets_a_status(q_goal, duration, options, status, words):
     assert result.status == status and not result.success
     assert words in result.message
     assert result.to_json_dict()["status"] == status
+    assert "status" in json.loads(json.dumps(result.to_json_dict()))
 
 
 def test_equal_spheres_are_uncontrollable():

@@ -21,7 +21,7 @@ rtol = 1e-8, 1e-10, 1e-12), while genuine ones do not move; the factor 100 puts 
 factor 100 above the bound and ~1e4 above the observed noise. It is relative to sigma_max, so it
 does not depend on the time unit or on the magnitude of the command; for states of mixed units
 pass `state_scale` (characteristic magnitudes) to measure D^-1 W D^-1, D = diag(scale). The
-generic ellipsoid trajectory in tests/test_control.py has sigma_min / sigma_max = 2e-5.
+generic ellipsoid trajectory in tests/test_control.py has sigma_min / sigma_max = 5e-3.
 """
 
 from __future__ import annotations

@@ -24,7 +24,12 @@ KINEMATIC_BUILTINS = [
     "sphere_on_plane",
     "sphere_on_sphere",
 ]
-DYNAMIC_BUILTINS = ["ball_on_rotating_plate", "ball_on_tilted_rotating_plate", "ellipsoid_in_dish"]
+DYNAMIC_BUILTINS = [
+    "ball_on_plate_reorient",
+    "ball_on_rotating_plate",
+    "ball_on_tilted_rotating_plate",
+    "ellipsoid_in_dish",
+]
 BUILTINS = sorted(KINEMATIC_BUILTINS + DYNAMIC_BUILTINS)
 PI = math.pi
 

@@ -38,8 +38,14 @@ def trapezoidal_defects(evaluate: Callable, n: int, m: int, n_knots: int, h: flo
         r = n * k[:, None, None] + np.arange(n)[None, :, None]
         cx = n * j[:, None, None] + np.arange(n)[None, None, :]
         cu = n * n_knots + m * j[:, None, None] + np.arange(m)[None, None, :]
-        rows += [np.broadcast_to(r, (n_seg, n, n)).ravel(), np.broadcast_to(r, (n_seg, n, m)).ravel()]
-        cols += [np.broadcast_to(cx, (n_seg, n, n)).ravel(), np.broadcast_to(cu, (n_seg, n, m)).ravel()]
+        rows += [
+            np.broadcast_to(r, (n_seg, n, n)).ravel(),
+            np.broadcast_to(r, (n_seg, n, m)).ravel(),
+        ]
+        cols += [
+            np.broadcast_to(cx, (n_seg, n, n)).ravel(),
+            np.broadcast_to(cu, (n_seg, n, m)).ravel(),
+        ]
     rows, cols = np.concatenate(rows), np.concatenate(cols)
     eye = np.eye(n)
 

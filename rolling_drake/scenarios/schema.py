@@ -47,6 +47,7 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from rolling_drake.dynamics.rolling_dynamics import InconsistentStateError
 from rolling_drake.errors import RollingDrakeError, ScenarioError
+from rolling_drake.planning.dynamic_planner import CONTROL_SETS, DynamicPlannerOptions
 
 # Parameters of each shape, in the order the geometry constructor takes them [m].
 SHAPE_PARAMETERS: dict[str, tuple[str, ...]] = {
@@ -223,6 +224,8 @@ class HandAccelerationSpec:
 
 
 DYNAMIC_FIELDS: tuple[str, ...] = (
+    "goal",
+    "dynamic_planner",
     "gravity",
     "friction",
     "initial",
@@ -269,6 +272,9 @@ class Scenario:
         initial: the initial state (hand pose and twist, q, omega_rel).
         hand_acceleration: the hand's body acceleration input (default zero).
         dynamics_backend: python (RollingDynamics, default) or compiled (CompiledRollingDynamics).
+        goal: the goal state of a dynamic plan (same fields as `initial`; velocities from
+            omega_rel, zero for a stationary goal).
+        dynamic_planner: options of the dynamic planner (rolling_drake.planning, Ch. 5.7).
     """
 
     REQUIRED_FIELDS: ClassVar[tuple[str, ...]] = ("pair",)
@@ -288,6 +294,8 @@ class Scenario:
     initial: InitialStateSpec | None = None
     hand_acceleration: HandAccelerationSpec | None = None
     dynamics_backend: str | None = None
+    goal: InitialStateSpec | None = None
+    dynamic_planner: DynamicPlannerOptions | None = None
 
     @property
     def is_dynamic(self) -> bool:
@@ -379,6 +387,28 @@ class Scenario:
             raise ScenarioError(f"initial: {e}") from e
         model.check_consistent(s0)
         return s0
+
+    def goal_state(self, model=None) -> np.ndarray:
+        """The goal state (22,) of a dynamic plan, consistent like initial_state.
+
+        Raises:
+            ScenarioError: no goal, or a goal outside the charts (names goal.*).
+        """
+        model = self.make_dynamics() if model is None else model
+        if self.goal is None:
+            raise ScenarioError(f"goal: scenario {self.name!r} has no goal state to plan to")
+        spec = self.goal
+        q = spec.q if spec.q is not None else self.q_goal
+        if q is None:
+            raise ScenarioError("goal.q: missing (give goal.q or q_goal)")
+        omega = list(spec.omega_rel) + [0.0] * (3 - len(spec.omega_rel))
+        try:
+            model.pair.check_state(q)
+            return model.initial_state(spec.Phi_sh, spec.r_sh, q, spec.V_sh, omega)
+        except InconsistentStateError as e:
+            raise InconsistentInitialStateError(f"goal.omega_rel: {e}") from e
+        except (RollingDrakeError, ValueError) as e:
+            raise ScenarioError(f"goal: {e}") from e
 
     def hand_acceleration_at(self, t: float) -> np.ndarray:
         """The hand's body acceleration at time t (6,) [rad/s^2, m/s^2]."""
@@ -676,6 +706,16 @@ def _check_schema(schema, raw, path: str, ctx: _Context) -> None:
                 path, f"{label}: expected {_type_name(schema)}, got {type(raw).__name__} {raw!r}"
             )
         return
+    if typing.get_origin(schema) is dict:
+        if not isinstance(raw, dict):
+            raise ctx.error(path, f"{label}: expected a mapping, got {type(raw).__name__} {raw!r}")
+        for key, value in raw.items():
+            if not isinstance(value, int | float | str):
+                raise ctx.error(
+                    _join(path, str(key)),
+                    f"{_join(path, str(key))}: expected a number, string or bool, got {value!r}",
+                )
+        return
     if typing.get_origin(schema) is list:
         if not isinstance(raw, list):
             raise ctx.error(path, f"{label}: expected a list, got {type(raw).__name__} {raw!r}")
@@ -837,6 +877,24 @@ def _check_dynamic_values(s: Scenario, ctx: _Context) -> None:
             f"(one of {', '.join(DYNAMICS_BACKENDS)})",
         )
 
+    if s.dynamic_planner is not None:
+        planner = s.dynamic_planner
+        sizes = {"ball_on_plate": (16, 2), "planar": (10, 3)}
+        n_inputs = (
+            len(planner.control_indices or ())
+            if planner.controls == "subset"
+            else len(CONTROL_SETS.get(planner.controls) or ())
+        )
+        n, m = sizes.get(planner.model, (22, n_inputs))
+        problems = planner.validate(n, m)
+        if problems:
+            field = problems[0].split(":")[0]
+            raise ctx.error(field, problems[0])
+    if s.goal is not None:
+        for name, size in (("Phi_sh", 3), ("r_sh", 3), ("V_sh", 6)):
+            finite_vector(f"goal.{name}", getattr(s.goal, name), (size,))
+        if s.goal.q is not None:
+            finite_vector("goal.q", s.goal.q, (5,))
     initial = s.initial if s.initial is not None else InitialStateSpec()
     for name, size in (("Phi_sh", 3), ("r_sh", 3), ("V_sh", 6)):
         finite_vector(f"initial.{name}", getattr(initial, name), (size,))

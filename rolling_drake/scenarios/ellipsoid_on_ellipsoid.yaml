@@ -1,5 +1,8 @@
-# Thesis Sec 3.8.2: an ellipsoid (1, 1, 1.5) rolls on an ellipsoid (3, 3, 5). q_goal is the
-# planning goal of the thesis; until the planner lands, `simulate` uses a constant omega_rel.
+# Thesis Sec 3.8.2: an ellipsoid (1, 1, 1.5) rolls on an ellipsoid (3, 3, 5), planned from
+# q_start to q_goal in T = 1 s by `rolling-drake plan` (thesis: error 0.003, cost 12.8), then
+# stabilized by TVLQR from the Fig 3.9 perturbation by `rolling-drake stabilize` (Fig 3.9(b):
+# the closed loop ends at 0.0004). The planner block is Table 3.1's defaults, the stabilize block
+# Table 3.2's weights. omega_rel is only for `simulate` (a constant roll from q_start).
 name: ellipsoid_on_ellipsoid
 description: "Sec 3.8.2: a (1, 1, 1.5) ellipsoid rolls on a (3, 3, 5) ellipsoid (planning start and goal)."
 pair:
@@ -8,6 +11,23 @@ pair:
   friction_model: pure_rolling
 q_start: [1.5707963267948966, 0.0, 1.5707963267948966, 0.0, 0.0]
 q_goal: [1.5707963267948966, 0.0, 0.7853981633974483, -1.5707963267948966, -0.7853981633974483]
-duration: 1.0                             # [s]
-omega_rel: [1.0, 0.5]                     # (wx, wy) [rad/s] in {c_h}
+duration: 1.0                             # [s] T of the plan
+omega_rel: [1.0, 0.5]                     # (wx, wy) [rad/s] in {c_h}, for `simulate`
+planner:                                  # Table 3.1
+  initial_guess: tsc_hand
+  collocation: trapezoidal
+  segments: 25
+  max_iterations: 4
+  goal_tolerance: 0.01
+  control_limit: 30.0                     # [rad/s]
+  P1: [100, 100, 100, 100, 100]
+  Q: [1, 1, 1, 1, 1]
+  R: [0.1, 0.1]
+  solver: ipopt
+stabilize:                                # Table 3.2: P1 = Qf = 1e5 I, Q = 100 I, R = 0.1 I
+  Q: [100, 100, 100, 100, 100]
+  R: [0.1, 0.1]
+  Qf: [1.0e+5, 1.0e+5, 1.0e+5, 1.0e+5, 1.0e+5]
+  command_limits: [30.0, 30.0]            # |w_x|, |w_y| [rad/s] (Table 3.1)
+perturbation: [0.1, 0.05, -0.05, -0.1, 0.0]   # Fig 3.9: eps(q(0)), |eps| = 0.158
 simulator: {integration_scheme: runge_kutta5, accuracy: 1.0e-10}

@@ -13,6 +13,15 @@ One schema serves every `rolling-drake` command. A scenario file holds one scena
     omega_rel: [4.1887902047863905, 0.0]         # [rad/s] in {c_h}
     simulator: {integration_scheme: runge_kutta5, accuracy: 1.0e-10}
 
+Planning and stabilization (Ch. 3.6-3.8) add three optional fields: `planner` (PlannerOptions,
+the kinematic planner's settings; Table 3.1 defaults), `stabilize` (TvlqrOptions, the TVLQR
+weights and limits of `rolling-drake stabilize`; Table 3.2 defaults) and `perturbation` (the
+initial error eps(q(0)) of the stabilization runs, one value per state of the plant)::
+
+    planner: {segments: 25, max_iterations: 4, goal_tolerance: 0.01, solver: ipopt}
+    stabilize: {Q: [100.0], R: [0.1], Qf: [1.0e+5], command_limits: [30.0]}
+    perturbation: [0.1, 0.05, -0.05, -0.1, 0.0]
+
 A scenario with `object_inertia` is *dynamic* (thesis Ch. 5.5-5.6): it adds the object's mass
 and inertia, gravity, friction limits, the initial state and the hand's acceleration::
 
@@ -45,9 +54,11 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_data, yaml_load_typed
 from pydrake.systems.analysis import SimulatorConfig
 
+from rolling_drake.control.tvlqr import LINEARIZATIONS, TvlqrOptions
 from rolling_drake.dynamics.rolling_dynamics import InconsistentStateError
 from rolling_drake.errors import RollingDrakeError, ScenarioError
 from rolling_drake.planning.dynamic_planner import CONTROL_SETS, DynamicPlannerOptions
+from rolling_drake.planning.options import PlannerOptions
 
 # Parameters of each shape, in the order the geometry constructor takes them [m].
 SHAPE_PARAMETERS: dict[str, tuple[str, ...]] = {
@@ -234,6 +245,8 @@ DYNAMIC_FIELDS: tuple[str, ...] = (
 )
 DYNAMICS_BACKENDS: tuple[str, ...] = ("python", "compiled")
 DEFAULT_GRAVITY: tuple[float, float, float] = (0.0, 0.0, -9.81)  # [m/s^2]
+# Fig 3.9's initial error eps(q(0)) of the kinematic stabilization runs, |eps| = 0.158.
+DEFAULT_PERTURBATION: tuple[float, ...] = (0.1, 0.05, -0.05, -0.1, 0.0)
 
 
 class InconsistentInitialStateError(ScenarioError, InconsistentStateError):
@@ -275,6 +288,13 @@ class Scenario:
         goal: the goal state of a dynamic plan (same fields as `initial`; velocities from
             omega_rel, zero for a stationary goal).
         dynamic_planner: options of the dynamic planner (rolling_drake.planning, Ch. 5.7).
+        planner: options of the kinematic planner (PlannerOptions; Table 3.1 defaults when
+            absent); kinematic scenarios only.
+        stabilize: TVLQR options of `rolling-drake stabilize` (TvlqrOptions; Table 3.2 defaults
+            when absent). Q and Qf take 1 value or one per state, R and command_limits 1 value
+            or one per input.
+        perturbation: the initial error eps(q(0)) added to the nominal's start for the
+            stabilization runs, one value per state (default DEFAULT_PERTURBATION, Fig 3.9).
     """
 
     REQUIRED_FIELDS: ClassVar[tuple[str, ...]] = ("pair",)
@@ -296,6 +316,9 @@ class Scenario:
     dynamics_backend: str | None = None
     goal: InitialStateSpec | None = None
     dynamic_planner: DynamicPlannerOptions | None = None
+    planner: PlannerOptions | None = None
+    stabilize: TvlqrOptions | None = None
+    perturbation: list[float] | None = None
 
     @property
     def is_dynamic(self) -> bool:
@@ -420,6 +443,39 @@ class Scenario:
         times = np.asarray(spec.t, dtype=float)
         values = np.asarray(spec.values, dtype=float)
         return np.array([np.interp(t, times, values[:, i]) for i in range(6)])
+
+    def state_and_input_sizes(self) -> tuple[int, int]:
+        """(n, m): the numbers of states and inputs of the plant that `stabilize` and the
+        planners use: (5, 2 or 3) for a kinematic scenario (q, omega_rel); for a dynamic one
+        those of the dynamic planner's model (22 states and 6 inputs unless reduced)."""
+        if not self.is_dynamic:
+            return 5, self.omega_size
+        planner = self.dynamic_planner or DynamicPlannerOptions()
+        n_inputs = (
+            len(planner.control_indices or ())
+            if planner.controls == "subset"
+            else len(CONTROL_SETS.get(planner.controls) or ())
+        )
+        sizes = {"ball_on_plate": (16, 2), "planar": (10, 3)}
+        return sizes.get(planner.model, (22, n_inputs))
+
+    def perturbation_vector(self) -> np.ndarray:
+        """The stabilization runs' initial error eps(q(0)) (the scenario's `perturbation`, else
+        DEFAULT_PERTURBATION for a kinematic scenario).
+
+        Raises:
+            ScenarioError: a dynamic scenario without `perturbation` (no default there).
+        """
+        if self.perturbation is not None:
+            return np.array(self.perturbation, dtype=float)
+        if self.is_dynamic:
+            n, _ = self.state_and_input_sizes()
+            raise ScenarioError(f"perturbation: a dynamic scenario needs one ({n} values)")
+        return np.array(DEFAULT_PERTURBATION, dtype=float)
+
+    def stabilize_options(self) -> TvlqrOptions:
+        """The scenario's TVLQR options (TvlqrOptions defaults, Table 3.2, when absent)."""
+        return dc.replace(self.stabilize) if self.stabilize is not None else TvlqrOptions()
 
     @property
     def omega_size(self) -> int:
@@ -555,6 +611,7 @@ def _load_text(text: str, *, source: str, default_name: str) -> Scenario:
     _check_values(scenario, context)
     if scenario.is_dynamic:
         _check_dynamic_values(scenario, context)
+    _check_control_values(scenario, context)
     return scenario
 
 
@@ -605,6 +662,12 @@ def _flatten_inertia_matrix(text: str, root, raw, ctx: "_Context") -> str:
 def _check_kind(raw: dict, ctx: "_Context") -> None:
     """Kinematic scenarios need q_start; dynamic-only fields need object_inertia."""
     if "object_inertia" in raw:
+        if "planner" in raw:
+            raise ctx.error(
+                "planner",
+                "planner: only for kinematic scenarios; a dynamic scenario plans with "
+                "dynamic_planner",
+            )
         initial = raw.get("initial") or {}
         if "q_start" not in raw and "q" not in initial:
             raise ctx.error(
@@ -878,15 +941,8 @@ def _check_dynamic_values(s: Scenario, ctx: _Context) -> None:
         )
 
     if s.dynamic_planner is not None:
-        planner = s.dynamic_planner
-        sizes = {"ball_on_plate": (16, 2), "planar": (10, 3)}
-        n_inputs = (
-            len(planner.control_indices or ())
-            if planner.controls == "subset"
-            else len(CONTROL_SETS.get(planner.controls) or ())
-        )
-        n, m = sizes.get(planner.model, (22, n_inputs))
-        problems = planner.validate(n, m)
+        n, m = s.state_and_input_sizes()
+        problems = s.dynamic_planner.validate(n, m)
         if problems:
             field = problems[0].split(":")[0]
             raise ctx.error(field, problems[0])
@@ -950,3 +1006,69 @@ def _check_dynamic_values(s: Scenario, ctx: _Context) -> None:
                 )
             for i, row in enumerate(spec.values):
                 finite_vector(f"{path}.values[{i}]", row, (6,))
+
+
+def _check_control_values(s: Scenario, ctx: _Context) -> None:
+    """Checks `planner`, `stabilize` and `perturbation` against the plant's sizes (n states,
+    m inputs; see Scenario.state_and_input_sizes)."""
+    if s.planner is not None:
+        problems = s.planner.validate()
+        if problems:
+            raise ctx.error(problems[0].split(":")[0], problems[0])
+    n, m = s.state_and_input_sizes()
+    if s.stabilize is not None:
+        options = s.stabilize
+        for name, size, what, positive in (
+            ("Q", n, "state", False),
+            ("Qf", n, "state", False),
+            ("R", m, "input", True),
+            ("command_limits", m, "input", True),
+        ):
+            values = getattr(options, name)
+            if values is None:  # command_limits: null = no saturation
+                continue
+            path = f"stabilize.{name}"
+            if len(values) not in (1, size):
+                raise ctx.error(
+                    path,
+                    f"{path}: needs 1 value or one per {what} ({size}), got {len(values)}",
+                )
+            for i, x in enumerate(values):
+                ok = math.isfinite(x) and (x > 0 if positive else x >= 0)
+                if not ok:
+                    kind = "positive" if positive else "non-negative"
+                    raise ctx.error(
+                        f"{path}[{i}]", f"{path}[{i}]: must be {kind} and finite, got {x}"
+                    )
+        if options.linearization not in LINEARIZATIONS:
+            raise ctx.error(
+                "stabilize.linearization",
+                f"stabilize.linearization: {options.linearization!r} is not one of "
+                f"{', '.join(LINEARIZATIONS)}",
+            )
+        if options.linearization_samples < 4:
+            raise ctx.error(
+                "stabilize.linearization_samples",
+                "stabilize.linearization_samples: needs at least 4, got "
+                f"{options.linearization_samples}",
+            )
+        accuracy = options.riccati_accuracy
+        if not (math.isfinite(accuracy) and accuracy > 0):
+            raise ctx.error(
+                "stabilize.riccati_accuracy",
+                f"stabilize.riccati_accuracy: must be positive and finite, got {accuracy}",
+            )
+        if not options.feedback:
+            raise ctx.error(
+                "stabilize.feedback",
+                "stabilize.feedback: must be true (stabilize always runs the open loop as well)",
+            )
+    if s.perturbation is not None:
+        if len(s.perturbation) != n:
+            raise ctx.error(
+                "perturbation",
+                f"perturbation: needs one value per state ({n}), got {len(s.perturbation)}",
+            )
+        for i, x in enumerate(s.perturbation):
+            if not math.isfinite(x):
+                raise ctx.error(f"perturbation[{i}]", f"perturbation[{i}]: not finite ({x})")

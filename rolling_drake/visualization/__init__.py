@@ -9,7 +9,9 @@ from rolling_drake.visualization.meshcat_animation import (
 from rolling_drake.visualization.plots import (
     PlotBodiesAndPaths,
     PlotContactCoordinates,
+    SaveDynamicPlanFigure,
     SaveDynamicTrajectoryFigure,
+    SaveStabilizationFigure,
     SaveTrajectoryFigure,
 )
 from rolling_drake.visualization.surface_mesh import SampleSurfaceMesh, SurfaceSampleRanges
@@ -21,7 +23,9 @@ __all__ = [
     "PlotBodiesAndPaths",
     "PlotContactCoordinates",
     "SampleSurfaceMesh",
+    "SaveDynamicPlanFigure",
     "SaveDynamicTrajectoryFigure",
+    "SaveStabilizationFigure",
     "SaveTrajectoryFigure",
     "StartMeshcat",
     "SurfaceSampleRanges",

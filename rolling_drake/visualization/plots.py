@@ -227,3 +227,131 @@ def SaveDynamicTrajectoryFigure(
     path = Path(filename)
     fig.savefig(path, dpi=dpi)
     return path
+
+
+def SaveStabilizationFigure(
+    filename: str | Path,
+    open_loop: tuple[np.ndarray, np.ndarray],
+    closed_loop: tuple[np.ndarray, np.ndarray],
+    *,
+    labels=COORDINATE_LABELS,
+    title: str | None = None,
+    dpi: int = 110,
+) -> Path:
+    """Writes a Fig 3.9-style PNG: the error eps(q(t)) = q(t) - q_nom(t) per coordinate (left;
+    closed loop solid, open loop dashed) and its norm (right, log scale), both runs.
+
+    Args:
+        filename: the PNG to write.
+        open_loop, closed_loop: (t (N,) [s], error (N, n)) of each run (wrapped errors).
+        labels: the n coordinate labels.
+        title: figure title.
+        dpi: resolution.
+
+    Returns:
+        The path written.
+    """
+    fig = Figure(figsize=(11, 4.4))
+    FigureCanvasAgg(fig)
+    ax_c, ax_n = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    colors = list(COORDINATE_COLORS) + [f"C{i}" for i in range(10)]
+    for (t, e), style, run in ((closed_loop, "-", "closed"), (open_loop, "--", "open")):
+        t, e = np.asarray(t, dtype=float), np.asarray(e, dtype=float)
+        for i in range(e.shape[1]):
+            label = f"{labels[i]} ({run})" if i < len(labels) else None
+            ax_c.plot(t, e[:, i], style, color=colors[i % len(colors)], label=label)
+        norm = np.linalg.norm(e, axis=1)
+        ax_n.semilogy(t, np.maximum(norm, 1e-16), style, color="k" if run == "closed" else "0.5",
+                      label=f"{run} loop: final {norm[-1]:.3g}")  # fmt: skip
+    ax_c.set_xlabel("t [s]")
+    ax_c.set_ylabel(r"$\epsilon(q(t))$ per coordinate [rad]")
+    ax_c.set_title("per coordinate (solid: closed loop, dashed: open loop)", fontsize="medium")
+    ax_c.grid(True, alpha=0.3)
+    ax_c.legend(loc="best", fontsize="x-small", ncol=2)
+    ax_n.set_xlabel("t [s]")
+    ax_n.set_ylabel(r"$\|\epsilon(q(t))\|$")
+    ax_n.set_title("total error", fontsize="medium")
+    ax_n.grid(True, which="both", alpha=0.3)
+    ax_n.legend(loc="best", fontsize="small")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(filename)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def SaveDynamicPlanFigure(
+    filename: str | Path,
+    t: np.ndarray,
+    states: np.ndarray,
+    controls: np.ndarray,
+    *,
+    state_names=(),
+    input_names=(),
+    normal_force: np.ndarray | None = None,
+    friction_ratio: np.ndarray | None = None,
+    title: str | None = None,
+    dpi: int = 110,
+) -> Path:
+    """Writes a PNG of a dynamic plan: the states over time (contact coordinates and the rest),
+    the controls, and the wrench margins (normal force f_z, which must stay > 0, and the
+    friction ratio |f_t| / (mu_s f_z), which must stay <= 1).
+
+    Args:
+        filename: the PNG to write.
+        t: knot times (N,) [s].
+        states: (N, n) the plan's states; state_names their names.
+        controls: (N, m) the plan's controls; input_names their names.
+        normal_force, friction_ratio: (N,) along the plan, if known.
+        title: figure title.
+        dpi: resolution.
+
+    Returns:
+        The path written.
+    """
+    t = np.asarray(t, dtype=float)
+    x, u = np.asarray(states, dtype=float), np.asarray(controls, dtype=float)
+    names = list(state_names) or [f"x{i}" for i in range(x.shape[1])]
+    contact = [i for i, n in enumerate(names) if n in ("u_o", "v_o", "u_h", "v_h", "psi")]
+    other = [i for i in range(x.shape[1]) if i not in contact]
+    fig = Figure(figsize=(12, 8.0))
+    FigureCanvasAgg(fig)
+    for k, (indices, what) in enumerate(((contact, "contact coordinates q"), (other, "states"))):
+        ax = fig.add_subplot(2, 2, k + 1)
+        for i in indices:
+            ax.plot(t, x[:, i], label=names[i])
+        ax.set_xlabel("t [s]")
+        ax.set_title(what, fontsize="medium")
+        ax.grid(True, alpha=0.3)
+        if indices:
+            ax.legend(loc="best", fontsize="x-small", ncol=2)
+    ax = fig.add_subplot(2, 2, 3)
+    inputs = list(input_names) or [f"u{i}" for i in range(u.shape[1] if u.ndim == 2 else 0)]
+    for i, name in enumerate(inputs[: u.shape[1] if u.ndim == 2 else 0]):
+        ax.plot(t[: len(u)], u[:, i], label=name)
+    ax.set_xlabel("t [s]")
+    ax.set_title("controls (hand body acceleration)", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    if inputs:
+        ax.legend(loc="best", fontsize="x-small", ncol=2)
+    ax = fig.add_subplot(2, 2, 4)
+    if normal_force is not None:
+        ax.plot(t, np.asarray(normal_force, dtype=float), color="k", label="$f_z$ [N]")
+        ax.axhline(0.0, color="k", linewidth=0.6)
+        ax.set_ylabel("normal force $f_z$ [N]")
+    if friction_ratio is not None:
+        twin = ax.twinx()
+        twin.plot(t, np.asarray(friction_ratio, dtype=float), color="tab:red",
+                  label=r"$|f_t| / (\mu_s f_z)$")  # fmt: skip
+        twin.axhline(1.0, color="tab:red", linewidth=0.6, linestyle="--")
+        twin.set_ylabel(r"friction ratio $|f_t| / (\mu_s f_z)$", color="tab:red")
+    ax.set_xlabel("t [s]")
+    ax.set_title("wrench margins", fontsize="medium")
+    ax.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(filename)
+    fig.savefig(path, dpi=dpi)
+    return path

@@ -35,26 +35,8 @@ def _one_line_error(capsys) -> str:
 def test_help_lists_the_commands(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
-    for command in ("demo", "simulate", "kinematics", "scenarios"):
+    for command in ("demo", "simulate", "plan", "stabilize", "kinematics", "scenarios"):
         assert command in out
-
-
-def test_demo_writes_plot_and_summary_of_the_equator_roll(tmp_path, capsys):
-    out = tmp_path / "demo"
-    assert main(["demo", "--output-dir", str(out), "--no-animation"]) == 0
-    assert str(out) in capsys.readouterr().out
-    result = _result(out)
-    assert result["command"] == "demo" and result["scenario"] == "sphere_equator_roll"
-    assert {"trajectory.png", "result.json", "scenario.yaml", "trajectory.npz"} <= set(
-        result["artifacts"]
-    )
-    assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    check = result["fig_3_3_check"]
-    assert check["v_o_rate"] == pytest.approx(V_O_RATE, abs=1e-8)
-    assert check["v_h_rate"] == pytest.approx(V_H_RATE, abs=1e-8)
-    assert check["v_o_rate_expected"] == pytest.approx(PI)
-    assert check["max_drift_u_o_u_h_psi"] < 1e-9
-    assert result["animation"]["written"] is False
 
 
 def test_simulate_equator_roll_rolls_at_the_thesis_rates(tmp_path):

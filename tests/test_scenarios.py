@@ -88,6 +88,76 @@ def test_thesis_planning_examples_record_start_and_goal():
     np.testing.assert_allclose(e.q_goal, [PI / 2, 0, PI / 4, -PI / 2, -PI / 4], atol=1e-15)
 
 
+def test_planning_builtins_carry_table_3_1_and_3_2():
+    for name in ("sphere_on_sphere", "ellipsoid_on_ellipsoid"):
+        s = LoadScenario(name)
+        assert s.duration == 1.0
+        p = s.planner
+        assert (p.initial_guess, p.collocation, p.segments, p.max_iterations) == (
+            "tsc_hand",
+            "trapezoidal",
+            25,
+            4,
+        )
+        assert (p.goal_tolerance, p.control_limit, p.solver) == (0.01, 30.0, "ipopt")
+        assert (p.P1, p.Q, p.R) == ([100.0] * 5, [1.0] * 5, [0.1, 0.1])
+    for name in ("sphere_equator_roll", "ellipsoid_on_ellipsoid"):
+        s = LoadScenario(name)
+        options = s.stabilize_options()
+        assert (options.Q, options.R, options.Qf) == ([100.0] * 5, [0.1] * 2, [1e5] * 5)
+        np.testing.assert_allclose(s.perturbation_vector(), [0.1, 0.05, -0.05, -0.1, 0.0])
+        assert np.linalg.norm(s.perturbation_vector()) == pytest.approx(0.158, abs=1e-3)
+
+
+def test_control_fields_default_when_absent():
+    s = LoadScenario(data=EQUATOR_YAML)
+    assert s.planner is None and s.stabilize is None and s.perturbation is None
+    np.testing.assert_allclose(s.perturbation_vector(), [0.1, 0.05, -0.05, -0.1, 0.0])
+    assert s.stabilize_options().Qf == [1e5]  # TvlqrOptions' defaults (Table 3.2)
+    assert s.state_and_input_sizes() == (5, 2)
+    text = EQUATOR_YAML + (
+        "planner: {segments: 10, solver_options: {max_iter: 50}}\n"
+        "stabilize: {Q: [1.0], R: [0.5, 0.5], command_limits: null}\n"
+        "perturbation: [0.0, 0.0, 0.0, 0.0, 0.01]\n"
+    )
+    s = LoadScenario(data=text)
+    assert s.planner.segments == 10 and s.planner.solver_options == {"max_iter": 50}
+    assert s.stabilize.command_limits is None and s.stabilize.R == [0.5, 0.5]
+    assert s.perturbation == [0.0, 0.0, 0.0, 0.0, 0.01]
+    dumped = DumpScenario(s)
+    assert DumpScenario(LoadScenario(data=dumped)) == dumped
+
+
+@pytest.mark.parametrize(
+    "extra, expected",
+    [
+        ("planner: {segments: 0}", "planner.segments: must be a positive integer"),
+        ("planner: {solver: cplex}", "planner.solver: 'cplex' is not one of ipopt, snopt"),
+        ("planner: {R: [0.1, 0.0]}", "planner.R: control weights must be positive"),
+        ("planner: {P1: [1, 1]}", "planner.P1: needs 5 non-negative finite weights"),
+        ("planner: {segmants: 3}", "planner.segmants: unknown field"),
+        ("planner: {segments: many}", "planner.segments: expected an integer"),
+        ("stabilize: {Q: [1, 2]}", "stabilize.Q: needs 1 value or one per state (5), got 2"),
+        ("stabilize: {R: [0.1, 0.0]}", "stabilize.R[1]: must be positive and finite"),
+        ("stabilize: {Qf: [-1.0]}", "stabilize.Qf[0]: must be non-negative and finite"),
+        ("stabilize: {command_limits: [1, 2, 3]}", "stabilize.command_limits: needs 1 value"),
+        ("stabilize: {linearization: exact}", "stabilize.linearization: 'exact' is not one of"),
+        ("stabilize: {feedback: false}", "stabilize.feedback: must be true"),
+        ("stabilize: {gain: 3}", "stabilize.gain: unknown field"),
+        ("perturbation: [0.1, 0.2]", "perturbation: needs one value per state (5), got 2"),
+        ("perturbation: [0.1, 0, 0, 0, .nan]", "perturbation[4]: not finite"),
+        ("perturbation: 0.1", "perturbation: expected a list"),
+    ],
+)
+def test_bad_control_fields_name_the_field_and_line(extra, expected):
+    text = EQUATOR_YAML + extra + "\n"
+    with pytest.raises(ScenarioError) as info:
+        LoadScenario(data=text)
+    message = str(info.value)
+    assert expected in message
+    assert f"line {text.count(chr(10))}" in message and "\n" not in message
+
+
 def test_load_from_file_defaults_and_simulator_merge(tmp_path):
     path = tmp_path / "my_roll.yaml"
     path.write_text(
@@ -491,6 +561,18 @@ def test_initial_q_outside_the_chart_names_the_field():
     s = LoadScenario(data=DYNAMIC_YAML.replace("[1.5707963267948966, 0.0, 0.0,", "[0.0, 0.0, 0.0,"))
     with pytest.raises(ScenarioError, match=r"^initial\.q: "):
         s.initial_state()
+
+
+def test_dynamic_scenario_plans_with_dynamic_planner_not_planner():
+    with pytest.raises(ScenarioError, match="planner: only for kinematic scenarios"):
+        LoadScenario(data=DYNAMIC_YAML + "planner: {segments: 10}\n")
+    # A dynamic scenario has no default perturbation; it takes one per planning state.
+    s = LoadScenario("ball_on_plate_reorient")
+    assert s.state_and_input_sizes() == (16, 2)
+    with pytest.raises(ScenarioError, match="perturbation: a dynamic scenario needs one"):
+        s.perturbation_vector()
+    with pytest.raises(ScenarioError, match=r"perturbation: needs one value per state \(22\)"):
+        LoadScenario(data=DYNAMIC_YAML + "perturbation: [0.1, 0, 0, 0, 0]\n")
 
 
 def test_kinematic_scenario_has_no_dynamics():

@@ -13,7 +13,9 @@ from rolling_drake.visualization import (
     ExportMeshcatAnimation,
     MeshcatUnavailableError,
     SampleSurfaceMesh,
+    SaveDynamicPlanFigure,
     SaveDynamicTrajectoryFigure,
+    SaveStabilizationFigure,
     SaveTrajectoryFigure,
     StartMeshcat,
     SurfaceSampleRanges,
@@ -78,6 +80,36 @@ def test_meshcat_refused_is_a_clear_error(monkeypatch):
     monkeypatch.setenv("DRAKE_ALLOW_NETWORK", "none")
     with pytest.raises(MeshcatUnavailableError, match="Meshcat could not start"):
         StartMeshcat()
+
+
+def test_stabilization_figure_is_written(tmp_path):
+    t = np.linspace(0.0, 1.0, 51)
+    eps0 = np.array([0.1, 0.05, -0.05, -0.1, 0.0])
+    closed = np.outer(np.exp(-5 * t), eps0)
+    opened = np.tile(eps0, (t.size, 1))
+    path = SaveStabilizationFigure(tmp_path / "stab.png", (t, opened), (t, closed), title="x")
+    assert path.read_bytes()[:8] == PNG_MAGIC and path.stat().st_size > 20_000
+
+
+def test_dynamic_plan_figure_is_written(tmp_path):
+    t = np.linspace(0.0, 2.0, 21)
+    names = ("theta_sh", "beta_sh", "u_o", "v_o", "u_h", "v_h", "psi", "w_sh_x")
+    states = np.column_stack([np.sin(t + k) for k in range(len(names))])
+    controls = np.column_stack([np.cos(t), -np.cos(t)])
+    path = SaveDynamicPlanFigure(
+        tmp_path / "plan.png",
+        t,
+        states,
+        controls,
+        state_names=names,
+        input_names=("alpha_x", "alpha_y"),
+        normal_force=0.49 + 0.01 * np.sin(t),
+        friction_ratio=0.1 * t,
+    )
+    assert path.read_bytes()[:8] == PNG_MAGIC and path.stat().st_size > 20_000
+    # Without names and margins it still draws.
+    path = SaveDynamicPlanFigure(tmp_path / "plain.png", t, states, controls)
+    assert path.read_bytes()[:8] == PNG_MAGIC
 
 
 @pytest.mark.meshcat

@@ -566,6 +566,9 @@ def DumpScenario(scenario: Scenario, filename: str | Path | None = None) -> str:
         The YAML text.
     """
     text = yaml_dump_typed(scenario, schema=Scenario)
+    if scenario.stabilize is not None and scenario.stabilize.command_limits is None:
+        # yaml_dump_typed leaves out None, which would load back as the default limits.
+        text = text.replace("\nstabilize:\n", "\nstabilize:\n  command_limits: null\n", 1)
     if filename is not None:
         Path(filename).write_text(text)
     return text

@@ -107,6 +107,8 @@ class ClosedLoopLog:
         nominal_command: u_nom (N, m).
         error: eps(x, x_nom) (N, n), wrapped in the periodic coordinates.
         wall_time: wall-clock time of the simulation [s].
+        termination: empty, or the plant's reason for stopping early (e.g. a dynamic plant's
+            `contact_lost ...`): the log then ends there.
     """
 
     t: np.ndarray
@@ -116,6 +118,7 @@ class ClosedLoopLog:
     nominal_command: np.ndarray
     error: np.ndarray
     wall_time: float
+    termination: str = ""
 
     @property
     def error_norm(self) -> np.ndarray:
@@ -157,17 +160,19 @@ def simulate_closed_loop(
     plant = diagram.GetSubsystemByName("plant")
     source = diagram.GetSubsystemByName("nominal_state")
     simulator = Simulator(diagram)
-    ApplySimulatorConfig(
-        simulator_config or SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-8),
-        simulator,
-    )
+    config = simulator_config or SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-8)
+    ApplySimulatorConfig(config, simulator)
     context = simulator.get_mutable_context()
+    # Witness functions (e.g. the dynamic plant's contact events) need the context's accuracy.
+    context.SetAccuracy(config.accuracy)
     source_context = source.GetMyContextFromRoot(context)
     plant.GetMyMutableContextFromRoot(context).SetContinuousState(np.asarray(q0, dtype=float))
     t0 = context.get_time()
     start = time.perf_counter()
-    simulator.Initialize()
-    simulator.AdvanceTo(t0 + float(duration))
+    status = simulator.Initialize()
+    if status.reason() != status.ReturnReason.kReachedTerminationCondition:
+        status = simulator.AdvanceTo(t0 + float(duration))
+    stopped = status.reason() == status.ReturnReason.kReachedTerminationCondition
     wall_time = time.perf_counter() - start
 
     def read(name):
@@ -178,7 +183,7 @@ def simulate_closed_loop(
     _, xn = read("nominal_state_log")
     _, u = read("command_log")
     _, un = read("nominal_command_log")
-    end = t0 + float(duration)
+    end = context.get_time() if stopped else t0 + float(duration)
     if t.size == 0 or t[-1] < end - 1e-9 * max(1.0, end):
         # Add the final instant (the periodic log can stop a round-off short of it).
         t = np.append(t, end)
@@ -202,6 +207,7 @@ def simulate_closed_loop(
         nominal_command=un,
         error=error,
         wall_time=wall_time,
+        termination=status.FormatMessage() if stopped else "",
     )
 
 

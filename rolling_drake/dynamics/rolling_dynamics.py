@@ -322,7 +322,7 @@ class RollingDynamics:
         roll = list(self.pair.rolling_constraint_residual(q, qd))
         if self.friction_model == "pure_rolling":
             roll.append(self.pair.spin_rate(q, qd))
-        return np.asarray(roll, dtype=float)
+        return _pack(roll)
 
     def initial_state(self, Phi_sh, r_sh, q, V_sh, omega_rel) -> np.ndarray:
         """A consistent state s0: q' = K1(q) omega_rel (Eq 5.1).

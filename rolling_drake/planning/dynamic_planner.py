@@ -70,7 +70,7 @@ class DynamicPlannerOptions:
         control_limit: |u_i| <= limit, one value for all controls or one per control.
         P1, Q, R: diagonals of the terminal, tracking and control weights of Eq 5.47 (one per
             state / control); empty means 1000 I, 10 I and 0.001 I.
-        goal_constraint: soft (the goal only through P1, as Table 5.2 is used) | hard.
+        goal_constraint: hard (x(t_f) = x_goal, as Eq 3.7) | soft (the goal only through P1).
         goal_type: stationary (the goal state as given) | rolling (the same) | free_flight
             (additionally f_z = 0 at t_f: the object is released at the end).
         initial_guess: stationary (Table 5.2) | linear (straight line in the state, zero input).
@@ -94,7 +94,7 @@ class DynamicPlannerOptions:
     P1: list[float] = dc.field(default_factory=list)
     Q: list[float] = dc.field(default_factory=list)
     R: list[float] = dc.field(default_factory=list)
-    goal_constraint: str = "soft"
+    goal_constraint: str = "hard"
     goal_type: str = "stationary"
     initial_guess: str = "stationary"
     friction_constraints: bool = True

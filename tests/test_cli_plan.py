@@ -74,7 +74,7 @@ def test_plan_sphere_on_sphere_converges_and_writes_the_artifacts(sphere_plan):
 
 
 def test_plan_prints_progress_per_idc_iteration(tmp_path, capsys):
-    text = (tmp_path / "x").parent / "short.yaml"
+    text = tmp_path / "short.yaml"
     text.write_text(
         "pair:\n  object: {shape: sphere, radius: 2.0}\n  hand: {shape: sphere, radius: 10.0}\n"
         "q_start: [1.5707963, 0.7853982, 1.5707963, 0.0, 0.0]\n"

@@ -796,7 +796,8 @@ def _stabilize_dynamic(scenario, args, out: Path) -> int:
             raise
         raise _CommandError(
             f"stabilize: dynamic scenarios ({scenario.name}) are not yet supported "
-            "(the dynamic TVLQR of RD-5 is not in this build)"
+            "(rolling_drake.control.dynamic_tvlqr has no stabilize_dynamic(scenario, plan, "
+            "output_dir) in this build)"
         ) from e
     if args.plan is not None:
         raise _CommandError("--plan: not supported for dynamic scenarios (a fresh plan is made)")

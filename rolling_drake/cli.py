@@ -569,28 +569,6 @@ def _omega_command(scenario):
     return PiecewisePolynomial.FirstOrderHold(times, values)
 
 
-def _segment_gramian(plant, nominal):
-    """W_c(T, 0) of the linearization about the nominal (Eq 3.12), integrated interval by
-    interval between the command's breakpoints and composed,
-    W(t2, t0) = Phi(t2, t1) W(t1, t0) Phi(t2, t1)^T + W(t2, t1): a planned command is
-    piecewise linear, and one error-controlled integration across its ~100 kinks takes 4x
-    the evaluations (14 s instead of 3 s for the 3.8.2 plan)."""
-    from rolling_drake.control import Gramian, TrajectoryLinearization, controllability_gramian
-
-    lin = TrajectoryLinearization(plant, nominal.state, nominal.command)
-    t0, t1 = lin.start_time, lin.end_time
-    inner = [t for t in nominal.command.get_segment_times() if t0 < t < t1]
-    breaks = [t0, *inner, t1]
-    n = nominal.num_states
-    W, Phi, evaluations = np.zeros((n, n)), np.eye(n), 0
-    for a, b in zip(breaks[:-1], breaks[1:], strict=True):
-        g = controllability_gramian(lin, t0=a, t1=b)
-        W = g.transition @ W @ g.transition.T + g.W
-        Phi = g.transition @ Phi
-        evaluations += g.num_evaluations
-    return Gramian(W=0.5 * (W + W.T), transition=Phi, t0=t0, t1=t1, num_evaluations=evaluations)
-
-
 def _stabilize_kinematic_and_write(
     scenario,
     out: Path,
@@ -687,7 +665,9 @@ def _stabilize_kinematic_and_write(
         nominal_trajectory = simulate_nominal(plant, q_start, nominal_command, duration)
         wall["nominal"] = time.perf_counter() - tick
         tick = time.perf_counter()
-        gramian = _segment_gramian(plant, nominal_trajectory).metrics()
+        from rolling_drake.control import piecewise_controllability_gramian
+
+        gramian = piecewise_controllability_gramian(plant, nominal_trajectory).metrics()
         wall["gramian"] = time.perf_counter() - tick
         print(
             f"{command} {scenario.name}: Gramian rank {gramian['gramian_rank']} of {n}, "

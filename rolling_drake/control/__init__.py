@@ -9,6 +9,7 @@ from rolling_drake.control.controllability import (
     discrete_gramian_metrics,
     kalman_controllability_matrix,
     kalman_rank,
+    piecewise_controllability_gramian,
 )
 from rolling_drake.control.linearization import (
     LinearizedTrajectory,
@@ -38,6 +39,7 @@ __all__ = [
     "LinearizedTrajectory",
     "MakeLinearizedPlant",
     "MakeTvlqrController",
+    "piecewise_controllability_gramian",
     "NominalTrajectory",
     "TrajectoryLinearization",
     "TvlqrOptions",

@@ -247,3 +247,32 @@ def discrete_gramian_metrics(A, B, dt) -> Gramian:
         Phi = Ek @ Phi
     # The recursion is exact to round-off for its own (discretized) system: the round-off floor.
     return Gramian(W=0.5 * (W + W.T), transition=Phi, t0=0.0, t1=float(np.sum(dt)), rtol=1e-12)
+
+
+def piecewise_controllability_gramian(plant, nominal, **kwargs) -> Gramian:
+    """W_c(T, 0) about a nominal whose command is piecewise polynomial (Eq 3.12), integrated
+    interval by interval between the command's breakpoints and composed,
+    W(t2, t0) = Phi(t2, t1) W(t1, t0) Phi(t2, t1)^T + W(t2, t1): one error-controlled
+    integration across a planned command's ~100 kinks takes ~4x the evaluations.
+
+    Args:
+        plant: the plant (AutoDiffXd-convertible) or a TrajectoryLinearization.
+        nominal: NominalTrajectory (state, command).
+        kwargs: passed to controllability_gramian (rtol, atol, ...).
+    """
+    lin = (
+        plant
+        if isinstance(plant, TrajectoryLinearization)
+        else TrajectoryLinearization(plant, nominal.state, nominal.command)
+    )
+    t0, t1 = lin.start_time, lin.end_time
+    inner = [t for t in nominal.command.get_segment_times() if t0 < t < t1]
+    breaks = [t0, *inner, t1]
+    n = nominal.num_states
+    W, Phi, evaluations = np.zeros((n, n)), np.eye(n), 0
+    for a, b in zip(breaks[:-1], breaks[1:], strict=True):
+        g = controllability_gramian(lin, t0=a, t1=b, **kwargs)
+        W = g.transition @ W @ g.transition.T + g.W
+        Phi = g.transition @ Phi
+        evaluations += g.num_evaluations
+    return Gramian(W=0.5 * (W + W.T), transition=Phi, t0=t0, t1=t1, num_evaluations=evaluations)

@@ -20,7 +20,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.trajectories import PiecewisePolynomial
 
-from rolling_drake.control.controllability import controllability_gramian
+from rolling_drake.control.controllability import piecewise_controllability_gramian
 from rolling_drake.control.nominal import NominalTrajectory
 from rolling_drake.control.tvlqr import ComputeTvlqr, MakeTvlqrController, TvlqrOptions
 from rolling_drake.diagrams.closed_loop import MakeClosedLoopDiagram, simulate_closed_loop
@@ -138,7 +138,7 @@ def stabilize_dynamic_plan(
     tvlqr = ComputeTvlqr(plant, nominal, options)
     tvlqr_time = time.perf_counter() - start
     start = time.perf_counter()
-    gramian = controllability_gramian(plant, nominal.state, nominal.command, rtol=1e-8)
+    gramian = piecewise_controllability_gramian(plant, nominal, rtol=1e-8)
     # Scale lengths on the hand (a plane's u_h, v_h [m]) and their rates by the object's size, so
     # the rank test compares like with like (radians against meters of ball circumference).
     scale = np.ones(S.shape[1])
@@ -201,3 +201,66 @@ def stabilize_dynamic_plan(
         open_loop=logs[False],
         closed_loop=logs[True],
     )
+
+
+def stabilize_dynamic(scenario, plan, output_dir) -> dict:
+    """Stabilizes a dynamic scenario's plan (TVLQR, Ch. 5.8) and writes the report.
+
+    Weights: the scenario's `stabilize` block if given, else default_dynamic_tvlqr_options of
+    its `dynamic_planner` (stated in result.json). Writes output_dir/result.json (the RD-4
+    fields: gramian_rank (on the rolling constraints' tangent space, with its dimension),
+    gramian_min_eigenvalue, gramian_trace_inverse, initial_error, final_error_open_loop,
+    final_error_closed_loop (deviations from the nominal), the goal distances beside them),
+    trajectory.npz (t, open- and closed-loop states and errors) and stabilization.png (Fig 5.9).
+
+    Returns:
+        The result.json contents as a dict (with `success`).
+    """
+    import json
+    from pathlib import Path
+
+    from rolling_drake.dynamics.compiled import CompiledRollingDynamics
+    from rolling_drake.planning.dynamic_planner import DynamicPlannerOptions, planning_model
+    from rolling_drake.visualization import SaveStabilizationFigure
+
+    out = Path(output_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    planner = scenario.dynamic_planner or DynamicPlannerOptions()
+    if not len(plan.t):
+        summary = {"success": False, "status": "plan_failed", "message": plan.message}
+        (out / "result.json").write_text(json.dumps(summary, indent=2) + "\n")
+        return summary
+    model = scenario.make_dynamics()
+    model = getattr(model, "model", model)
+    view = planning_model(CompiledRollingDynamics(model), planner)
+    options = getattr(scenario, "stabilize", None) or default_dynamic_tvlqr_options(planner)
+    perturbation = getattr(scenario, "perturbation", None)
+    if perturbation is not None and len(perturbation) != len(plan.s[0]):
+        perturbation = None  # a kinematic-length perturbation does not apply here
+    result = stabilize_dynamic_plan(view, plan, options, perturbation=perturbation)
+    summary = {"success": True, "status": "stabilized", **result.to_json_dict(),
+               "plan_status": plan.status, "plan_final_error": float(plan.final_error)}  # fmt: skip
+    np.savez(
+        out / "trajectory.npz",
+        t_open=result.open_loop.t, s_open=result.open_loop.state,
+        t_closed=result.closed_loop.t, s_closed=result.closed_loop.state,
+        error_open=result.open_loop.error, error_closed=result.closed_loop.error,
+        state_names=np.array(plan.state_names),
+    )  # fmt: skip
+    figure = SaveStabilizationFigure(
+        out / "stabilization.png",
+        (result.open_loop.t, result.open_loop.error),
+        (result.closed_loop.t, result.closed_loop.error),
+        labels=list(plan.state_names),
+        title=f"{scenario.name}: TVLQR about the plan (Fig 5.9)",
+    )
+    summary["artifacts"] = ["result.json", "trajectory.npz", Path(figure).name]
+    (out / "result.json").write_text(json.dumps(summary, indent=2) + "\n")
+    print(
+        f"stabilize {scenario.name}: deviation from the nominal at t_f: open loop "
+        f"{result.final_error_open_loop:.3g}, closed loop {result.final_error_closed_loop:.3g} "
+        f"(Gramian rank {result.gramian_rank} of {result.tangent_space_dimension}); "
+        f"wrote {out}",
+        flush=True,
+    )
+    return summary

@@ -70,7 +70,8 @@ class DynamicPlannerOptions:
         control_limit: |u_i| <= limit, one value for all controls or one per control.
         P1, Q, R: diagonals of the terminal, tracking and control weights of Eq 5.47 (one per
             state / control); empty means 1000 I, 10 I and 0.001 I.
-        goal_constraint: hard (x(t_f) = x_goal, as Eq 3.7) | soft (the goal only through P1).
+        goal_constraint: soft (the goal only through P1, as the thesis's 5.7.1) | hard
+            (x(t_f) = x_goal, App. C's option).
         goal_type: stationary (the goal state as given) | rolling (the same) | free_flight
             (additionally f_z = 0 at t_f: the object is released at the end).
         initial_guess: stationary (Table 5.2) | linear (straight line in the state, zero input).
@@ -94,7 +95,7 @@ class DynamicPlannerOptions:
     P1: list[float] = dc.field(default_factory=list)
     Q: list[float] = dc.field(default_factory=list)
     R: list[float] = dc.field(default_factory=list)
-    goal_constraint: str = "hard"
+    goal_constraint: str = "soft"
     goal_type: str = "stationary"
     initial_guess: str = "stationary"
     friction_constraints: bool = True
@@ -340,10 +341,12 @@ def _solve(problem: _Problem, N: int, X0, U0, Q, with_friction, solver, opts, re
     X = prog.NewContinuousVariables(N + 1, n, "x")
     U = prog.NewContinuousVariables(N + 1, m, "u")
     lower, upper = np.tile(p.lower, (N + 1, 1)), np.tile(p.upper, (N + 1, 1))
+    # Interior chart bounds widen to include the guess (a start or goal inside the margin band);
+    # the boundary equalities stay exact.
+    lower, upper = np.minimum(lower, X0), np.maximum(upper, X0)
     lower[0] = upper[0] = p.x_start
     if p.options.goal_constraint == "hard":
         lower[N] = upper[N] = p.x_goal
-    lower, upper = np.minimum(lower, X0), np.maximum(upper, X0)  # keep the guess feasible
     prog.AddBoundingBoxConstraint(lower.ravel(), upper.ravel(), X.ravel())
     prog.AddBoundingBoxConstraint(np.tile(-p.limit, N + 1), np.tile(p.limit, N + 1), U.ravel())
     families = []

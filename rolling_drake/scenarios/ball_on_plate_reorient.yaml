@@ -44,9 +44,9 @@ dynamic_planner:
   Q: [0.01, 0.01, 0.01, 0.1, 0.1, 10, 10, 0.1, 0.01, 0.01, 0.01, 0.1, 0.1, 0.1, 0.1, 0.1]
   R: [0.001, 0.001]
   zero_Q_after_first: true
-  # The goal as a hard equality (Eq 3.7, App. C's option): one iteration (N = 50) meets eta.
-  # goal_constraint: soft (the goal only through P1) reproduces the thesis's three iterations
-  # (50, 100, 200 segments).
-  goal_constraint: hard
+  # The goal through P1 only, as in the thesis (three iterations: 50, 100, 200 segments). From
+  # the symmetric stationary guess the plan rolls straight, where position and turn cannot both
+  # be met exactly: the hard goal (goal_constraint: hard) is infeasible there.
+  goal_constraint: soft
   solver: snopt
 simulator: {integration_scheme: runge_kutta5, accuracy: 1.0e-9}

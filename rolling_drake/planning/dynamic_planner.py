@@ -250,9 +250,13 @@ class _Problem:
         self.names = tuple(getattr(model, "state_names", ()))
         self.input_names = tuple(getattr(model, "input_names", ()))
         self.x_start = np.asarray(x_start, dtype=float)
+        goal = np.asarray(x_goal, dtype=float)
+        if self.x_start.shape != (self.n,) or goal.shape != (self.n,):
+            raise ValueError(
+                f"start and goal need {self.n} states, got {self.x_start.shape}, {goal.shape}"
+            )
         self.angles = np.array([name in _ANGLE_STATES for name in self.names])
         self._mark_periodic_contact_coordinates()
-        goal = np.asarray(x_goal, dtype=float)
         # The goal's representative nearest the start, so straight lines do not wind around.
         self.x_goal = self.x_start + self.error(goal, self.x_start)
         self.duration = float(duration)
@@ -497,8 +501,6 @@ def plan_dynamic_problem(
     result.state_names, result.input_names = problem.names, problem.input_names
     result.s_start, result.s_goal = problem.x_start.tolist(), np.asarray(x_goal, float).tolist()
     errors = options.validate(problem.n, problem.m)
-    if problem.x_start.shape != (problem.n,) or problem.x_goal.shape != (problem.n,):
-        errors.append(f"start and goal need {problem.n} states")
     if not (np.all(np.isfinite(problem.x_start)) and np.all(np.isfinite(problem.x_goal))):
         errors.append("start or goal is not finite")
     if not (math.isfinite(problem.duration) and problem.duration > 0):
@@ -507,8 +509,11 @@ def plan_dynamic_problem(
         result.message = "; ".join(errors)
         return result
     try:
-        problem.batch.evaluate(problem.x_start[None, :], np.zeros((1, problem.m)))
-        problem.batch.evaluate(problem.x_goal[None, :], np.zeros((1, problem.m)))
+        for x in (problem.x_start, np.asarray(x_goal, dtype=float)):
+            problem.batch.full_model.pair.check_state(
+                problem.batch.full_states(x[None, :])[0, 6:11]
+            )
+            problem.batch.evaluate(x[None, :], np.zeros((1, problem.m)))
     except RollingDrakeError as err:
         result.message = f"start or goal is not a valid rolling state: {err}"
         return result

@@ -1,0 +1,115 @@
+"""Dynamic planning (Ch. 5.7) and dynamic TVLQR (Ch. 5.8) on the ball-on-plate task."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from rolling_drake.control.dynamic_tvlqr import (
+    default_dynamic_tvlqr_options,
+    stabilize_dynamic_plan,
+)
+from rolling_drake.dynamics.compiled import CompiledRollingDynamics, find_c_compiler
+from rolling_drake.planning.dynamic_planner import (
+    DynamicPlannerOptions,
+    plan_dynamic,
+    plan_dynamic_problem,
+    planning_model,
+)
+from rolling_drake.scenarios import LoadScenario
+
+pytestmark = pytest.mark.skipif(find_c_compiler() is None, reason="needs a C compiler")
+
+
+@pytest.fixture(scope="module")
+def reorient():
+    scenario = LoadScenario("ball_on_plate_reorient")
+    return scenario, plan_dynamic(scenario)
+
+
+def test_ball_on_plate_reorientation_converges(reorient):
+    scenario, plan = reorient
+    assert plan.status == "converged", plan.message
+    assert plan.final_error <= 0.1
+    assert len(plan.iterations) <= 4
+    # Table 5.3 targets: hand path <= 0.24 m, open-loop fine error <= 0.07.
+    assert plan.path_length_hand <= 0.24
+    assert plan.final_error <= 0.07
+    assert plan.s.shape[1] == 16 and plan.u.shape[1] == 2
+    assert np.all(np.abs(plan.u) <= 50.0 + 1e-6)
+
+
+def test_plan_replays_to_its_reported_error_in_the_python_model(reorient):
+    """Re-simulate the plan's first-order-hold controls in the (uncompiled) Python model: the
+    reported fine error is reproduced, independently of the planner's own re-simulation."""
+    scenario, plan = reorient
+    view = planning_model(scenario.make_dynamics(), scenario.dynamic_planner)
+
+    def rhs(t, x):
+        u = [np.interp(t, plan.t, plan.u[:, i]) for i in range(2)]
+        return view.state_derivative(x, u)
+
+    sol = solve_ivp(
+        rhs,
+        (0.0, plan.t[-1]),
+        plan.s[0],
+        method="DOP853",
+        rtol=1e-9,
+        atol=1e-11,
+        max_step=plan.t[1] - plan.t[0],
+    )
+    error = sol.y[:, -1] - np.asarray(plan.s_goal)
+    error[[0, 1, 2, 7]] = (error[[0, 1, 2, 7]] + np.pi) % (2 * np.pi) - np.pi
+    assert np.linalg.norm(error) == pytest.approx(plan.final_error, abs=2e-3)
+
+
+def test_plan_respects_the_contact_wrench_limits(reorient):
+    scenario, plan = reorient
+    view = planning_model(scenario.make_dynamics(), scenario.dynamic_planner)
+    for x, u in zip(plan.s, plan.u, strict=True):
+        w = view.contact_wrench(x, u)
+        assert w[5] > 0
+        assert np.hypot(w[3], w[4]) <= scenario.friction.mu_s * w[5] + 1e-6
+    assert plan.min_normal_force > 0 and plan.max_friction_ratio < 1.0
+
+
+def test_dynamic_tvlqr_removes_the_collocation_error(reorient):
+    """Thesis 5.8.1: open loop 0.07 -> closed loop 0.002 (deviation from the nominal at t_f)."""
+    scenario, plan = reorient
+    full = scenario.make_dynamics()
+    view = planning_model(CompiledRollingDynamics(full), scenario.dynamic_planner)
+    result = stabilize_dynamic_plan(
+        view, plan, default_dynamic_tvlqr_options(scenario.dynamic_planner)
+    )
+    assert result.final_error_closed_loop <= 0.002
+    assert result.final_error_closed_loop < 0.1 * result.final_error_open_loop
+    assert result.tangent_space_dimension == 14  # 16 states less the 2 rolling constraints
+    assert 1 <= result.gramian_rank <= 14
+    assert not result.termination_closed_loop
+
+
+def test_release_goal_that_rotation_alone_cannot_reach_is_infeasible_and_named():
+    """Stationary-to-free-flight with only plate rotations: f_z = 0 at t_f cannot be met."""
+    scenario = LoadScenario("ball_on_plate_reorient")
+    scenario.dynamic_planner.goal_type = "free_flight"
+    scenario.dynamic_planner.max_iterations = 1
+    plan = plan_dynamic(scenario)
+    assert plan.status == "infeasible"
+    assert "release" in plan.violated_constraint
+    assert "release" in plan.message
+
+
+def test_bad_requests_get_a_status_not_a_traceback():
+    scenario = LoadScenario("ball_on_plate_reorient")
+    view = planning_model(scenario.make_dynamics(), scenario.dynamic_planner)
+    x0 = view.reduce_state(scenario.initial_state())
+    bad = DynamicPlannerOptions(goal_type="teleport")
+    result = plan_dynamic_problem(view, x0, x0, 1.0, bad)
+    assert result.status == "invalid_problem" and "goal_type" in result.message
+    result = plan_dynamic_problem(view, x0[:5], x0, 1.0)
+    assert result.status == "invalid_problem" and "16 states" in result.message
+    result = plan_dynamic_problem(view, x0, x0, -1.0)
+    assert result.status == "invalid_problem" and "duration" in result.message
+    outside = x0.copy()
+    outside[3] = 4.0  # u_o beyond the sphere chart's range (0, pi)
+    result = plan_dynamic_problem(view, x0, outside, 1.0)
+    assert result.status == "invalid_problem" and "valid rolling state" in result.message

@@ -389,19 +389,17 @@ def _solve(problem: _Problem, N: int, X0, U0, Q, with_friction, solver, opts, re
     prog.AddQuadraticErrorCost(np.diag(0.5 * p.P1), p.x_goal, X[N])
     prog.SetInitialGuess(X, X0)
     prog.SetInitialGuess(U, U0)
-    if report is not None:
-        last = [0.0]
-        count = [0]
+    last, count = [time.perf_counter()], [0]
 
-        def progress(values):
-            count[0] += 1
-            now = time.perf_counter()
-            if now - last[0] >= 2.0:
-                last[0] = now
-                report({"event": "solving", "segments": N, "evaluations": count[0],
-                        "elapsed_s": now - t0})  # fmt: skip
+    def progress(values):  # counts the solver's evaluations; reports every 2 s
+        count[0] += 1
+        now = time.perf_counter()
+        if report is not None and now - last[0] >= 2.0:
+            last[0] = now
+            report({"event": "solving", "segments": N, "evaluations": count[0],
+                    "elapsed_s": now - t0})  # fmt: skip
 
-        prog.AddVisualizationCallback(progress, np.concatenate([X.ravel(), U.ravel()]))
+    prog.AddVisualizationCallback(progress, np.concatenate([X.ravel(), U.ravel()]))
     start = time.perf_counter()
     result = solver.Solve(prog, None, opts)
     details = result.get_solver_details()
@@ -418,7 +416,7 @@ def _solve(problem: _Problem, N: int, X0, U0, Q, with_friction, solver, opts, re
     return dict(
         t=t, X=Xs, U=Us, success=result.is_success(), status=status,
         cost=float(result.get_optimal_cost()), solve_time_s=time.perf_counter() - start,
-        violations=violations,
+        violations=violations, evaluations=count[0],
     )  # fmt: skip
 
 
@@ -546,6 +544,7 @@ def plan_dynamic_problem(
                 "solve_time_s": sol["solve_time_s"],
                 "solver_status": sol["status"],
                 "solver_success": bool(sol["success"]),
+                "solver_evaluations": sol["evaluations"],
                 "friction_constraints": bool(with_friction),
                 "cost": sol["cost"],
                 "max_constraint_violation": worst,

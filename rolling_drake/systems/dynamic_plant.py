@@ -146,11 +146,11 @@ def DynamicRollingPlant_(T):
             x = context.get_continuous_state_vector().CopyToVector()
             u = self._input(context)
             if T is float:
-                key = x.tobytes() + np.asarray(u, dtype=float).tobytes()
+                key = x.tobytes() + u.tobytes()
                 if key == self._memo_key:
                     return self._memo_value
             # The chart witness guards bounded coordinates; trial stages may overshoot its margin.
-            value = self.model.derivative_and_wrench(list(x), u, check_range=False)
+            value = self.model.derivative_and_wrench(x, u, check_range=False)
             if T is float:
                 self._memo_key, self._memo_value = key, value
             return value

@@ -113,3 +113,45 @@ def test_bad_requests_get_a_status_not_a_traceback():
     outside[3] = 4.0  # u_o beyond the sphere chart's range (0, pi)
     result = plan_dynamic_problem(view, x0, outside, 1.0)
     assert result.status == "invalid_problem" and "valid rolling state" in result.message
+
+
+@pytest.mark.parametrize("hermite_simpson", [False, True])
+def test_collocation_defect_gradients_match_finite_differences(hermite_simpson):
+    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+    from rolling_drake.dynamics.batch import BatchDynamics
+    from rolling_drake.planning.trapezoid import trapezoidal_defects
+
+    scenario = LoadScenario("ball_on_plate_reorient")
+    view = planning_model(scenario.make_dynamics(), scenario.dynamic_planner)
+    batch = BatchDynamics(view)
+
+    def evaluate(X, U, jacobians):
+        out = batch.evaluate(X, U, jacobians)
+        return (out[0], out[2]) if jacobians else out[0]
+
+    rng = np.random.default_rng(3)
+    x0 = view.reduce_state(scenario.initial_state())
+    X = x0 + 0.01 * rng.normal(size=(4, 16))
+    U = rng.normal(size=(4, 2))
+    fn, pattern = trapezoidal_defects(evaluate, 16, 2, 4, 0.04, hermite_simpson)
+    x = np.concatenate([X.ravel(), U.ravel()])
+    G = ExtractGradient(fn(InitializeAutoDiff(x)))
+    step = 1e-6
+    G_fd = np.column_stack(
+        [(fn(x + step * e) - fn(x - step * e)) / (2 * step) for e in np.eye(len(x))]
+    )
+    np.testing.assert_allclose(G, G_fd, atol=1e-5 * max(1.0, np.abs(G).max()))
+    mask = np.zeros_like(G, dtype=bool)
+    rows, cols = zip(*pattern, strict=True)
+    mask[list(rows), list(cols)] = True
+    assert np.all(G[~mask] == 0.0)  # the declared sparsity covers every nonzero
+
+
+def test_hermite_simpson_plan_is_more_accurate_than_trapezoidal(reorient):
+    _, trapezoidal = reorient
+    scenario = LoadScenario("ball_on_plate_reorient")
+    scenario.dynamic_planner.collocation = "hermite_simpson"
+    plan = plan_dynamic(scenario)
+    assert plan.status == "converged"
+    assert plan.final_error < 0.5 * trapezoidal.final_error

@@ -61,6 +61,8 @@ class DynamicPlannerOptions:
     Attributes:
         model: full (22 states) | ball_on_plate (BallOnPlateView, 16 states, controls
             (alpha_hx, alpha_hy)) | planar (PlanarView, 10 states, (alpha_y, a_x, a_z)).
+        collocation: trapezoidal (Eq 5.48, the thesis's) | hermite_simpson (compressed:
+            cubic states, first-order-hold controls, midpoint defects).
         controls: for model full: full (6) | rotational (alpha) | linear (a) | subset
             (control_indices).
         control_indices: the hand-acceleration indices 0..5 for controls: subset.
@@ -86,6 +88,7 @@ class DynamicPlannerOptions:
     """
 
     model: str = "full"
+    collocation: str = "trapezoidal"
     controls: str = "full"
     control_indices: list[int] | None = None
     segments: int = 50
@@ -111,6 +114,7 @@ class DynamicPlannerOptions:
         errors = []
         for name, allowed in (
             ("model", MODEL_VIEWS),
+            ("collocation", ("trapezoidal", "hermite_simpson")),
             ("controls", CONTROL_SETS),
             ("goal_constraint", ("hard", "soft")),
             ("goal_type", GOAL_TYPES),
@@ -356,7 +360,9 @@ def _solve(problem: _Problem, N: int, X0, U0, Q, with_friction, solver, opts, re
     families = []
     for a in range(0, N, BLOCK_KNOTS - 1):
         b = min(a + BLOCK_KNOTS - 1, N)
-        fn, pattern = trapezoidal_defects(p.dynamics, n, m, b - a + 1, h)
+        fn, pattern = trapezoidal_defects(
+            p.dynamics, n, m, b - a + 1, h, p.options.collocation == "hermite_simpson"
+        )
         zeros = np.zeros(n * (b - a))
         variables = np.concatenate([X[a : b + 1].ravel(), U[a : b + 1].ravel()])
         binding = prog.AddConstraint(fn, zeros, zeros, variables, description=f"dynamics_{a}")

@@ -26,9 +26,14 @@ def _chain(x, value: np.ndarray, G: np.ndarray):
     return InitializeAutoDiff(value, G)
 
 
-def trapezoidal_defects(evaluate: Callable, n: int, m: int, n_knots: int, h: float):
-    """(fn, pattern) for the trapezoidal defects x_{k+1} - x_k - h/2 (f_k + f_{k+1}) = 0 of the
-    n_knots - 1 segments of a block (thesis Eq 3.6 / 5.48)."""
+def trapezoidal_defects(
+    evaluate: Callable, n: int, m: int, n_knots: int, h: float, hermite_simpson: bool = False
+):
+    """(fn, pattern) for the collocation defects of the n_knots - 1 segments of a block:
+    trapezoidal x_{k+1} - x_k - h/2 (f_k + f_{k+1}) = 0 (thesis Eq 3.6 / 5.48), or compressed
+    Hermite-Simpson x_{k+1} - x_k - h/6 (f_k + 4 f_c + f_{k+1}) = 0 with the cubic's midpoint
+    x_c = (x_k + x_{k+1})/2 + h/8 (f_k - f_{k+1}), u_c = (u_k + u_{k+1})/2 (first-order-hold
+    controls), its exact gradient by the chain rule through x_c."""
     n_seg, nx = n_knots - 1, n + m
     n_var = nx * n_knots
     k = np.arange(n_seg)
@@ -52,17 +57,38 @@ def trapezoidal_defects(evaluate: Callable, n: int, m: int, n_knots: int, h: flo
     def split(v):
         return v[: n * n_knots].reshape(n_knots, n), v[n * n_knots :].reshape(n_knots, m)
 
+    def midpoints(X, U, f):
+        return 0.5 * (X[:-1] + X[1:]) + 0.125 * h * (f[:-1] - f[1:]), 0.5 * (U[:-1] + U[1:])
+
     def defects(x):
         if x.dtype != object:
             X, U = split(np.asarray(x, dtype=float))
             f = evaluate(X, U, False)
-            return (X[1:] - X[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+            if not hermite_simpson:
+                return (X[1:] - X[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+            fc = evaluate(*midpoints(X, U, f), False)
+            return (X[1:] - X[:-1] - h / 6.0 * (f[:-1] + 4.0 * fc + f[1:])).ravel()
         X, U = split(ExtractValue(x).ravel())
         f, J = evaluate(X, U, True)
         Jx, Ju = J[:, :, :n], J[:, :, n:]
-        d = (X[1:] - X[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
-        blocks = (-eye - 0.5 * h * Jx[:-1], -0.5 * h * Ju[:-1], eye - 0.5 * h * Jx[1:],
-                  -0.5 * h * Ju[1:])  # fmt: skip
+        if not hermite_simpson:
+            d = (X[1:] - X[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
+            blocks = (-eye - 0.5 * h * Jx[:-1], -0.5 * h * Ju[:-1], eye - 0.5 * h * Jx[1:],
+                      -0.5 * h * Ju[1:])  # fmt: skip
+        else:
+            fc, Jc = evaluate(*midpoints(X, U, f), True)
+            Jxc, Juc = Jc[:, :, :n], Jc[:, :, n:]
+            d = (X[1:] - X[:-1] - h / 6.0 * (f[:-1] + 4.0 * fc + f[1:])).ravel()
+            dfc_dxa = Jxc @ (0.5 * eye + 0.125 * h * Jx[:-1])
+            dfc_dxb = Jxc @ (0.5 * eye - 0.125 * h * Jx[1:])
+            dfc_dua = Jxc @ (0.125 * h * Ju[:-1]) + 0.5 * Juc
+            dfc_dub = Jxc @ (-0.125 * h * Ju[1:]) + 0.5 * Juc
+            blocks = (
+                -eye - h / 6.0 * (Jx[:-1] + 4.0 * dfc_dxa),
+                -h / 6.0 * (Ju[:-1] + 4.0 * dfc_dua),
+                eye - h / 6.0 * (Jx[1:] + 4.0 * dfc_dxb),
+                -h / 6.0 * (Ju[1:] + 4.0 * dfc_dub),
+            )
         G = np.zeros((n * n_seg, n_var))
         G[rows, cols] = np.concatenate([b.ravel() for b in blocks])
         return _chain(x, d, G)

@@ -21,6 +21,7 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
+from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning.forward_mode import (
     first_order_jacobian_batch,
@@ -154,6 +155,18 @@ def _defect_constraint(pair: RollingPair, n_knots: int, h: float, hermite: bool 
     return defects, pattern
 
 
+def solve_interruptibly(solver, prog, options):
+    """solver.Solve, with a Ctrl-C inside the solver's Python callbacks raised again as
+    KeyboardInterrupt (Drake reports it as a RuntimeError) and other callback failures as
+    RollingDrakeError naming the solver."""
+    try:
+        return solver.Solve(prog, None, options)
+    except RuntimeError as err:
+        if "KeyboardInterrupt" in str(err):
+            raise KeyboardInterrupt from err
+        raise RollingDrakeError(f"{solver.solver_id().name()} failed: {err}") from err
+
+
 def solve_collocation(
     problem: CollocationProblem,
     guess_q: np.ndarray,
@@ -198,7 +211,7 @@ def solve_collocation(
     prog.SetInitialGuess(q, guess_q)
     prog.SetInitialGuess(w, guess_omega)
     start = time.perf_counter()
-    result = solver.Solve(prog, None, options)
+    result = solve_interruptibly(solver, prog, options)
     details = result.get_solver_details()
     status = str(result.get_solution_result()).replace("SolutionResult.", "")
     if hasattr(details, "ConvertStatusToString"):

@@ -29,7 +29,7 @@ from scipy.integrate import solve_ivp
 from rolling_drake.dynamics.batch import BatchDynamics
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.geometry.surface import wrap_angle
-from rolling_drake.planning.collocation import make_solver, solver_options
+from rolling_drake.planning.collocation import make_solver, solve_interruptibly, solver_options
 from rolling_drake.planning.trapezoid import knot_constraints, trapezoidal_defects
 
 GOAL_TYPES = ("stationary", "rolling", "free_flight")
@@ -407,7 +407,7 @@ def _solve(problem: _Problem, N: int, X0, U0, Q, with_friction, solver, opts, re
 
     prog.AddVisualizationCallback(progress, np.concatenate([X.ravel(), U.ravel()]))
     start = time.perf_counter()
-    result = solver.Solve(prog, None, opts)
+    result = solve_interruptibly(solver, prog, opts)
     details = result.get_solver_details()
     status = str(result.get_solution_result()).replace("SolutionResult.", "")
     if hasattr(details, "ConvertStatusToString"):
@@ -536,7 +536,11 @@ def plan_dynamic_problem(
     try:
         for it in range(options.max_iterations):
             with_friction = options.friction_constraints and it >= options.friction_free_iterations
-            sol = _solve(problem, N, X0, U0, Q, with_friction, solver, opts, report, wall)
+            try:
+                sol = _solve(problem, N, X0, U0, Q, with_friction, solver, opts, report, wall)
+            except RollingDrakeError as err:
+                result.status, message = "solver_failed", f"iteration {it + 1} (N = {N}): {err}"
+                break
             try:
                 x_fine, dense = _resimulate(problem, sol["t"], problem.x_start, sol["U"],
                                             options.fine_rtol)  # fmt: skip

@@ -232,3 +232,41 @@ def test_bad_parameters_and_inconsistent_states_are_rejected():
     s[18] += 0.1  # v_o' no longer matches the hand's contact velocity
     with pytest.raises(InconsistentStateError, match="Eq 5.32"):
         model.check_consistent(s)
+
+
+def test_K4_is_the_printed_eq_5_46_plus_the_two_missing_terms():
+    """CONVENTIONS erratum 7: K4 = K4_printed + [0; R_oh (w_h x v_h)] - [0; w_o x v_o]."""
+    model = ellipsoid_on_ellipsoid("rolling")
+    rng = np.random.default_rng(11)
+    s = model.initial_state(
+        rng.normal(scale=0.4, size=3),
+        rng.normal(size=3),
+        [1.2, 0.3, 1.4, -0.5, 0.4],
+        rng.normal(size=6),
+        rng.normal(size=3),
+    )
+    q = s[6:11]
+    R_ho, p_ho = model.pair.object_pose_arrays(q)
+    R_oh, p_oh = R_ho.T, -R_ho.T @ p_ho
+    (p_hc, R_hc), (p_oc, _) = model.pair.contact_frames(q)
+    R_oc = R_oh @ R_hc
+    p_oc_o = R_oh @ (p_hc - p_ho)
+    np.testing.assert_allclose(p_oc_o, p_oc, atol=1e-12)
+    w_h, v_h = s[11:14], s[14:17]
+    omega = model.pair.omega_from_qdot(q, s[17:22])
+    V_o = model.object_twist(s)
+    w_o, v_o = V_o[:3], V_o[3:]
+    Ad_oh = adjoint(R_oh, p_oh)
+    Ad_oc = adjoint(R_oc, p_oc_o)
+    printed = (
+        Ad_oh @ np.concatenate([np.zeros(3), np.cross(w_h, np.cross(w_h, p_hc))])
+        - Ad_oc @ np.concatenate([np.cross(omega, R_oc.T @ w_o), np.zeros(3)])
+        - np.concatenate([np.zeros(3), np.cross(w_o, np.cross(w_o, p_oc_o))])
+    )
+    corrected = (
+        printed
+        + np.concatenate([np.zeros(3), R_oh @ np.cross(w_h, v_h)])
+        - np.concatenate([np.zeros(3), np.cross(w_o, v_o)])
+    )
+    np.testing.assert_allclose(model.K4(s), corrected, atol=1e-10)
+    assert np.linalg.norm(model.K4(s) - printed) > 1e-2  # the printed form is wrong here

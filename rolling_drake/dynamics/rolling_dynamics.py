@@ -296,6 +296,17 @@ class RollingDynamics:
         )
         return _pack(list(V))
 
+    def K4(self, s: Sequence) -> np.ndarray:
+        """The velocity-product terms of the object's body acceleration (Eq 5.5/5.46, corrected):
+        K4 = ad_{Ad_{T_oh} V_sh} (Ad_{T_oc} (omega_rel, 0)), in {o} (CONVENTIONS erratum 7)."""
+        s = _as_vector(s, 22, "state")
+        _, m, q, qd, R_sh, R_ho, p_ho, R_oh, R_oc, p_oc, omega = self._frames(s)
+        w_ho = R_oh @ np.array(s[11:14])
+        v_ho = _cross(-(R_oh @ p_ho), w_ho) + R_oh @ np.array(s[14:17])
+        w_r = R_oc @ np.array(omega)
+        v_r = _cross(p_oc, w_r)
+        return _pack([*_cross(w_ho, w_r), *(_cross(v_ho, w_r) + _cross(w_ho, v_r))])
+
     def contact_point_space(self, s: Sequence) -> np.ndarray:
         """The contact point in the space frame (3,)."""
         s = _as_vector(s, 22, "state")

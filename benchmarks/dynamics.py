@@ -6,7 +6,8 @@ Prints, measured in the same run: the relative drift of the contact point's orbi
 analytic 1 m circle about (1, 0) (max over time of | |p - (1, 0)| - 1 |), the wall time and the
 real-time factor, for
   * ours: DynamicRollingPlant in Drake's Simulator with the Dormand-Prince RK5 integrator
-    (error-controlled) at several accuracies;
+    (error-controlled) at several accuracies, with the plant's event detection (contact loss,
+    friction cone, chart boundary witnesses) and without it (detect_events=False);
   * Drake's MultibodyPlant (a general compliant-contact engine), benchmarks/peer_multibody.py.
 Targets (RD-2): drift <= 1e-7 in 120 s, wall time <= 2 s (>= 60x real time). Thesis: MATLAB
 ode45, drift < 1e-4 in 120 s, about real time; Bullet: 40 % drift in 10 s.
@@ -49,12 +50,12 @@ def make_backend(model, backend: str):
     return CompiledRollingDynamics(model)
 
 
-def simulate_ours(duration: float, accuracy: float, backend: str):
+def simulate_ours(duration: float, accuracy: float, backend: str, detect_events: bool = True):
     """(drift, wall time [s], steps) of our plant on the horizontal case."""
     model, s0 = ball_on_rotating_plate_model()
     fast = make_backend(model, backend)
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", DynamicRollingPlant(fast))
+    plant = builder.AddNamedSystem("plant", DynamicRollingPlant(fast, detect_events=detect_events))
     zero = builder.AddNamedSystem("hand_acceleration", ConstantVectorSource(np.zeros(6)))
     builder.Connect(zero.get_output_port(), plant.GetInputPort("hand_acceleration"))
     # Log every accepted step (a periodic log would force the integrator to stop at each sample).
@@ -87,9 +88,13 @@ def main(argv=None) -> None:
     T = args.duration
     rows = []
     for accuracy in args.accuracies:
-        drift, wall, steps = simulate_ours(T, accuracy, args.backend)
-        rows.append((f"rolling_drake ({args.backend}, RK5 acc {accuracy:g})", drift, wall, steps))
-        print(f"  ours accuracy {accuracy:g}: drift {drift:.3g}, wall {wall:.3g} s", flush=True)
+        for events in (True, False):
+            drift, wall, steps = simulate_ours(T, accuracy, args.backend, events)
+            label = (
+                f"rolling_drake ({args.backend}, RK5 {accuracy:g}{'' if events else ', no events'})"
+            )
+            rows.append((label, drift, wall, steps))
+            print(f"  {label}: drift {drift:.3g}, wall {wall:.3g} s", flush=True)
     if not args.skip_peer:
         from peer_multibody import simulate_ball_on_rotating_plate_multibody
 

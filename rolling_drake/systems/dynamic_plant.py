@@ -52,7 +52,8 @@ def DynamicRollingPlant_(T):
             friction_margin: (f_z, mu_s^2 f_z^2 - f_x^2 - f_y^2, mu_spin^2 f_z^2 - tau_z^2) [N, N^2,
                 N^2 m^2]; all >= 0 while the contact holds (the last only binds for pure rolling).
 
-        Witness functions (float only) stop the simulation with a named reason
+        Witness functions (float only; detect_events=False leaves them out, for long runs known
+        to keep contact: they cost ~40 % of a simulation) stop the simulation with a named reason
         (SimulatorStatus.FormatMessage()): `contact_lost` (f_z crossing zero),
         `friction_cone_exceeded`, `spin_friction_exceeded` (pure rolling) and
         `chart_boundary:<coordinate>` (a bounded coordinate within `chart_margin` of its range's
@@ -66,6 +67,7 @@ def DynamicRollingPlant_(T):
             input_indices: Sequence[int] | None = None,
             fixed_input: Sequence[float] | None = None,
             chart_margin: float = DEFAULT_CHART_MARGIN,
+            detect_events: bool = True,
             converter=None,
         ):
             super().__init__(converter)
@@ -86,6 +88,7 @@ def DynamicRollingPlant_(T):
             if self.fixed_input.shape != (n_in,):
                 raise ValueError(f"DynamicRollingPlant: fixed_input must have {n_in} entries")
             self.chart_margin = float(chart_margin)
+            self.detect_events = bool(detect_events)
             self._mu_s, self._mu_spin = float(model.mu_s), float(model.mu_spin)
             self._all_inputs = self.input_indices == tuple(range(n_in))
             n = model.num_states if hasattr(model, "num_states") else 22
@@ -113,7 +116,8 @@ def DynamicRollingPlant_(T):
             self.DeclareVectorOutputPort("friction_margin", 3, self._calc_margin)
             self._witnesses = []
             if T is float:
-                self._declare_witnesses()
+                if self.detect_events:
+                    self._declare_witnesses()
                 self.DeclareInitializationPublishEvent(self._check_initial_contact)
 
         def _construct_copy(self, other, converter=None):
@@ -123,6 +127,7 @@ def DynamicRollingPlant_(T):
                 other.input_indices,
                 other.fixed_input,
                 other.chart_margin,
+                other.detect_events,
                 converter=converter,
             )
 
@@ -156,7 +161,7 @@ def DynamicRollingPlant_(T):
             return value
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            derivatives.get_mutable_vector().SetFromVector(self._solve(context)[0])
+            derivatives.SetFromVector(self._solve(context)[0])
 
         def _calc_wrench(self, context, output):
             output.SetFromVector(self._solve(context)[1])

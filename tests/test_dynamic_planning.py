@@ -155,3 +155,20 @@ def test_hermite_simpson_plan_is_more_accurate_than_trapezoidal(reorient):
     plan = plan_dynamic(scenario)
     assert plan.status == "converged"
     assert plan.final_error < 0.5 * trapezoidal.final_error
+
+
+def test_linear_control_subset_plans_on_the_full_model():
+    """controls: linear -> 22 states, inputs (a_x, a_y, a_z); a stationary hold is trivially
+    optimal (zero hand acceleration) and the plan keeps the ball at rest."""
+    scenario = LoadScenario("ball_on_plate_reorient")
+    options = DynamicPlannerOptions(
+        model="full", controls="linear", segments=10, max_iterations=1, control_limit=[5.0]
+    )
+    view = planning_model(scenario.make_dynamics(), options)
+    assert view.num_states == 22 and view.input_names == ("a_x", "a_y", "a_z")
+    s0 = scenario.initial_state()
+    plan = plan_dynamic_problem(view, s0, s0, 0.5, options)
+    assert plan.status == "converged", plan.message
+    assert plan.final_error < 1e-6
+    np.testing.assert_allclose(plan.u, 0.0, atol=1e-6)
+    assert plan.min_normal_force == pytest.approx(0.05 * 9.81, rel=1e-6)

@@ -156,16 +156,16 @@ def test_stabilize_bad_arguments_exit_2(tmp_path, capsys, argv, expected):
     assert expected in _one_line_error(capsys)
 
 
-def test_stabilize_a_dynamic_scenario_is_not_yet_supported(tmp_path, capsys):
-    try:
-        from rolling_drake.control import dynamic_tvlqr
-    except ImportError:
-        dynamic_tvlqr = None
-    if hasattr(dynamic_tvlqr, "stabilize_dynamic"):
-        pytest.skip("the dynamic stabilizer exists in this build")
+def test_stabilize_a_dynamic_scenario_writes_the_fig_5_9_report(tmp_path):
     out = tmp_path / "dyn"
-    assert main(["stabilize", "ball_on_plate_reorient", "--output-dir", str(out)]) == 2
-    assert "not yet supported" in _one_line_error(capsys)
+    assert main(["stabilize", "ball_on_plate_reorient", "--output-dir", str(out)]) == 0
+    result = _result(out)
+    assert result["status"] == "stabilized" and result["plan_status"] == "converged"
+    assert result["final_error_closed_loop"] <= 0.002 < result["final_error_open_loop"]
+    assert result["tangent_space_dimension"] == 14
+    for name in ("result.json", "trajectory.npz", "stabilization.png"):
+        assert (out / name).is_file()
+    assert (out / "plan" / "result.json").is_file()
 
 
 def test_plan_two_equal_spheres_is_uncontrollable(tmp_path):

@@ -89,12 +89,12 @@ def test_thesis_planning_examples_record_start_and_goal():
 
 
 def test_planning_builtins_carry_table_3_1_and_3_2():
-    for name in ("sphere_on_sphere", "ellipsoid_on_ellipsoid"):
+    for name, guess in (("sphere_on_sphere", "tsc_hand"), ("ellipsoid_on_ellipsoid", "tsc_object")):
         s = LoadScenario(name)
         assert s.duration == 1.0
         p = s.planner
         assert (p.initial_guess, p.collocation, p.segments, p.max_iterations) == (
-            "tsc_hand",
+            guess,
             "trapezoidal",
             25,
             4,

@@ -18,7 +18,6 @@ import dataclasses as dc
 import time
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from rolling_drake.errors import RollingDrakeError
@@ -27,6 +26,7 @@ from rolling_drake.planning.forward_mode import (
     first_order_jacobian_batch,
     first_order_values_batch,
 )
+from rolling_drake.planning.trapezoid import trapezoidal_defects
 
 # Segments per defect constraint: large enough to amortize numpy's per-call overhead, small
 # enough that the dense AutoDiff identity Drake passes in (O(variables^2)) stays cheap.
@@ -78,81 +78,15 @@ def solver_options(name: str, user: dict) -> SolverOptions:
 
 
 def _defect_constraint(pair: RollingPair, n_knots: int, h: float, hermite: bool = False):
-    """f(x) for x = (q_a..q_b, Omega_a..Omega_b): the trapezoidal defects of n_knots - 1
-    segments, with the exact gradient; and the gradient's sparsity pattern."""
-    n_seg = n_knots - 1
-    n_var = 7 * n_knots
-    k = np.arange(n_seg)
-    rows, cols = [], []
-    # Block (segment k, knot j) of the gradient: rows 5k..5k+4; q columns 5j..5j+4, Omega
-    # columns 5 n_knots + 2j..+1; knots j = k and k + 1.
-    for j_off in (0, 1):
-        j = k + j_off
-        r = 5 * k[:, None, None] + np.arange(5)[None, :, None]
-        cq = 5 * j[:, None, None] + np.arange(5)[None, None, :]
-        cw = 5 * n_knots + 2 * j[:, None, None] + np.arange(2)[None, None, :]
-        rows.append(np.broadcast_to(r, (n_seg, 5, 5)).ravel())
-        cols.append(np.broadcast_to(cq, (n_seg, 5, 5)).ravel())
-        rows.append(np.broadcast_to(r, (n_seg, 5, 2)).ravel())
-        cols.append(np.broadcast_to(cw, (n_seg, 5, 2)).ravel())
-    rows, cols = np.concatenate(rows), np.concatenate(cols)
-    eye = np.eye(5)
-    identity = np.eye(n_var)
+    """(f, sparsity pattern) of the defects of n_knots - 1 segments, x = (q_a..q_b,
+    Omega_a..Omega_b), with q' and its exact Jacobian from the forward-mode batch kinematics."""
 
-    def split(v):
-        return v[: 5 * n_knots].reshape(n_knots, 5), v[5 * n_knots :].reshape(n_knots, 2)
+    def evaluate(Q, W, jacobians):
+        if jacobians:
+            return first_order_jacobian_batch(pair, Q, W)
+        return first_order_values_batch(pair, Q, W)
 
-    def defects(x):
-        if x.dtype != object:
-            Qk, Wk = split(np.asarray(x, dtype=float))
-            if not hermite:
-                f = first_order_values_batch(pair, Qk, Wk)
-                return (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
-            f = first_order_values_batch(pair, Qk, Wk)
-            qc = 0.5 * (Qk[:-1] + Qk[1:]) + 0.125 * h * (f[:-1] - f[1:])
-            fc = first_order_values_batch(pair, qc, 0.5 * (Wk[:-1] + Wk[1:]))
-            return (Qk[1:] - Qk[:-1] - h / 6.0 * (f[:-1] + 4.0 * fc + f[1:])).ravel()
-        v = ExtractValue(x).ravel()
-        Qk, Wk = split(v)
-        f, J = first_order_jacobian_batch(pair, Qk, Wk)
-        Jq, Jw = J[:, :, :5], J[:, :, 5:]
-        if not hermite:
-            d = (Qk[1:] - Qk[:-1] - 0.5 * h * (f[1:] + f[:-1])).ravel()
-            blocks = (
-                -eye - 0.5 * h * Jq[:-1],
-                -0.5 * h * Jw[:-1],
-                eye - 0.5 * h * Jq[1:],
-                -0.5 * h * Jw[1:],
-            )
-        else:
-            # Hermite-Simpson (compressed): cubic q through the knots with slopes f, midpoint
-            # q_c = (q_a + q_b)/2 + h/8 (f_a - f_b), Omega_c = (Omega_a + Omega_b)/2, and
-            # q_b - q_a = h/6 (f_a + 4 f_c + f_b); the gradient by the chain rule through q_c.
-            qc = 0.5 * (Qk[:-1] + Qk[1:]) + 0.125 * h * (f[:-1] - f[1:])
-            fc, Jc = first_order_jacobian_batch(pair, qc, 0.5 * (Wk[:-1] + Wk[1:]))
-            Jqc, Jwc = Jc[:, :, :5], Jc[:, :, 5:]
-            d = (Qk[1:] - Qk[:-1] - h / 6.0 * (f[:-1] + 4.0 * fc + f[1:])).ravel()
-            dfc_dqa = Jqc @ (0.5 * eye + 0.125 * h * Jq[:-1])
-            dfc_dqb = Jqc @ (0.5 * eye - 0.125 * h * Jq[1:])
-            dfc_dwa = Jqc @ (0.125 * h * Jw[:-1]) + 0.5 * Jwc
-            dfc_dwb = Jqc @ (-0.125 * h * Jw[1:]) + 0.5 * Jwc
-            blocks = (
-                -eye - h / 6.0 * (Jq[:-1] + 4.0 * dfc_dqa),
-                -h / 6.0 * (Jw[:-1] + 4.0 * dfc_dwa),
-                eye - h / 6.0 * (Jq[1:] + 4.0 * dfc_dqb),
-                -h / 6.0 * (Jw[1:] + 4.0 * dfc_dwb),
-            )
-        vals = np.concatenate([b.ravel() for b in blocks])
-        G = np.zeros((5 * n_seg, n_var))
-        G[rows, cols] = vals
-        dx = ExtractGradient(x)
-        # Drake's solvers seed x with the identity; chain through anything else.
-        if dx.shape != identity.shape or not np.array_equal(dx, identity):
-            G = G @ dx
-        return InitializeAutoDiff(d, G)
-
-    pattern = list(zip(rows.tolist(), cols.tolist(), strict=True))
-    return defects, pattern
+    return trapezoidal_defects(evaluate, 5, 2, n_knots, h, hermite)
 
 
 def solve_interruptibly(solver, prog, options):

@@ -30,6 +30,7 @@ from rolling_drake.dynamics.batch import BatchDynamics
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.geometry.surface import wrap_angle
 from rolling_drake.planning.collocation import make_solver, solve_interruptibly, solver_options
+from rolling_drake.planning.options import json_number, plan_summary_json
 from rolling_drake.planning.trapezoid import knot_constraints, trapezoidal_defects
 
 GOAL_TYPES = ("stationary", "rolling", "free_flight")
@@ -196,22 +197,10 @@ class DynamicPlanResult:
     duration: float = math.nan
 
     def to_json_dict(self) -> dict:
-        def num(x):
-            x = float(x)
-            return x if math.isfinite(x) else None
-
+        num = json_number
         return {
-            "success": bool(self.success),
-            "status": self.status,
-            "message": self.message,
+            **plan_summary_json(self),
             "violated_constraint": self.violated_constraint,
-            "final_error": num(self.final_error),
-            "cost": num(self.cost),
-            "solve_time_s": num(self.solve_time_s),
-            "iterations": [
-                {k: (num(v) if isinstance(v, float) else v) for k, v in it.items()}
-                for it in self.iterations
-            ],
             "path_length_hand": num(self.path_length_hand),
             "path_length_object": num(self.path_length_object),
             "bounding_box_hand": num(self.bounding_box_hand),

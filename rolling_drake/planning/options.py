@@ -109,6 +109,28 @@ class PlannerOptions:
         return errors
 
 
+def json_number(x) -> float | None:
+    """x as a float for JSON, None when not finite."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def plan_summary_json(result) -> dict:
+    """The fields every plan result shares, JSON-ready (kinematic and dynamic planners)."""
+    return {
+        "success": bool(result.success),
+        "status": result.status,
+        "message": result.message,
+        "final_error": json_number(result.final_error),
+        "cost": json_number(result.cost),
+        "solve_time_s": json_number(result.solve_time_s),
+        "iterations": [
+            {k: (json_number(v) if isinstance(v, float) else v) for k, v in it.items()}
+            for it in result.iterations
+        ],
+    }
+
+
 @dc.dataclass
 class TrajectoryArrays:
     """Knot times t (K,), contact coordinates q (K, 5) and controls omega (K, 2)."""
@@ -168,22 +190,9 @@ class PlanResult:
 
     def to_json_dict(self) -> dict:
         """The scalar results and iteration log as JSON-ready values (no arrays)."""
-
-        def num(x):
-            x = float(x)
-            return x if math.isfinite(x) else None
-
+        num = json_number
         return {
-            "success": bool(self.success),
-            "status": self.status,
-            "message": self.message,
-            "final_error": num(self.final_error),
-            "cost": num(self.cost),
-            "solve_time_s": num(self.solve_time_s),
-            "iterations": [
-                {k: (num(v) if isinstance(v, float) else v) for k, v in it.items()}
-                for it in self.iterations
-            ],
+            **plan_summary_json(self),
             "path_length_hand": num(self.path_length_hand),
             "path_length_object": num(self.path_length_object),
             "chart": self.chart,

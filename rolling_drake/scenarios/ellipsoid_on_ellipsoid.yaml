@@ -1,8 +1,12 @@
 # Thesis Sec 3.8.2: an ellipsoid (1, 1, 1.5) rolls on an ellipsoid (3, 3, 5), planned from
 # q_start to q_goal in T = 1 s by `rolling-drake plan` (thesis: error 0.003, cost 12.8), then
 # stabilized by TVLQR from the Fig 3.9 perturbation by `rolling-drake stabilize` (Fig 3.9(b):
-# the closed loop ends at 0.0004). The planner block is Table 3.1's defaults, the stabilize block
-# Table 3.2's weights. omega_rel is only for `simulate` (a constant roll from q_start).
+# the closed loop ends at 0.0004). The planner block is Table 3.1's defaults except the initial
+# guess: two-state control on the object's coordinates (tsc_object, one of Table 3.4's guesses)
+# plans a cheaper (cost 10.3 vs 11.0) and better-conditioned path (lambda_min(W_c) 0.026 vs 0.022)
+# than tsc_hand, from which TVLQR recovers to 2.4e-5 instead of 9.6e-4 (the thesis's 3.7.3
+# remark: well-conditioned Gramians recover better). The stabilize block is Table 3.2's weights.
+# omega_rel is only for `simulate` (a constant roll from q_start).
 name: ellipsoid_on_ellipsoid
 description: "Sec 3.8.2: a (1, 1, 1.5) ellipsoid rolls on a (3, 3, 5) ellipsoid (planning start and goal)."
 pair:
@@ -13,8 +17,8 @@ q_start: [1.5707963267948966, 0.0, 1.5707963267948966, 0.0, 0.0]
 q_goal: [1.5707963267948966, 0.0, 0.7853981633974483, -1.5707963267948966, -0.7853981633974483]
 duration: 1.0                             # [s] T of the plan
 omega_rel: [1.0, 0.5]                     # (wx, wy) [rad/s] in {c_h}, for `simulate`
-planner:                                  # Table 3.1
-  initial_guess: tsc_hand
+planner:                                  # Table 3.1 (initial guess: see above)
+  initial_guess: tsc_object
   collocation: trapezoidal
   segments: 25
   max_iterations: 4

@@ -70,19 +70,7 @@ def ExportMeshcatAnimation(
     """
     t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
     meshcat = StartMeshcat() if meshcat is None else meshcat
-    meshcat.Delete(ROOT)
-
-    hand_u, hand_v = SurfaceSampleRanges(pair.hand, q[:, 2:4])
-    vertices, faces, _ = SampleSurfaceMesh(pair.hand, u_range=hand_u, v_range=hand_v)
-    meshcat.SetTriangleMesh(f"{ROOT}/hand/surface", vertices.T, faces.T, HAND_RGBA)
-    p_hand_path = np.array([pair.contact_point_hand(qi) for qi in q])
-    meshcat.SetLine(f"{ROOT}/hand/contact_path", p_hand_path.T, 3.0, Rgba(0.5, 0.0, 0.0, 1.0))
-
-    obj_u, obj_v = SurfaceSampleRanges(pair.object, q[:, 0:2])
-    vertices, faces, _ = SampleSurfaceMesh(pair.object, u_range=obj_u, v_range=obj_v)
-    meshcat.SetTriangleMesh(f"{ROOT}/object/surface", vertices.T, faces.T, OBJECT_RGBA)
-    p_obj_path = np.asarray(pair.object.position(q[:, 0], q[:, 1]), dtype=float).reshape(-1, 3)
-    meshcat.SetLine(f"{ROOT}/object/contact_path", p_obj_path.T, 3.0, Rgba(0.0, 0.0, 0.4, 1.0))
+    _draw_bodies(meshcat, pair, q)
 
     meshcat.SetTransform(f"{ROOT}/hand", RigidTransform())
     frames = _resample(t, q, fps)
@@ -142,19 +130,7 @@ def ExportDynamicMeshcatAnimation(
     """
     t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
     meshcat = StartMeshcat() if meshcat is None else meshcat
-    meshcat.Delete(ROOT)
-
-    hand_u, hand_v = SurfaceSampleRanges(pair.hand, q[:, 2:4])
-    vertices, faces, _ = SampleSurfaceMesh(pair.hand, u_range=hand_u, v_range=hand_v)
-    meshcat.SetTriangleMesh(f"{ROOT}/hand/surface", vertices.T, faces.T, HAND_RGBA)
-    p_hand_path = np.array([pair.contact_point_hand(qi) for qi in q])
-    meshcat.SetLine(f"{ROOT}/hand/contact_path", p_hand_path.T, 3.0, Rgba(0.5, 0.0, 0.0, 1.0))
-
-    obj_u, obj_v = SurfaceSampleRanges(pair.object, q[:, 0:2])
-    vertices, faces, _ = SampleSurfaceMesh(pair.object, u_range=obj_u, v_range=obj_v)
-    meshcat.SetTriangleMesh(f"{ROOT}/object/surface", vertices.T, faces.T, OBJECT_RGBA)
-    p_obj_path = np.asarray(pair.object.position(q[:, 0], q[:, 1]), dtype=float).reshape(-1, 3)
-    meshcat.SetLine(f"{ROOT}/object/contact_path", p_obj_path.T, 3.0, Rgba(0.0, 0.0, 0.4, 1.0))
+    _draw_bodies(meshcat, pair, q)
     if contact_point_space is not None:
         p = np.asarray(contact_point_space, dtype=float)
         meshcat.SetLine(f"{ROOT}/space_contact_path", p.T, 2.0, Rgba(0.1, 0.1, 0.1, 1.0))
@@ -171,3 +147,18 @@ def ExportDynamicMeshcatAnimation(
     path = Path(filename)
     path.write_text(meshcat.StaticHtml())
     return path
+
+
+def _draw_bodies(meshcat, pair, q: np.ndarray) -> None:
+    """Both surfaces as meshes (sampled around the contact paths) with the paths on each."""
+    meshcat.Delete(ROOT)
+    hand_u, hand_v = SurfaceSampleRanges(pair.hand, q[:, 2:4])
+    vertices, faces, _ = SampleSurfaceMesh(pair.hand, u_range=hand_u, v_range=hand_v)
+    meshcat.SetTriangleMesh(f"{ROOT}/hand/surface", vertices.T, faces.T, HAND_RGBA)
+    p_hand_path = np.array([pair.contact_point_hand(qi) for qi in q])
+    meshcat.SetLine(f"{ROOT}/hand/contact_path", p_hand_path.T, 3.0, Rgba(0.5, 0.0, 0.0, 1.0))
+    obj_u, obj_v = SurfaceSampleRanges(pair.object, q[:, 0:2])
+    vertices, faces, _ = SampleSurfaceMesh(pair.object, u_range=obj_u, v_range=obj_v)
+    meshcat.SetTriangleMesh(f"{ROOT}/object/surface", vertices.T, faces.T, OBJECT_RGBA)
+    p_obj_path = np.asarray(pair.object.position(q[:, 0], q[:, 1]), dtype=float).reshape(-1, 3)
+    meshcat.SetLine(f"{ROOT}/object/contact_path", p_obj_path.T, 3.0, Rgba(0.0, 0.0, 0.4, 1.0))

@@ -200,3 +200,21 @@ def test_near_pole_goal_is_planned_in_a_second_chart():
     # The controls, mapped back, drive the original chart's pair to the goal too.
     err = _independent_final_error(pair, np.array(q_start), q_goal, result.t, result.omega)
     assert err <= 0.02
+
+
+def test_retry_rescues_a_goal_the_first_attempt_misses():
+    """A Table 3.3 goal (seed 20240, #28) where trapezoidal/tsc_hand ends above eta = 0.1;
+    the default retry (hermite_simpson/tsc_hand) converges."""
+    pair = SPHERES[0]
+    goal = [0.16844759936201883, -2.0654533123820418, 1.024866528357212, -1.2859354948707002,
+            -0.23762091739326907]  # fmt: skip
+    start = [PI / 2, 0.0, PI / 2, 0.0, 0.0]
+    options = PlannerOptions(goal_tolerance=0.1, retry=[])
+    first = plan_kinematic_problem(pair, start, goal, 1.0, options)
+    assert first.status == "tolerance_not_met"
+    result = plan_kinematic_problem(pair, start, goal, 1.0, PlannerOptions(goal_tolerance=0.1))
+    assert result.status == "converged", result.message
+    assert result.attempts == ["trapezoidal/tsc_hand", "hermite_simpson/tsc_hand"]
+    assert "retry hermite_simpson/tsc_hand" in result.message
+    assert result.final_error <= 0.1
+    assert "planner.retry" in PlannerOptions(retry=["cubic/tsc_hand"]).validate()[0]

@@ -3,6 +3,7 @@ default), then iterative direct collocation (iDC) with fine re-simulation of eve
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 import time
 from collections.abc import Callable
@@ -167,10 +168,25 @@ def plan_kinematic_problem(
     try:
         from rolling_drake.planning.charts import needs_second_chart, plan_in_second_chart
 
-        if options.second_chart and needs_second_chart(pair, q_start, q_goal, options):
-            result = plan_in_second_chart(pair, q_start, q_goal, float(duration), options, report)
-        else:
-            result = _plan_idc(pair, q_start, q_goal, float(duration), options, report)
+        def attempt(opts):
+            if opts.second_chart and needs_second_chart(pair, q_start, q_goal, opts):
+                return plan_in_second_chart(pair, q_start, q_goal, float(duration), opts, report)
+            return _plan_idc(pair, q_start, q_goal, float(duration), opts, report)
+
+        result = attempt(options)
+        tried = [f"{options.collocation}/{options.initial_guess}"]
+        for entry in options.retry:
+            if result.status == "converged":
+                break
+            if entry in tried or result.status not in ("tolerance_not_met", "solver_failed"):
+                continue
+            tried.append(entry)
+            scheme, _, guess = entry.partition("/")
+            retry = attempt(dc.replace(options, collocation=scheme, initial_guess=guess))
+            if retry.status == "converged" or retry.final_error < result.final_error:
+                retry.message = f"{retry.message} (retry {entry}: first attempt {result.status})"
+                result = retry
+        result.attempts = tried
     except KeyboardInterrupt:
         return _failure("interrupted", "interrupted by the user", start, **common)
     result.solve_time_s = time.perf_counter() - start

@@ -51,6 +51,9 @@ class PlannerOptions:
             away from the motion) and map the result back.
         pole_distance: see second_chart [rad].
         fine_rtol: relative tolerance of the DOP853 re-simulation (absolute: fine_rtol / 100).
+        retry: when the iDC does not meet the tolerance, plan again with these settings in turn
+            (`collocation/initial_guess` pairs, e.g. "hermite_simpson/tsc_hand") and keep the
+            first that converges (else the best); empty: no retries.
     """
 
     initial_guess: str = "tsc_hand"
@@ -69,6 +72,9 @@ class PlannerOptions:
     second_chart: bool = True
     pole_distance: float = 0.3
     fine_rtol: float = 1e-10
+    retry: list[str] = dc.field(
+        default_factory=lambda: ["hermite_simpson/tsc_hand", "trapezoidal/tsc_object"]
+    )
 
     def validate(self) -> list[str]:
         """Problems with the options, as messages naming the field (empty when valid)."""
@@ -106,6 +112,13 @@ class PlannerOptions:
                 errors.append(f"planner.{name}: needs {n} non-negative finite weights")
         if np.any(np.asarray(self.R, dtype=float) <= 0):
             errors.append("planner.R: control weights must be positive")
+        for entry in self.retry:
+            scheme, _, guess = str(entry).partition("/")
+            if scheme not in COLLOCATIONS or guess not in INITIAL_GUESSES:
+                errors.append(
+                    f"planner.retry: {entry!r} is not 'collocation/initial_guess' with "
+                    f"collocation in {COLLOCATIONS} and initial_guess in {INITIAL_GUESSES}"
+                )
         return errors
 
 
@@ -184,6 +197,7 @@ class PlanResult:
     initial_guess: TrajectoryArrays | None = None
     first_iteration: TrajectoryArrays | None = None
     chart: str = "original"
+    attempts: list[str] = dc.field(default_factory=list)
     q_start: list[float] = dc.field(default_factory=list)
     q_goal: list[float] = dc.field(default_factory=list)
     duration: float = math.nan
@@ -196,6 +210,7 @@ class PlanResult:
             "path_length_hand": num(self.path_length_hand),
             "path_length_object": num(self.path_length_object),
             "chart": self.chart,
+            "attempts": list(self.attempts),
             "q_start": [num(x) for x in self.q_start],
             "q_goal": [num(x) for x in self.q_goal],
             "duration": num(self.duration),

@@ -124,12 +124,7 @@ def SaveTrajectoryFigure(
     PlotBodiesAndPaths(ax3d, pair, np.asarray(q))
     ax = fig.add_subplot(1, 2, 2)
     PlotContactCoordinates(ax, np.asarray(t), np.asarray(q), q_goal=q_goal)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(filename)
-    fig.savefig(path, dpi=dpi)
-    return path
+    return _save(fig, filename, title, dpi)
 
 
 WRENCH_LABELS = (r"$\tau_x$", r"$\tau_y$", r"$\tau_z$", "$f_x$", "$f_y$", "$f_z$")
@@ -221,12 +216,7 @@ def SaveDynamicTrajectoryFigure(
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small", ncol=2)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(filename)
-    fig.savefig(path, dpi=dpi)
-    return path
+    return _save(fig, filename, title, dpi)
 
 
 def SaveStabilizationFigure(
@@ -273,12 +263,7 @@ def SaveStabilizationFigure(
     ax_n.set_title("total error", fontsize="medium")
     ax_n.grid(True, which="both", alpha=0.3)
     ax_n.legend(loc="best", fontsize="small")
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    path = Path(filename)
-    fig.savefig(path, dpi=dpi)
-    return path
+    return _save(fig, filename, title, dpi)
 
 
 def SaveDynamicPlanFigure(
@@ -349,6 +334,11 @@ def SaveDynamicPlanFigure(
     ax.set_xlabel("t [s]")
     ax.set_title("wrench margins", fontsize="medium")
     ax.grid(True, alpha=0.3)
+    return _save(fig, filename, title, dpi)
+
+
+def _save(fig, filename: str | Path, title: str | None, dpi: int) -> Path:
+    """Titles, lays out and writes a figure; returns the path."""
     if title:
         fig.suptitle(title)
     fig.tight_layout()

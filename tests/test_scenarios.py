@@ -20,6 +20,7 @@ from rolling_drake.scenarios import (
 KINEMATIC_BUILTINS = [
     "ball_on_torus",
     "ellipsoid_on_ellipsoid",
+    "sphere_equator_goal",
     "sphere_equator_roll",
     "sphere_on_plane",
     "sphere_on_sphere",

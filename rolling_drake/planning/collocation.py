@@ -22,6 +22,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
+from rolling_drake.planning.controllability_cost import add_controllability_cost
 from rolling_drake.planning.forward_mode import (
     first_order_jacobian_batch,
     first_order_values_batch,
@@ -49,6 +50,7 @@ class CollocationProblem:
     q_lower: np.ndarray  # (5,) bounds of the interior knots (chart range minus margin)
     q_upper: np.ndarray
     hard_goal: bool
+    controllability_weight: float = 0.0  # of tr(W^-1), see controllability_cost
 
 
 @dc.dataclass
@@ -142,6 +144,8 @@ def solve_collocation(
         prog.AddQuadraticErrorCost(Qd, q_des[k], q[k])
         prog.AddQuadraticErrorCost(Rd, np.zeros(2), w[k])
     prog.AddQuadraticErrorCost(np.diag(0.5 * p.P1), p.q_goal, q[N])
+    if p.controllability_weight > 0:
+        add_controllability_cost(prog, p.pair, q, w, h, p.controllability_weight)
     prog.SetInitialGuess(q, guess_q)
     prog.SetInitialGuess(w, guess_omega)
     start = time.perf_counter()

@@ -232,6 +232,7 @@ def _plan_idc(pair, q_start, q_goal, duration, options, report) -> PlanResult:
             q_lower=lower,
             q_upper=upper,
             hard_goal=options.goal_constraint == "hard",
+            controllability_weight=float(options.controllability_weight),
         )
         try:
             sol = solve_collocation(

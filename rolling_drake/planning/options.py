@@ -54,6 +54,10 @@ class PlannerOptions:
         retry: when the iDC does not meet the tolerance, plan again with these settings in turn
             (`collocation/initial_guess` pairs, e.g. "hermite_simpson/tsc_hand") and keep the
             first that converges (else the best); empty: no retries.
+        controllability_weight: c >= 0 of an added objective term c tr(W^-1), W the Gramian of
+            the plan's linearization at the knots (beyond the thesis: 3.7.3 suggests steering
+            plans away from weakly controllable ones; see planning/controllability_cost.py);
+            0 (the default) leaves Eq 3.5 unchanged.
     """
 
     initial_guess: str = "tsc_hand"
@@ -75,6 +79,7 @@ class PlannerOptions:
     retry: list[str] = dc.field(
         default_factory=lambda: ["hermite_simpson/tsc_hand", "trapezoidal/tsc_object"]
     )
+    controllability_weight: float = 0.0
 
     def validate(self) -> list[str]:
         """Problems with the options, as messages naming the field (empty when valid)."""
@@ -99,6 +104,7 @@ class PlannerOptions:
             ("chart_margin", False),
             ("pole_distance", False),
             ("fine_rtol", True),
+            ("controllability_weight", False),
         ):
             value = getattr(self, name)
             ok = isinstance(value, (int, float)) and math.isfinite(value)

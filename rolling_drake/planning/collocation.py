@@ -22,6 +22,7 @@ from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, Solve
 
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
+from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.planning.controllability_cost import add_controllability_cost
 from rolling_drake.planning.forward_mode import (
     first_order_jacobian_batch,
@@ -81,9 +82,13 @@ def solver_options(name: str, user: dict) -> SolverOptions:
 
 def _defect_constraint(pair: RollingPair, n_knots: int, h: float, hermite: bool = False):
     """(f, sparsity pattern) of the defects of n_knots - 1 segments, x = (q_a..q_b,
-    Omega_a..Omega_b), with q' and its exact Jacobian from the forward-mode batch kinematics."""
+    Omega_a..Omega_b), with q' and its exact Jacobian from the compiled kinematics
+    (rolling_drake.kinematics.compiled), else the forward-mode batch kinematics."""
+    compiled = compiled_first_order(pair)
 
     def evaluate(Q, W, jacobians):
+        if compiled is not None:
+            return compiled.jacobian_batch(Q, W) if jacobians else compiled.values_batch(Q, W)
         if jacobians:
             return first_order_jacobian_batch(pair, Q, W)
         return first_order_values_batch(pair, Q, W)

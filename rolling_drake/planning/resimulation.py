@@ -7,6 +7,7 @@ from scipy.integrate import solve_ivp
 
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
+from rolling_drake.kinematics.compiled import compiled_first_order
 
 
 def control_at(t_knots: np.ndarray, omega: np.ndarray, t: float) -> tuple[float, float]:
@@ -29,7 +30,10 @@ def resimulate(
     """Integrates q' = F(q) Omega(t) for the piecewise-linear Omega with DOP853.
 
     Each segment is integrated on its own (the controls' kinks are not smooth), from the previous
-    segment's end state, at tolerances rtol / (rtol / 100).
+    segment's end state, at tolerances rtol / (rtol / 100). With the compiled kinematics
+    (rolling_drake.kinematics.compiled) the whole trajectory is one C call running scipy's
+    DOP853 step for step (same tableau, step-size control and dense output); else scipy's
+    solve_ivp with the Python kinematics.
 
     Args:
         pair: the rolling pair.
@@ -43,6 +47,17 @@ def resimulate(
     """
     t_knots = np.asarray(t_knots, dtype=float)
     omega = np.asarray(omega, dtype=float)
+    compiled = compiled_first_order(pair)
+    if compiled is not None:  # the same DOP853 steps, in one C call
+        q_knots, dense_q, _ = compiled.integrate(
+            q0, t_knots, omega, rtol=rtol, atol=rtol * 1e-2, samples=samples
+        )
+        if samples <= 0:
+            return q_knots, None
+        dense_t = [
+            np.linspace(t_knots[k], t_knots[k + 1], samples) for k in range(len(t_knots) - 1)
+        ]
+        return q_knots, (np.concatenate(dense_t), dense_q.reshape(-1, 5))
     q = np.array(q0, dtype=float)
     out = [q.copy()]
     dense_t, dense_q = [], []

@@ -197,9 +197,14 @@ def test_near_pole_goal_is_planned_in_a_second_chart():
     result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
     assert result.status == "converged", result.message
     assert result.chart.startswith("second chart")
-    # The controls, mapped back, drive the original chart's pair to the goal too.
-    err = _independent_final_error(pair, np.array(q_start), q_goal, result.t, result.omega)
-    assert err <= 0.02
+    # The controls, mapped back (densely: the frame change is nonlinear), drive the original
+    # chart's pair to the goal too.
+    omega = result.omega_trajectory
+    t = np.array(omega.get_segment_times())
+    values = np.array([omega.value(x).ravel() for x in t])
+    err = _independent_final_error(pair, np.array(q_start), q_goal, t, values)
+    assert err <= 0.01
+    assert err == pytest.approx(result.final_error, abs=1e-3)
 
 
 def test_retry_rescues_a_goal_the_first_attempt_misses():

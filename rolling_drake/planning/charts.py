@@ -14,6 +14,7 @@ body): for them the hook reports False and the planner keeps the chart margin in
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 
 import numpy as np
@@ -124,9 +125,46 @@ def second_chart_pair(pair: RollingPair, q_start, q_goal, distance: float) -> Ro
     return RollingPair(object=surfaces[0], hand=surfaces[1]) if changed else None
 
 
+def chart_error_gain(pair_from: RollingPair, pair_to: RollingPair, q, step: float = 1e-6) -> float:
+    """||d map_state / dq||_2 at q: how much a small error of q in pair_from's charts grows in
+    pair_to's (a tolerance scale, by central differences of the exact map; not a solver input)."""
+    q = np.asarray(q, dtype=float)
+    J = np.empty((5, 5))
+    for i in range(5):
+        dq = np.zeros(5)
+        dq[i] = step
+        diff = pair_to.coordinate_error(
+            map_state(pair_from, pair_to, q + dq), map_state(pair_from, pair_to, q - dq)
+        )
+        J[:, i] = diff / (2.0 * step)
+    return float(np.linalg.norm(J, 2))
+
+
 def needs_second_chart(pair, q_start, q_goal, options) -> bool:
     """Whether plan_kinematic_problem should plan in a second chart."""
     return second_chart_pair(pair, q_start, q_goal, options.pole_distance) is not None
+
+
+# Control samples per segment of a second-chart plan's omega_trajectory in the original chart.
+DENSE_CONTROL_SAMPLES = 8
+
+
+def _dense_controls(pair2, pair, q0, plan, options):
+    """(t, Omega) in pair's {c_h}, DENSE_CONTROL_SAMPLES per segment: the controls are linear in
+    the second chart's frame, and the frame change near the pole turns fast, so mapping only the
+    knots would not reproduce the motion in the original chart."""
+    from rolling_drake.planning.resimulation import resimulate
+
+    n = DENSE_CONTROL_SAMPLES + 1
+    _, (t_dense, q_dense) = resimulate(
+        pair2, q0, plan.t, plan.omega, rtol=options.fine_rtol, samples=n
+    )
+    keep = np.ones(len(t_dense), dtype=bool)
+    keep[n::n] = False  # each segment's first sample repeats the previous segment's last
+    t_dense, q_dense = t_dense[keep], q_dense[keep]
+    w2 = np.column_stack([np.interp(t_dense, plan.t, plan.omega[:, i]) for i in range(2)])
+    omega = np.array([map_controls(pair2, pair, q, w) for q, w in zip(q_dense, w2, strict=True)])
+    return t_dense, omega
 
 
 def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
@@ -135,9 +173,14 @@ def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
 
     pair2 = second_chart_pair(pair, q_start, q_goal, options.pole_distance)
     qs2, qg2 = map_state(pair, pair2, q_start), map_state(pair, pair2, q_goal)
-    result = _plan_idc(pair2, qs2, qg2, duration, options, report)
+    # The goal error is judged in the original chart, where a goal near a pole amplifies it
+    # (v' ~ 1/sin u): plan to the tolerance that maps back within eta.
+    gain = chart_error_gain(pair2, pair, qg2)
+    inner = dc.replace(options, goal_tolerance=options.goal_tolerance / max(1.0, gain))
+    result = _plan_idc(pair2, qs2, qg2, duration, inner, report)
     back = lambda Q: np.array([pair.wrap(map_state(pair2, pair, q)) for q in Q])  # noqa: E731
     if len(result.t):
+        t_dense, omega_dense = _dense_controls(pair2, pair, qs2, result, options)
         result.omega = np.array(
             [map_controls(pair2, pair, q, w) for q, w in zip(result.q, result.omega, strict=True)]
         )
@@ -151,10 +194,16 @@ def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
             result.success = result.final_error <= options.goal_tolerance
             if not result.success and result.status == "converged":
                 result.status = "tolerance_not_met"
+            result.message += (
+                f"; planned in a second chart to {inner.goal_tolerance:.3g} (error gain "
+                f"{gain:.3g} near the pole), goal error in the original chart "
+                f"{result.final_error:.3g} {'<=' if result.success else '>'} "
+                f"{options.goal_tolerance:g}"
+            )
         from pydrake.trajectories import PiecewisePolynomial
 
         result.q_trajectory = PiecewisePolynomial.FirstOrderHold(result.t, result.q.T)
-        result.omega_trajectory = PiecewisePolynomial.FirstOrderHold(result.t, result.omega.T)
+        result.omega_trajectory = PiecewisePolynomial.FirstOrderHold(t_dense, omega_dense.T)
     for stage in (result.initial_guess, result.first_iteration):
         if stage is not None:
             stage.omega = np.array(

@@ -87,6 +87,23 @@ def test_values_match_python_model(compiled):
         np.testing.assert_array_equal(SD[i], compiled.state_derivative(S[i], U[i]))
 
 
+def test_packed_evaluation_matches_and_memoizes_on_the_key(compiled):
+    model = compiled.model
+    S, U = random_states(model, 3, seed=5)
+    keys = [s.tobytes() + u.tobytes() for s, u in zip(S, U, strict=True)]
+    for key, s, u in zip(keys, S, U, strict=True):
+        sdot, wrench = compiled.evaluate_packed(key, False)
+        sdot_py, wrench_py = model.derivative_and_wrench(s, u, check_range=False)
+        assert_close(sdot, sdot_py)
+        assert_close(wrench, wrench_py)
+        assert not sdot.flags.writeable and not wrench.flags.writeable
+        # A memo hit returns the same values; another key overwrites the buffer (callers copy).
+        again = compiled.evaluate_packed(key, False)[0].copy()
+        np.testing.assert_array_equal(again, compiled.derivative_and_wrench(s, u, False)[0])
+    with pytest.raises(ValueError, match="28 float64|22 \\+ 6"):
+        compiled.evaluate_packed(keys[0][:-8], False)
+
+
 def test_jacobian_matches_autodiff_through_python_model(compiled):
     model = compiled.model
     S, U = random_states(model, 2, seed=11)
@@ -125,6 +142,12 @@ def test_delegates_model_attributes_and_reports_named_errors():
     S[2, 6] = 3.5
     with pytest.raises(OutOfChartError, match="knot 2"):
         compiled.jacobian_batch(S, U)
+    key = s.tobytes() + U[0].tobytes()
+    with pytest.raises(OutOfChartError):
+        compiled.evaluate_packed(key, True)
+    assert_close(
+        compiled.evaluate_packed(key, False)[0], model.derivative_and_wrench(s, U[0], False)[0]
+    )
     # The plant's integrator stages may step past a range (its witness guards the margin).
     assert_close(
         compiled.derivative_and_wrench(s, U[0], check_range=False)[0],
@@ -153,3 +176,69 @@ def test_drops_into_dynamic_rolling_plant():
         xdots.append(plant.EvalTimeDerivatives(context).CopyToVector())
         assert plant.ToAutoDiffXdMaybe() is not None
     assert_close(xdots[1], xdots[0])
+
+
+def test_plants_sharing_a_compiled_model_see_their_own_states():
+    """The compiled model's memo is keyed on (state, input) values, so plants (and contexts)
+    that share it never read each other's results."""
+    from rolling_drake.systems.dynamic_plant import DynamicRollingPlant
+
+    compiled = _CACHE.get(("sphere_on_plane", "rolling")) or CompiledRollingDynamics(
+        make_model("sphere_on_plane", "rolling")
+    )
+    model = compiled.model
+    S, U = random_states(model, 2, seed=7)
+    plants = [DynamicRollingPlant(compiled), DynamicRollingPlant(compiled)]
+    contexts = []
+    for plant, s, u in zip(plants, S, U, strict=True):
+        context = plant.CreateDefaultContext()
+        context.SetContinuousState(s)
+        plant.get_input_port().FixValue(context, u)
+        contexts.append(context)
+    for i in (0, 1, 0, 1, 1, 0):
+        plant, context = plants[i], contexts[i]
+        sdot_py, wrench_py = model.derivative_and_wrench(S[i], U[i], check_range=False)
+        assert_close(plant.EvalTimeDerivatives(context).CopyToVector(), sdot_py)
+        assert_close(plant.GetOutputPort("contact_wrench").Eval(context), wrench_py)
+        context.SetContinuousState(S[i])  # invalidates Drake's caches: the next Eval recomputes
+
+
+def test_compiled_plant_stops_at_the_friction_cone_like_the_python_plant():
+    """The witness on the compiled fast path isolates the same event as on the Python model:
+    the plate accelerates down at a_z = -20 t, the cone margin reaches zero at 0.2905 s."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from rolling_drake.systems.dynamic_plant import DynamicRollingPlant
+
+    compiled = _CACHE.get(("sphere_on_plane", "rolling")) or CompiledRollingDynamics(
+        make_model("sphere_on_plane", "rolling")
+    )
+    model = compiled.model
+    s0 = model.initial_state(
+        [0, 0, 0], [0, 0, 0], [PI / 2, 0, 0, 0, 0], [0, 0, 7, 0, 0, 0], [1, 0, -7]
+    )
+    results = []
+    for m in (model, compiled):
+        builder = DiagramBuilder()
+        plant = builder.AddNamedSystem("plant", DynamicRollingPlant(m, input_indices=[5]))
+        ramp = builder.AddNamedSystem(
+            "ramp",
+            TrajectorySource(PiecewisePolynomial.FirstOrderHold([0.0, 1.0], [[0.0, -20.0]])),
+        )
+        builder.Connect(ramp.get_output_port(), plant.get_input_port())
+        simulator = Simulator(builder.Build())
+        ApplySimulatorConfig(
+            SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-8), simulator
+        )
+        context = simulator.get_mutable_context()
+        context.SetAccuracy(1e-8)
+        plant.GetMyMutableContextFromRoot(context).SetContinuousState(s0)
+        status = simulator.AdvanceTo(1.0)
+        assert "friction_cone_exceeded" in status.FormatMessage()
+        assert "contact_lost" not in status.FormatMessage()
+        results.append(context.get_time())
+    assert results[1] == pytest.approx((9.81 - 4.0) / 20.0, abs=1e-4)
+    assert results[1] == pytest.approx(results[0], abs=1e-9)

@@ -124,6 +124,20 @@ def test_chart_boundary_witness_stops_near_the_pole():
     assert min(u_o, PI - u_o) == pytest.approx(0.05, abs=1e-4)
 
 
+def test_chart_boundary_witness_reads_the_coordinate_of_a_reduced_view():
+    """The same roll towards the pole in the 16-state view: u_o is the view's state 3."""
+    model = RollingDynamics(RollingPair(object=Sphere(1.0), hand=Plane()), 1.0, [0.4] * 3)
+    s0 = model.initial_state([0, 0, 0], [0, 0, 0], [0.3, 0, 0, 0, 0], [0] * 6, [0, 3.0, 0])
+    view = BallOnPlateView(model)
+    plant = DynamicRollingPlant(view, chart_margin=0.05)
+    status, context = _simulate(
+        plant, view.reduce_state(s0), ConstantVectorSource(np.zeros(2)), 2.0
+    )
+    assert "chart_boundary:u_o" in status.FormatMessage()
+    u_o = context.get_continuous_state_vector()[3]
+    assert min(u_o, PI - u_o) == pytest.approx(0.05, abs=1e-4)
+
+
 def test_ball_on_plate_view_has_16_states_and_no_world_z_spin_acceleration():
     model = RollingDynamics(
         RollingPair(object=Sphere(0.02), hand=Plane()), 0.05, [2 / 5 * 0.05 * 0.02**2] * 3

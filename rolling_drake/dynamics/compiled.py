@@ -436,6 +436,11 @@ int rd_eval(const double* s, const double* u, double* sdot, double* wrench, int 
   return rd_eval_one(s, u, sdot, wrench, check_range);
 }
 
+/* su = (s (22), u (6)) in one array (the bytes of a memo key); out = (s' (22), wrench (6)). */
+int rd_eval_packed(const double* su, double* out, int check_range) {
+  return rd_eval_one(su, su + 22, out, out + 22, check_range);
+}
+
 /* N knots; returns the first error code and its knot in *bad (the rest are not computed). */
 int rd_eval_batch(long n, const double* S, const double* U, double* SD, double* W, long* bad,
                   int check_range) {
@@ -572,10 +577,19 @@ class CompiledRollingDynamics:
         lib.rd_jacobian.argtypes = [_P] * 6 + [ctypes.c_int]
         lib.rd_eval_batch.argtypes = [ctypes.c_long] + [_P] * 5 + [ctypes.c_int]
         lib.rd_jacobian_batch.argtypes = [ctypes.c_long] + [_P] * 7 + [ctypes.c_int]
+        lib.rd_eval_packed.argtypes = [ctypes.c_char_p, _P, ctypes.c_int]
         self._eval, self._jac = lib.rd_eval, lib.rd_jacobian
+        self._eval_packed = lib.rd_eval_packed
         # Single calls copy through fixed buffers (their addresses are computed once).
         self._buffers = [np.empty(n) for n in (NS, NU, NS, NU)]
         self._pointers = [_pointer(a) for a in self._buffers]
+        # evaluate_packed's memo: the last key, its check_range, and (s', wrench) views of out.
+        self._packed_out = np.empty(NS + NU)
+        self._packed_pointer = _pointer(self._packed_out)
+        self._packed_views = (self._packed_out[:NS], self._packed_out[NS:])
+        for view in self._packed_views:
+            view.flags.writeable = False
+        self._packed_key, self._packed_check = None, None
         self.compile_time_s = time.perf_counter() - start
         self.timings = {
             "trace": traced - start,
@@ -627,6 +641,27 @@ class CompiledRollingDynamics:
         if code:
             self._raise(code, bs.copy(), bu.copy(), check_range)
         return bsd.copy(), bw.copy()
+
+    def evaluate_packed(self, key: bytes, check_range: bool = True):
+        """(s' (22,), wrench (6,)) for key = s.tobytes() + u.tobytes() (float64, 28 values).
+
+        The fast path of a simulation's inner loop: the key's bytes are passed to C without a
+        copy, and the result is memoized on (key, check_range) (an integrator evaluates the same
+        state several times: its last stage, the next step's first, the witnesses). The arrays
+        returned are read-only views of one internal buffer, overwritten by the next call with
+        another key: copy them to keep them.
+        """
+        if key == self._packed_key and check_range == self._packed_check:
+            return self._packed_views
+        if len(key) != 8 * (NS + NU):
+            raise ValueError(f"evaluate_packed: key must hold {NS} + {NU} float64 values")
+        self._packed_key = None
+        code = self._eval_packed(key, self._packed_pointer, 1 if check_range else 0)
+        if code:
+            su = np.frombuffer(key, dtype=np.float64)
+            self._raise(code, su[:NS].copy(), su[NS:].copy(), check_range)
+        self._packed_key, self._packed_check = key, check_range
+        return self._packed_views
 
     def state_derivative(self, s, hand_acceleration) -> np.ndarray:
         """s' (22,)."""

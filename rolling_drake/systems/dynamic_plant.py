@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from struct import unpack_from
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
@@ -52,13 +53,18 @@ def DynamicRollingPlant_(T):
             friction_margin: (f_z, mu_s^2 f_z^2 - f_x^2 - f_y^2, mu_spin^2 f_z^2 - tau_z^2) [N, N^2,
                 N^2 m^2]; all >= 0 while the contact holds (the last only binds for pure rolling).
 
-        Witness functions (float only; detect_events=False leaves them out, for long runs known
-        to keep contact: they cost ~40 % of a simulation) stop the simulation with a named reason
+        Event detection (float only; detect_events=False leaves it out, for long runs known to
+        keep contact: it costs ~10 % of a simulation) stops the simulation with a named reason
         (SimulatorStatus.FormatMessage()): `contact_lost` (f_z crossing zero),
         `friction_cone_exceeded`, `spin_friction_exceeded` (pure rolling) and
         `chart_boundary:<coordinate>` (a bounded coordinate within `chart_margin` of its range's
-        end, e.g. a sphere's pole). AutoDiffXd conversion differentiates through the per-step
+        end, e.g. a sphere's pole; periodic and unbounded coordinates have no boundary). All are
+        one witness function, the least of these margins, whose event names each margin that
+        is <= 0 at the isolated time. AutoDiffXd conversion differentiates through the per-step
         linear solve; symbolic conversion is not supported.
+
+        With a CompiledRollingDynamics, float evaluations go through its evaluate_packed fast
+        path (the state is read in place; one C call per new (state, input)).
         """
 
         def _construct(
@@ -91,6 +97,7 @@ def DynamicRollingPlant_(T):
             self.detect_events = bool(detect_events)
             self._mu_s, self._mu_spin = float(model.mu_s), float(model.mu_spin)
             self._all_inputs = self.input_indices == tuple(range(n_in))
+            self._n_in = n_in
             n = model.num_states if hasattr(model, "num_states") else 22
             self._u = self.DeclareVectorInputPort("hand_acceleration", len(self.input_indices))
             state = self.DeclareContinuousState(n)
@@ -111,7 +118,11 @@ def DynamicRollingPlant_(T):
             # witnesses. A Drake cache entry is not used: after a rejected error-controlled step
             # the integrator restores the state without invalidating it, so it returned stale
             # solutions (seen with RK5). This memo of a pure function keys on the values.
-            self._memo_key, self._memo_value = None, None
+            self._memo = (None, None)
+            # A compiled 22-state model evaluates straight from the key's bytes (float only).
+            packed = getattr(model, "evaluate_packed", None)
+            self._packed = packed if T is float and n == 22 and self._n_in == 6 else None
+            self._witness_memo = (None, None)
             self.DeclareVectorOutputPort("contact_wrench", 6, self._calc_wrench)
             self.DeclareVectorOutputPort("friction_margin", 3, self._calc_margin)
             self._witnesses = []
@@ -148,20 +159,38 @@ def DynamicRollingPlant_(T):
 
         # ---- dynamics and outputs -----------------------------------------------------------
         def _solve(self, context):
+            """(s', wrench) at the context; for float, arrays valid until the next evaluation
+            (use them at once: every caller copies them into an output or reads floats)."""
+            if T is float:
+                return self._solve_float(context)[1]
             x = context.get_continuous_state_vector().CopyToVector()
+            return self.model.derivative_and_wrench(x, self._input(context), check_range=False)
+
+        def _solve_float(self, context):
+            """(key, (s', wrench)) at the context: key is the bytes of (state, input), read
+            without copying the state; the solve is memoized on it (a compiled model keeps
+            its own memo, shared by every plant that uses it)."""
+            x = context.get_continuous_state_vector().get_value()
             u = self._input(context)
-            if T is float:
-                key = x.tobytes() + u.tobytes()
-                if key == self._memo_key:
-                    return self._memo_value
+            key = x.tobytes() + u.tobytes()
             # The chart witness guards bounded coordinates; trial stages may overshoot its margin.
-            value = self.model.derivative_and_wrench(x, u, check_range=False)
-            if T is float:
-                self._memo_key, self._memo_value = key, value
-            return value
+            if self._packed is not None:
+                return key, self._packed(key, False)
+            memo = self._memo
+            if key != memo[0]:
+                memo = self._memo = (key, self.model.derivative_and_wrench(x, u, check_range=False))
+            return memo
 
         def DoCalcTimeDerivatives(self, context, derivatives):
-            derivatives.SetFromVector(self._solve(context)[0])
+            packed = self._packed
+            if packed is not None:  # the simulation's inner loop: _solve_float, inlined
+                x = context.get_continuous_state_vector().get_value()
+                key = x.tobytes() + self._input(context).tobytes()
+                derivatives.SetFromVector(packed(key, False)[0])
+            elif T is float:
+                derivatives.SetFromVector(self._solve_float(context)[1][0])
+            else:
+                derivatives.SetFromVector(self._solve(context)[0])
 
         def _calc_wrench(self, context, output):
             output.SetFromVector(self._solve(context)[1])
@@ -203,59 +232,81 @@ def DynamicRollingPlant_(T):
 
         # ---- events ---------------------------------------------------------------------------
         def _declare_witnesses(self):
-            def stop(reason, quantity):
-                def callback(system, context, event):
-                    t = context.get_time()
-                    return EventStatus.ReachedTermination(
-                        system, f"{reason} at t = {t:.6g} s ({quantity(context)})"
-                    )
-
-                return PublishEvent(system_callback=callback)
-
-            crossing = WitnessFunctionDirection.kPositiveThenNonPositive
-
-            def margin(i):
-                return lambda context: float(
-                    _margins(self._mu_s, self._mu_spin, self._solve(context)[1])[i]
-                )
-
-            def describe(i, label):
-                return lambda context: f"{label} = {margin(i)(context):.6g}"
-
-            specs = [("contact_lost", 0, "f_z"), ("friction_cone_exceeded", 1, "cone margin")]
+            # One witness, the least of every margin (each > 0 while the contact and the chart
+            # hold): the minimum crosses zero when the first of them does, and the callback
+            # names every margin that is <= 0 at the isolated time. One Python callback per
+            # evaluation instead of one per margin, memoized on the (state, input) key: the
+            # start of a step reuses the end of the last one.
+            margins = [(0, "contact_lost", "f_z"), (1, "friction_cone_exceeded", "cone margin")]
             if self.model.friction_model == "pure_rolling":
-                specs.append(("spin_friction_exceeded", 2, "spin margin"))
-            for reason, i, label in specs:
-                self._witnesses.append(
-                    self.MakeWitnessFunction(
-                        reason, crossing, margin(i), stop(reason, describe(i, label))
-                    )
-                )
-            full_names = ("u_o", "v_o", "u_h", "v_h")
-            surfaces = (
-                self.model.pair.object,
-                self.model.pair.object,
-                self.model.pair.hand,
-                self.model.pair.hand,
-            )
-            for k, name in enumerate(full_names):
+                margins.append((2, "spin_friction_exceeded", "spin margin"))
+            charts = []  # (state index or None, fixed value, lo, hi, name): bounded coordinates
+            surfaces = (self.model.pair.object,) * 2 + (self.model.pair.hand,) * 2
+            for k, name in enumerate(("u_o", "v_o", "u_h", "v_h")):
                 surface = surfaces[k]
                 periodic = surface.u_periodic if k % 2 == 0 else surface.v_periodic
                 lo, hi = surface.u_range if k % 2 == 0 else surface.v_range
                 if periodic or not (np.isfinite(lo) or np.isfinite(hi)):
                     continue
+                charts.append((*self._chart_coordinate(6 + k), float(lo), float(hi), name))
+            indices = tuple(i for i, _, _ in margins)
+            reasons = [reason for _, reason, _ in margins]
+            reasons += [f"chart_boundary:{name}" for *_, name in charts]
 
-                def distance(context, k=k, lo=lo, hi=hi):
-                    value = self._full_state(self._state(context))[6 + k]
-                    return float(min(value - lo, hi - value)) - self.chart_margin
+            def coordinates(key):
+                return [
+                    fixed if j is None else unpack_from("d", key, 8 * j)[0]
+                    for j, fixed, *_ in charts
+                ]
 
-                def where(context, k=k, name=name):
-                    return f"{name} = {self._full_state(self._state(context))[6 + k]:.6g}"
+            def distances(key, wrench):
+                """The margins in the order of `reasons` (chart: distance to the margin)."""
+                m = _margins(self._mu_s, self._mu_spin, wrench.tolist())
+                out = [m[i] for i in indices]
+                for (_, _, lo, hi, _), value in zip(charts, coordinates(key), strict=True):
+                    out.append(min(value - lo, hi - value) - self.chart_margin)
+                return out
 
-                reason = f"chart_boundary:{name}"
-                self._witnesses.append(
-                    self.MakeWitnessFunction(reason, crossing, distance, stop(reason, where))
+            def least(context):
+                key, (_, wrench) = self._solve_float(context)
+                memo = self._witness_memo
+                if key != memo[0]:
+                    memo = self._witness_memo = (key, min(distances(key, wrench)))
+                return memo[1]
+
+            def callback(system, context, event):
+                t = context.get_time()
+                key, (_, wrench) = self._solve_float(context)
+                d = distances(key, wrench)
+                quantities = [f"{label} = {d[k]:.6g}" for k, (_, _, label) in enumerate(margins)]
+                quantities += [
+                    f"{c[-1]} = {v:.6g}" for c, v in zip(charts, coordinates(key), strict=True)
+                ]
+                # The isolated time is where the minimum is <= 0; should rounding leave no
+                # margin there, the least one is named.
+                crossed = [k for k, v in enumerate(d) if v <= 0.0] or [d.index(min(d))]
+                return EventStatus.ReachedTermination(
+                    system,
+                    "; ".join(f"{reasons[k]} at t = {t:.6g} s ({quantities[k]})" for k in crossed),
                 )
+
+            self._witnesses.append(
+                self.MakeWitnessFunction(
+                    "contact_and_chart_margins",
+                    WitnessFunctionDirection.kPositiveThenNonPositive,
+                    least,
+                    PublishEvent(system_callback=callback),
+                )
+            )
+
+        def _chart_coordinate(self, i):
+            """(index in the plant's state, None), or (None, value) when entry i of the full
+            22-state is held fixed by a reduced view."""
+            if not hasattr(self.model, "full_state"):
+                return i, None
+            if i in self.model.state_indices:
+                return self.model.state_indices.index(i), None
+            return None, float(self.model.fixed_state[i])
 
         def DoGetWitnessFunctions(self, context):
             return self._witnesses

@@ -1,13 +1,23 @@
 """Ball on a rotating plate (thesis 5.6.3): our exact rolling dynamics beside a contact engine.
 
 Run: python benchmarks/dynamics.py [--duration 120] [--backend compiled|python] [--skip-peer]
+         [--accuracies 1e-8 3e-9 2e-9] [--setups diagram plant] [--repeat 3]
+         [--fixed-steps 1e-3 ...]
 
 Prints, measured in the same run: the relative drift of the contact point's orbit from the
-analytic 1 m circle about (1, 0) (max over time of | |p - (1, 0)| - 1 |), the wall time and the
-real-time factor, for
-  * ours: DynamicRollingPlant in Drake's Simulator with the Dormand-Prince RK5 integrator
-    (error-controlled) at several accuracies, with the plant's event detection (contact loss,
-    friction cone, chart boundary witnesses) and without it (detect_events=False);
+analytic 1 m circle about (1, 0) (max over every accepted integrator step of | |p - (1, 0)| - 1 |,
+about 170 samples per second, 550 per period pi s), the wall time (the best of --repeat runs,
+taken round robin; the process CPU time of that run beside it is below the wall time when the
+process waited for a core), the real-time factor and the steps taken, for
+  * ours: DynamicRollingPlant (compiled dynamics) in Drake's Simulator with the Dormand-Prince
+    RK5 integrator, error-controlled, at several accuracies, each with the plant's event
+    detection (its default: the contact-loss, friction-cone and chart-boundary margins as one
+    witness function) and without it (detect_events=False, labelled "no events");
+    --fixed-steps adds RK5 in fixed-step mode (the contact point passes near the sphere
+    chart's poles, where the chart coordinates' rates grow like 1 / sin u_o: at h = 1-2 ms the
+    solution goes wrong there, drift ~1, and the friction-cone event stops it; only an
+    adaptive step keeps up); --setups: in a Diagram (source, plant, logger: how the library
+    wires it) and the plant alone (input fixed, a monitor logs), see simulate_ours;
   * Drake's MultibodyPlant (a general compliant-contact engine), benchmarks/peer_multibody.py.
 Targets (RD-2): drift <= 1e-7 in 120 s, wall time <= 2 s (>= 60x real time). Thesis: MATLAB
 ode45, drift < 1e-4 in 120 s, about real time; Bullet: 40 % drift in 10 s.
@@ -23,15 +33,18 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
 
 from rolling_drake.dynamics import RollingDynamics
+from rolling_drake.errors import RollingDrakeError
 from rolling_drake.geometry import Plane, Sphere
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.systems import DynamicRollingPlant
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+TARGET_DRIFT, TARGET_WALL = 1e-7, 2.0  # RD-2, for 120 s simulated
 
 
 def ball_on_rotating_plate_model():
@@ -50,69 +63,174 @@ def make_backend(model, backend: str):
     return CompiledRollingDynamics(model)
 
 
-def simulate_ours(duration: float, accuracy: float, backend: str, detect_events: bool = True):
-    """(drift, wall time [s], steps) of our plant on the horizontal case."""
+def simulate_ours(
+    duration: float,
+    accuracy: float,
+    backend,
+    detect_events: bool = True,
+    fixed_step: float | None = None,
+    setup: str = "diagram",
+) -> dict:
+    """One run of our plant on the horizontal case.
+
+    Args:
+        backend: "compiled", "python" or a model object (reused: no recompilation).
+        fixed_step: RK5 in fixed-step mode with this step [s] instead of error control.
+        setup: "diagram": a Diagram of a ConstantVectorSource (the zero hand acceleration),
+            the plant and a VectorLogSink of its state (how the library wires it); "plant":
+            the plant alone in the Simulator, its input fixed at zero (FixValue) and the state
+            logged by a Simulator monitor (a Python callback after every step) — the same
+            trajectory without the Diagram's overhead (its state vector is a Supervector,
+            derivative and input evaluations are routed through the Diagram).
+
+    Returns:
+        dict: drift, wall [s], cpu [s] (process time), steps, failure (None, or why the run
+        ended early: the drift is then over the part simulated).
+    """
     model, s0 = ball_on_rotating_plate_model()
-    fast = make_backend(model, backend)
-    builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", DynamicRollingPlant(fast, detect_events=detect_events))
-    zero = builder.AddNamedSystem("hand_acceleration", ConstantVectorSource(np.zeros(6)))
-    builder.Connect(zero.get_output_port(), plant.GetInputPort("hand_acceleration"))
-    # Log every accepted step (a periodic log would force the integrator to stop at each sample).
-    logger = builder.AddNamedSystem("log", VectorLogSink(22))
-    builder.Connect(plant.GetOutputPort("state"), logger.get_input_port())
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
-    ApplySimulatorConfig(
-        SimulatorConfig(integration_scheme="runge_kutta5", accuracy=accuracy), simulator
-    )
+    fast = make_backend(model, backend) if isinstance(backend, str) else backend
+    plant = DynamicRollingPlant(fast, detect_events=detect_events)
+    # Log every accepted step: a periodic log makes the integrator stop at each sample (at 50 or
+    # 100 samples per period it took 4-10 % more steps and was no faster).
+    if setup == "diagram":
+        builder = DiagramBuilder()
+        builder.AddNamedSystem("plant", plant)
+        zero = builder.AddNamedSystem("hand_acceleration", ConstantVectorSource(np.zeros(6)))
+        builder.Connect(zero.get_output_port(), plant.GetInputPort("hand_acceleration"))
+        logger = builder.AddNamedSystem("log", VectorLogSink(22))
+        builder.Connect(plant.GetOutputPort("state"), logger.get_input_port())
+        simulator = Simulator(builder.Build())
+    elif setup == "plant":
+        simulator = Simulator(plant)
+        plant.get_input_port().FixValue(simulator.get_mutable_context(), np.zeros(6))
+        logged = []
+
+        def monitor(context):
+            logged.append(context.get_continuous_state_vector().CopyToVector())
+            return EventStatus.DidNothing()
+
+        simulator.set_monitor(monitor)
+    else:
+        raise ValueError(f"setup must be 'diagram' or 'plant', not {setup!r}")
+    config = SimulatorConfig(integration_scheme="runge_kutta5", accuracy=accuracy)
+    if fixed_step is not None:
+        config.use_error_control, config.max_step_size = False, fixed_step
+    ApplySimulatorConfig(config, simulator)
     context = simulator.get_mutable_context()
     context.SetAccuracy(accuracy)
     plant.GetMyMutableContextFromRoot(context).SetContinuousState(s0)
-    t0 = time.perf_counter()
-    simulator.AdvanceTo(duration)
-    wall = time.perf_counter() - t0
-    states = logger.FindLog(context).data().T
+    simulator.Initialize()
+    failure = None
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        status = simulator.AdvanceTo(duration)
+        if status.reason() != status.ReturnReason.kReachedBoundaryTime:
+            message = status.FormatMessage()  # the plant's event message, when there is one
+            failure = message.split('message: "')[-1].rstrip('"')
+    except (RollingDrakeError, RuntimeError) as err:
+        failure = f"{type(err).__name__} at t = {context.get_time():.4g} s"
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    states = logger.FindLog(context).data().T if setup == "diagram" else np.array(logged)
     points = np.array([model.contact_point_space(s) for s in states])
     drift = float(np.max(np.abs(np.hypot(points[:, 0] - 1.0, points[:, 1]) - 1.0)))
-    return drift, wall, simulator.get_integrator().get_num_steps_taken()
+    steps = simulator.get_integrator().get_num_steps_taken()
+    return {"drift": drift, "wall": wall, "cpu": cpu, "steps": steps, "failure": failure}
 
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=120.0, help="simulated time [s]")
     parser.add_argument("--backend", choices=["compiled", "python"], default="compiled")
-    parser.add_argument("--accuracies", type=float, nargs="+", default=[1e-6, 1e-8, 1e-10])
+    parser.add_argument("--accuracies", type=float, nargs="+", default=[1e-8, 3e-9, 2e-9])
+    parser.add_argument("--repeat", type=int, default=3, help="runs per configuration")
+    parser.add_argument(
+        "--fixed-steps", type=float, nargs="*", default=[], help="RK5 fixed-step rows [s]"
+    )
+    parser.add_argument(
+        "--setups",
+        nargs="+",
+        choices=["diagram", "plant"],
+        default=["diagram", "plant"],
+        help="diagram: source + plant + logger; plant: the plant alone (see simulate_ours)",
+    )
     parser.add_argument("--skip-peer", action="store_true", help="skip MultibodyPlant")
     args = parser.parse_args(argv)
     T = args.duration
+    model, _ = ball_on_rotating_plate_model()
+    backend = make_backend(model, args.backend)  # compiled once, outside the timed runs
+    configurations = [
+        (a, None, events, setup)
+        for setup in args.setups
+        for a in args.accuracies
+        for events in (True, False)
+    ]
+    configurations += [(1e-8, h, True, args.setups[0]) for h in args.fixed_steps]
+    best = {}
+    # Round robin, keeping each configuration's fastest run: a burst of load from other
+    # processes then slows one run of every configuration rather than all runs of one.
+    for _ in range(max(1, args.repeat)):
+        for accuracy, h, events, setup in configurations:
+            run = simulate_ours(T, accuracy, backend, events, fixed_step=h, setup=setup)
+            key = (accuracy, h, events, setup)
+            if key not in best or run["wall"] < best[key]["wall"]:
+                best[key] = run
     rows = []
-    for accuracy in args.accuracies:
-        for events in (True, False):
-            drift, wall, steps = simulate_ours(T, accuracy, args.backend, events)
-            label = (
-                f"rolling_drake ({args.backend}, RK5 {accuracy:g}{'' if events else ', no events'})"
-            )
-            rows.append((label, drift, wall, steps))
-            print(f"  {label}: drift {drift:.3g}, wall {wall:.3g} s", flush=True)
+    for accuracy, h, events, setup in configurations:
+        run = best[(accuracy, h, events, setup)]
+        integration = f"RK5 {accuracy:g}" if h is None else f"RK5 fixed h = {h:g} s"
+        where = "" if setup == "diagram" else ", plant alone"
+        label = f"rolling_drake ({integration}{'' if events else ', no events'}{where})"
+        rows.append((label, run))
+        failed = f", FAILED: {run['failure']}" if run["failure"] else ""
+        print(f"  {label}: drift {run['drift']:.3g}, wall {run['wall']:.3g} s{failed}", flush=True)
     if not args.skip_peer:
         from peer_multibody import simulate_ball_on_rotating_plate_multibody
 
         for h in (1e-3,):
             peer = simulate_ball_on_rotating_plate_multibody(duration=T, time_step=h)
             label = f"MultibodyPlant (point contact, h = {h:g} s)"
-            if peer["lost_ball"]:
-                label += " LOST BALL"
-            rows.append((label, peer["radius_drift"], peer["wall_time_s"], "-"))
+            run = {
+                "drift": peer["radius_drift"],
+                "wall": peer["wall_time_s"],
+                "cpu": None,
+                "steps": "-",
+                "failure": "LOST BALL" if peer["lost_ball"] else None,
+            }
+            rows.append((label, run))
     print(f"\nBall on a plate spinning at 7 rad/s, {T:g} s simulated (analytic: 1 m circle)")
-    print(f"{'simulator':<52}{'radius drift':>14}{'wall [s]':>10}{'x real time':>13}{'steps':>8}")
-    for label, drift, wall, steps in rows:
-        print(f"{label:<52}{drift:>14.3g}{wall:>10.3g}{T / wall:>13.1f}{steps!s:>8}")
     print(
-        f"{'thesis: MATLAB ode45 (reported)':<52}{'< 1e-4':>14}{'~' + format(T, 'g'):>10}{'~1':>13}"
+        f"ours: {args.backend} dynamics in a Diagram (source, plant, logger) unless 'plant alone';"
+        " event detection on (the default) unless 'no events'"
     )
-    print(f"{'thesis: Bullet 2.89 (reported, at 10 s)':<52}{'0.40':>14}")
-    print("targets: drift <= 1e-7, wall <= 2 s for 120 s")
+    print(
+        f"drift: max over every accepted step; wall: best of {args.repeat} runs; cpu: that run's "
+        "process time"
+    )
+    header = (
+        f"{'simulator':<56}{'radius drift':>13}{'wall [s]':>10}{'cpu [s]':>9}"
+        f"{'x real time':>13}{'steps':>8}  RD-2 targets"
+    )
+    print(header)
+    for label, run in rows:
+        cpu = "-" if run["cpu"] is None else format(run["cpu"], ".3g")
+        if run["failure"]:
+            verdict = f"failed: {run['failure']}"
+        elif T != 120.0:
+            verdict = "n/a (120 s only)"
+        elif run["drift"] <= TARGET_DRIFT and run["wall"] <= TARGET_WALL:
+            verdict = "met"
+        else:
+            verdict = "-"
+        print(
+            f"{label:<56}{run['drift']:>13.3g}{run['wall']:>10.3g}{cpu:>9}"
+            f"{T / run['wall']:>13.1f}{run['steps']!s:>8}  {verdict}"
+        )
+    print(
+        f"{'thesis: MATLAB ode45 (reported)':<56}{'< 1e-4':>13}{'~' + format(T, 'g'):>10}"
+        f"{'':>9}{'~1':>13}"
+    )
+    print(f"{'thesis: Bullet 2.89 (reported, at 10 s)':<56}{'0.40':>13}")
+    print(f"targets (RD-2): drift <= {TARGET_DRIFT:g} and wall <= {TARGET_WALL:g} s for 120 s")
 
 
 if __name__ == "__main__":

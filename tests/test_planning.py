@@ -191,6 +191,31 @@ def test_second_chart_mapping_preserves_the_contact_state():
         np.testing.assert_allclose((q2_next - q2) / eps, pair2.first_order(q2, w2), atol=1e-4)
 
 
+def test_batch_chart_mapping_matches_the_single_state_mapping():
+    from rolling_drake.planning.charts import (
+        map_controls,
+        map_controls_batch,
+        map_state,
+        map_states,
+        second_chart_pair,
+    )
+
+    rng = np.random.default_rng(4)
+    Q = np.column_stack([rng.uniform(0.2, 2.9, 20), rng.uniform(-PI, PI, 20),
+                         rng.uniform(0.2, 2.9, 20), rng.uniform(-PI, PI, 20),
+                         rng.uniform(-PI, PI, 20)])  # fmt: skip
+    W = rng.normal(size=(20, 2))
+    pair = RollingPair(
+        object=Sphere(2.0, inward=True, rotation_rpy=(0.1, 0.2, 0.3)), hand=Sphere(1.0)
+    )
+    pair2 = second_chart_pair(pair, Q[0], np.array([0.05, 1.0, 3.1, -2.0, 0.5]), 0.3)
+    for a, b in ((pair, pair2), (pair2, pair)):
+        single = np.array([map_state(a, b, q) for q in Q])
+        np.testing.assert_allclose(b.coordinate_error(map_states(a, b, Q), single), 0, atol=1e-13)
+        controls = np.array([map_controls(a, b, q, w) for q, w in zip(Q, W, strict=True)])
+        np.testing.assert_allclose(map_controls_batch(a, b, Q, W), controls, atol=1e-13)
+
+
 def test_near_pole_goal_is_planned_in_a_second_chart():
     pair = SPHERES[0]
     q_start, q_goal = [PI / 2, 0, PI / 2, 0, 0], [0.05, 1.0, 3.1, -2.0, 0.5]
@@ -208,11 +233,11 @@ def test_near_pole_goal_is_planned_in_a_second_chart():
 
 
 def test_retry_rescues_a_goal_the_first_attempt_misses():
-    """A Table 3.3 goal (seed 20240, #28) where trapezoidal/tsc_hand ends above eta = 0.1;
+    """A Table 3.3 goal (seed 20240, #17) where trapezoidal/tsc_hand ends above eta = 0.1;
     the default retry (hermite_simpson/tsc_hand) converges."""
     pair = SPHERES[0]
-    goal = [0.16844759936201883, -2.0654533123820418, 1.024866528357212, -1.2859354948707002,
-            -0.23762091739326907]  # fmt: skip
+    goal = [0.046557309826216864, 0.33390568612111426, 2.009713035178143, -1.6375945009309922,
+            1.8900764240034933]  # fmt: skip
     start = [PI / 2, 0.0, PI / 2, 0.0, 0.0]
     options = PlannerOptions(goal_tolerance=0.1, retry=[])
     first = plan_kinematic_problem(pair, start, goal, 1.0, options)

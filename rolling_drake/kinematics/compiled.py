@@ -477,25 +477,33 @@ class CompiledFirstOrder:
             raise TypeError("CompiledFirstOrder takes a RollingPair")
         self.pair = pair
         start = time.perf_counter()
-        qdot, ranges, others, self._guard_descriptions, variables = _trace(pair)
-        traced = time.perf_counter()
-        program = _CProgram(qdot, ranges, others, variables)
-        self.sources = program.sources()
-        generated = time.perf_counter()
-        library, cc_seconds = _compile(self.sources)
-        try:
-            # PyDLL keeps the GIL during calls: the per-object buffers below stay race-free.
-            lib = ctypes.PyDLL(str(library))
-        except OSError as err:
-            raise CompilationError(
-                f"loading the compiled kinematics {library} failed: {err}"
-            ) from err
-        self.library_path = library
-        lib.rk_eval.argtypes = [_P] * 3 + [ctypes.c_int]
-        lib.rk_eval_batch.argtypes = [_L] + [_P] * 4 + [ctypes.c_int]
-        lib.rk_jacobian_batch.argtypes = [_L] + [_P] * 5 + [ctypes.c_int]
-        lib.rk_integrate.argtypes = [_L, _P, _P, _P, ctypes.c_double, ctypes.c_double, _L]
-        lib.rk_integrate.argtypes += [_P] * 4 + [ctypes.c_int]
+        key = _structure_key(pair)
+        if key in _LIBRARIES:  # e.g. a sphere's turned chart: the same scalar geometry
+            lib, self.sources, self.library_path, self._guard_descriptions, nodes = _LIBRARIES[key]
+            traced = generated = time.perf_counter()
+            cc_seconds = 0.0
+        else:
+            qdot, ranges, others, self._guard_descriptions, variables = _trace(pair)
+            traced = time.perf_counter()
+            program = _CProgram(qdot, ranges, others, variables)
+            self.sources = program.sources()
+            generated = time.perf_counter()
+            library, cc_seconds = _compile(self.sources)
+            try:
+                # PyDLL keeps the GIL during calls: the per-object buffers stay race-free.
+                lib = ctypes.PyDLL(str(library))
+            except OSError as err:
+                raise CompilationError(
+                    f"loading the compiled kinematics {library} failed: {err}"
+                ) from err
+            self.library_path = library
+            lib.rk_eval.argtypes = [_P] * 3 + [ctypes.c_int]
+            lib.rk_eval_batch.argtypes = [_L] + [_P] * 4 + [ctypes.c_int]
+            lib.rk_jacobian_batch.argtypes = [_L] + [_P] * 5 + [ctypes.c_int]
+            lib.rk_integrate.argtypes = [_L, _P, _P, _P, ctypes.c_double, ctypes.c_double, _L]
+            lib.rk_integrate.argtypes += [_P] * 4 + [ctypes.c_int]
+            nodes = len(program.nodes)
+            _LIBRARIES[key] = (lib, self.sources, library, self._guard_descriptions, nodes)
         self._lib = lib
         self._buffers = [np.empty(n) for n in (NQ, NW, NQ)]
         self._pointers = [_pointer(a) for a in self._buffers]
@@ -506,7 +514,7 @@ class CompiledFirstOrder:
             "cc": cc_seconds,
             "total": self.compile_time_s,
         }
-        self.num_nodes = len(program.nodes)
+        self.num_nodes = nodes
 
     def __repr__(self) -> str:
         return f"CompiledFirstOrder({self.pair})"
@@ -520,6 +528,13 @@ class CompiledFirstOrder:
         if code:
             self._raise(code, bq.copy(), bw.copy(), check_range)
         return bqd.copy()
+
+    def F(self, q, check_range: bool = True) -> np.ndarray:
+        """The (5, 2) pure-rolling control matrix of q' = F(q) Omega at one float state (as
+        RollingPair.F: q' is linear in Omega, so its columns are q' for Omega = e_x, e_y)."""
+        return np.column_stack(
+            [self.first_order(q, e, check_range) for e in ((1.0, 0.0), (0.0, 1.0))]
+        )
 
     def values_batch(self, Q, W, check_range: bool = False) -> np.ndarray:
         """Q (N, 5), W (N, 2) -> q' (N, 5); without the chart-range check by default (as
@@ -637,6 +652,18 @@ def _batch(Q, W) -> tuple[np.ndarray, np.ndarray]:
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+# Loaded libraries by _structure_key: pairs with the same scalar geometry share one.
+_LIBRARIES: dict = {}
+
+
+def _structure_key(pair: RollingPair) -> tuple:
+    """What the traced first-order kinematics depend on: each chart's generated first-order
+    scalars (rotation_rpy turns vectors only, so a turned chart has the same ones), its ranges,
+    periodicity and name (the guards' descriptions), and the pair's name."""
+    return (repr(pair),) + tuple(
+        (s.name, s._scalars1.source, s.u_range, s.v_range, s.u_periodic, s.v_periodic)
+        for s in (pair.object, pair.hand)
+    )
 
 
 def compiled_first_order(pair: RollingPair) -> CompiledFirstOrder | None:

@@ -21,8 +21,11 @@ import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
 
 from rolling_drake.geometry import Sphere
+from rolling_drake.geometry.codegen import numpy_namespace
 from rolling_drake.geometry.surface import Surface
 from rolling_drake.kinematics import RollingPair
+
+_NUMPY = numpy_namespace()
 
 
 def sphere_radius(surface: Surface) -> float | None:
@@ -94,6 +97,57 @@ def map_state(pair_from: RollingPair, pair_to: RollingPair, q) -> np.ndarray:
     return np.array([uo, vo, uh, vh, _psi_of(M)])
 
 
+def _frames(surface: Surface, u, v) -> tuple[np.ndarray, np.ndarray]:
+    """Surface.frame at N points at once: (p (N, 3), R (N, 3, 3)), body frame."""
+    u, v = np.asarray(u, dtype=float), np.asarray(v, dtype=float)
+    vals = np.broadcast_arrays(*surface._vectors(u, v, _NUMPY), u)[:-1]
+    p, x, y, c = (np.stack(vals[i : i + 3], axis=-1) for i in (0, 3, 6, 9))
+    R = np.stack([e / np.linalg.norm(e, axis=-1, keepdims=True) for e in (x, y, c)], axis=-1)
+    if surface._R0 is not None:
+        return p @ surface._R0.T, surface._R0 @ R
+    return p, R
+
+
+def _surface_points(src: Surface, dst: Surface, u, v):
+    """_surface_point at N points (sphere_chart_inverse of the body-frame contact points)."""
+    if src is dst:
+        return np.asarray(u, dtype=float), np.asarray(v, dtype=float)
+    p = _frames(src, u, v)[0] @ dst.rotation  # rows R0^T p
+    rho = np.linalg.norm(p, axis=-1)
+    u2 = np.arccos(np.clip(p[:, 2] / rho, -1.0, 1.0))
+    v2 = np.arctan2(p[:, 1], p[:, 0])
+    return u2, (-v2 if dst.inward else v2)
+
+
+def map_states(pair_from: RollingPair, pair_to: RollingPair, Q) -> np.ndarray:
+    """map_state at N states at once: Q (N, 5) -> (N, 5)."""
+    Q = np.asarray(Q, dtype=float).reshape(-1, 5)
+    uo, vo = _surface_points(pair_from.object, pair_to.object, Q[:, 0], Q[:, 1])
+    uh, vh = _surface_points(pair_from.hand, pair_to.hand, Q[:, 2], Q[:, 3])
+    R_h = _frames(pair_from.hand, Q[:, 2], Q[:, 3])[1]
+    R_o = _frames(pair_from.object, Q[:, 0], Q[:, 1])[1]
+    R_h2 = _frames(pair_to.hand, uh, vh)[1]
+    R_o2 = _frames(pair_to.object, uo, vo)[1]
+    c, s = np.cos(Q[:, 4]), np.sin(Q[:, 4])
+    R_cc = np.zeros((len(Q), 3, 3))
+    R_cc[:, 0, 0], R_cc[:, 0, 1], R_cc[:, 1, 0], R_cc[:, 1, 1] = c, -s, -s, -c
+    R_cc[:, 2, 2] = -1.0
+    T = np.swapaxes
+    M = T(R_h2, 1, 2) @ R_h @ R_cc @ T(R_o, 1, 2) @ R_o2
+    return np.column_stack([uo, vo, uh, vh, np.arctan2(-M[:, 0, 1], M[:, 0, 0])])
+
+
+def map_controls_batch(pair_from: RollingPair, pair_to: RollingPair, Q_from, W) -> np.ndarray:
+    """map_controls at N states at once: Q_from (N, 5), W (N, 2) -> (N, 2)."""
+    Q_from = np.asarray(Q_from, dtype=float).reshape(-1, 5)
+    Q_to = map_states(pair_from, pair_to, Q_from)
+    R_h = _frames(pair_from.hand, Q_from[:, 2], Q_from[:, 3])[1]
+    R_h2 = _frames(pair_to.hand, Q_to[:, 2], Q_to[:, 3])[1]
+    W = np.asarray(W, dtype=float).reshape(-1, 2)
+    w3 = np.column_stack([W, np.zeros(len(W))])
+    return np.einsum("nji,njk,nk->ni", R_h2, R_h, w3)[:, :2]
+
+
 def map_controls(pair_from: RollingPair, pair_to: RollingPair, q_from, omega) -> np.ndarray:
     """Omega (in pair_from's {c_h} at q_from) expressed in pair_to's {c_h} at the same state."""
     q_to = map_state(pair_from, pair_to, q_from)
@@ -163,8 +217,7 @@ def _dense_controls(pair2, pair, q0, plan, options):
     keep[n::n] = False  # each segment's first sample repeats the previous segment's last
     t_dense, q_dense = t_dense[keep], q_dense[keep]
     w2 = np.column_stack([np.interp(t_dense, plan.t, plan.omega[:, i]) for i in range(2)])
-    omega = np.array([map_controls(pair2, pair, q, w) for q, w in zip(q_dense, w2, strict=True)])
-    return t_dense, omega
+    return t_dense, map_controls_batch(pair2, pair, q_dense, w2)
 
 
 def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
@@ -178,12 +231,10 @@ def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
     gain = chart_error_gain(pair2, pair, qg2)
     inner = dc.replace(options, goal_tolerance=options.goal_tolerance / max(1.0, gain))
     result = _plan_idc(pair2, qs2, qg2, duration, inner, report)
-    back = lambda Q: np.array([pair.wrap(map_state(pair2, pair, q)) for q in Q])  # noqa: E731
+    back = lambda Q: pair.wrap(map_states(pair2, pair, Q))  # noqa: E731
     if len(result.t):
         t_dense, omega_dense = _dense_controls(pair2, pair, qs2, result, options)
-        result.omega = np.array(
-            [map_controls(pair2, pair, q, w) for q, w in zip(result.q, result.omega, strict=True)]
-        )
+        result.omega = map_controls_batch(pair2, pair, result.q, result.omega)
         result.q = back(result.q)
         if len(result.q_fine):
             result.q_fine = back(result.q_fine)
@@ -206,9 +257,7 @@ def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
         result.omega_trajectory = PiecewisePolynomial.FirstOrderHold(t_dense, omega_dense.T)
     for stage in (result.initial_guess, result.first_iteration):
         if stage is not None:
-            stage.omega = np.array(
-                [map_controls(pair2, pair, q, w) for q, w in zip(stage.q, stage.omega, strict=True)]
-            )
+            stage.omega = map_controls_batch(pair2, pair, stage.q, stage.omega)
             stage.q = back(stage.q)
     result.chart = (
         f"second chart: object {pair2.object!r}, hand {pair2.hand!r} (planned there, mapped back)"

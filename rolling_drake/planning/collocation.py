@@ -15,6 +15,7 @@ Hermite-Simpson collocation uses Drake's DirectCollocation on the KinematicRolli
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import time
 
 import numpy as np
@@ -69,10 +70,49 @@ def make_solver(name: str):
     return IpoptSolver() if name == "ipopt" else SnoptSolver()
 
 
-def solver_options(name: str, user: dict) -> SolverOptions:
+# The kinematic planner's IPOPT settings (a user's planner.solver_options override each one):
+#  * SPRAL with a METIS ordering and no scaling: SPRAL's defaults (matching-based ordering and
+#    scaling) redo a value-dependent analysis at every factorization, which costs more than
+#    factoring these small banded KKT systems: the linear algebra takes about half the time, with
+#    the same iterations on the worked examples and the demo (a smaller nemin, 8, was faster
+#    still but led the demo's solve to another local optimum).
+#  * tol 1e-5 (IPOPT: 1e-8) with constr_viol_tol 1e-8 (IPOPT: 1e-4): what the planner accepts is
+#    the fine re-simulated goal error against eta (1e-2 by default), which depends on the defects
+#    (kept within 1e-8), not on the Eq 3.5 cost's last digits (now within ~1e-5 relative); the
+#    tighter tol spent ~20 % more iterations on those digits.
+KINEMATIC_IPOPT_DEFAULTS = {"tol": 1e-5, "constr_viol_tol": 1e-8}
+IPOPT_SPRAL_DEFAULTS = {"spral_order": "metis", "spral_scaling": "none"}
+
+
+@functools.cache
+def _ipopt_has_spral() -> bool:
+    """Whether this Drake build's IPOPT accepts the SPRAL options (a tiny test solve)."""
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(1, "x")
+    prog.AddQuadraticCost([[2.0]], [-2.0], x)
+    opts = SolverOptions()
+    for key, value in (IPOPT_SPRAL_DEFAULTS | {"print_level": 0}).items():
+        opts.SetOption(IpoptSolver.id(), key, value)
+    try:
+        return IpoptSolver().Solve(prog, None, opts).is_success()
+    except RuntimeError:
+        return False
+
+
+def kinematic_ipopt_defaults(user: dict) -> dict:
+    """KINEMATIC_IPOPT_DEFAULTS, with IPOPT_SPRAL_DEFAULTS when IPOPT factors with SPRAL."""
+    defaults = dict(KINEMATIC_IPOPT_DEFAULTS)
+    if user.get("linear_solver", "spral") == "spral" and _ipopt_has_spral():
+        defaults |= IPOPT_SPRAL_DEFAULTS
+    return defaults
+
+
+def solver_options(name: str, user: dict, defaults: dict | None = None) -> SolverOptions:
+    """The SolverOptions of a solve: the user's options over `defaults` (e.g.
+    kinematic_ipopt_defaults) over print_level 0 for IPOPT."""
     opts = SolverOptions()
     solver_id = IpoptSolver.id() if name == "ipopt" else SnoptSolver.id()
-    defaults = {"print_level": 0} if name == "ipopt" else {}
+    defaults = ({"print_level": 0} if name == "ipopt" else {}) | (defaults or {})
     for key, value in (defaults | dict(user)).items():
         if isinstance(value, bool):
             value = int(value)

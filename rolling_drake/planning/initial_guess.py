@@ -6,6 +6,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from rolling_drake.kinematics import RollingPair
+from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.planning.options import TrajectoryArrays
 
 
@@ -23,12 +24,15 @@ def two_state_control(
     coordinates follow by integrating q' = F(q) Omega from q_start."""
     q_start = np.asarray(q_start, dtype=float)
     rate = (np.asarray(q_goal_rep, dtype=float) - q_start)[rows] / duration
+    compiled = compiled_first_order(pair)
+    F = pair.F if compiled is None else compiled.F  # the same F(q), in C when available
 
     def control(q):
-        return np.linalg.solve(pair.F(q)[rows], rate)
+        return np.linalg.solve(F(q)[rows], rate)
 
     def rhs(_, q):
-        return pair.first_order(q, control(q))
+        Fq = F(q)  # q' = F(q) Omega with Omega from the same F
+        return Fq @ np.linalg.solve(Fq[rows], rate)
 
     sol = solve_ivp(rhs, (0.0, duration), q_start, method="DOP853", rtol=1e-9, atol=1e-11, t_eval=t)
     if sol.status != 0 or sol.y.shape[1] != len(t):

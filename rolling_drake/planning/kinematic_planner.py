@@ -15,6 +15,7 @@ from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning.collocation import (
     CollocationProblem,
+    kinematic_ipopt_defaults,
     make_solver,
     solve_collocation,
     solver_options,
@@ -203,7 +204,8 @@ def _plan_idc(pair, q_start, q_goal, duration, options, report) -> PlanResult:
     upper = np.maximum(upper, np.maximum(q_start, q_goal_rep))
     common = dict(q_start=q_start.tolist(), q_goal=np.asarray(q_goal).tolist(), duration=duration)
     solver = make_solver(options.solver)
-    solver_opts = solver_options(options.solver, options.solver_options)
+    tuned = kinematic_ipopt_defaults(options.solver_options) if options.solver == "ipopt" else {}
+    solver_opts = solver_options(options.solver, options.solver_options, tuned)
     N = options.segments
     t = np.linspace(0.0, duration, N + 1)
     try:

@@ -43,7 +43,10 @@ class PlannerOptions:
         P1, Q, R: diagonals of the terminal, tracking and control weights of Eq 3.5.
         solver: ipopt | snopt.
         goal_constraint: hard (q(T) = q_goal, Eq 3.7) | soft (only through P1).
-        solver_options: passed to the solver unchanged (e.g. {max_iter: 3000, tol: 1e-8}).
+        solver_options: passed to the solver unchanged (e.g. {max_iter: 3000, tol: 1e-8}), over
+            the planner's IPOPT settings (collocation.KINEMATIC_IPOPT_DEFAULTS: tol 1e-5,
+            constr_viol_tol 1e-8; and SPRAL's ordering/scaling, IPOPT_SPRAL_DEFAULTS); give
+            {tol: 1e-8, constr_viol_tol: 1e-4} for IPOPT's own termination test.
         chart_margin: bounded chart coordinates are kept this far inside their open range
             (a sphere's or ellipsoid's colatitude u stays in [margin, pi - margin]) [rad or m].
         second_chart: plan tasks whose start or goal lies within `pole_distance` of a sphere's

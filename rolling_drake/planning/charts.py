@@ -15,6 +15,7 @@ body): for them the hook reports False and the planner keeps the chart margin in
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import math
 
 import numpy as np
@@ -38,7 +39,7 @@ def sphere_radius(surface: Surface) -> float | None:
     r = np.linalg.norm(p, axis=1)
     if not np.allclose(r, r[0], rtol=1e-12):
         return None
-    ref = Sphere(float(r[0]), inward=surface.inward, rotation_rpy=surface.rotation_rpy)
+    ref = _sphere(float(r[0]), surface.inward, surface.rotation_rpy)
     if not np.allclose(np.asarray(ref.position(u, v), dtype=float), p, atol=1e-12 * r[0]):
         return None
     return float(r[0])
@@ -62,7 +63,14 @@ def _turned_sphere(surface: Surface, p_a, p_b) -> Surface:
     n /= np.linalg.norm(n)
     R1 = np.column_stack([a, np.cross(n, a), n])
     rpy = RollPitchYaw(RotationMatrix(R1)).vector()
-    return Sphere(sphere_radius(surface), inward=surface.inward, rotation_rpy=tuple(rpy))
+    return _sphere(sphere_radius(surface), surface.inward, tuple(float(a) for a in rpy))
+
+
+@functools.lru_cache(maxsize=16)
+def _sphere(radius: float, inward: bool, rpy: tuple) -> Surface:
+    """Sphere(radius, ...), built once per argument: a plan's second chart is asked for twice
+    (needs_second_chart, then plan_in_second_chart) and a Surface differentiates its chart."""
+    return Sphere(radius, inward=inward, rotation_rpy=rpy)
 
 
 def _psi_of(M: np.ndarray) -> float:

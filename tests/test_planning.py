@@ -248,3 +248,19 @@ def test_retry_rescues_a_goal_the_first_attempt_misses():
     assert "retry hermite_simpson/tsc_hand" in result.message
     assert result.final_error <= 0.1
     assert "planner.retry" in PlannerOptions(retry=["cubic/tsc_hand"]).validate()[0]
+
+
+def test_a_goal_half_a_turn_away_is_reached_the_way_it_is_given():
+    """3.8.1's v_o goes from pi/4 to -3 pi/4, half a turn: both directions are equally near,
+    and the input's rounding must not choose. Planned as given (v_o decreasing), the cost
+    matches the thesis's 5.3; the other way round costs 9.3."""
+    pair, q_start, q_goal = SPHERES
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
+    assert result.status == "converged", result.message
+    assert result.q[-1, 1] == pytest.approx(q_goal[1], abs=1e-6)  # not q_goal[1] + 2 pi
+    assert result.cost <= 5.3
+    other_way = list(q_goal)
+    other_way[1] += 2 * PI - 1e-5  # clearly nearer the other way
+    detour = plan_kinematic_problem(pair, q_start, other_way, 1.0)
+    assert detour.q[-1, 1] == pytest.approx(q_goal[1] + 2 * PI, abs=1e-4)
+    assert detour.cost > 1.5 * result.cost

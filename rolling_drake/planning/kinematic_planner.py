@@ -194,10 +194,26 @@ def plan_kinematic_problem(
     return result
 
 
+# A periodic coordinate whose goal lies this close to half a turn from the start is a tie.
+_HALF_TURN_TIE = 1e-6
+
+
+def _goal_representative(pair: RollingPair, q_start, q_goal) -> np.ndarray:
+    """The goal's representative nearest to the start (periodic coordinates unwrapped), except
+    that at a tie -- the goal half a turn away, as 3.8.1's v_o (pi/4 -> -3 pi/4) -- the goal
+    as given wins: rounding of the inputs must not pick the direction of travel."""
+    wrapped = pair.coordinate_error(q_goal, q_start)
+    literal = np.asarray(q_goal, dtype=float) - q_start
+    tie = (np.abs(np.abs(wrapped) - math.pi) < _HALF_TURN_TIE) & (
+        np.abs(np.abs(literal) - math.pi) < _HALF_TURN_TIE
+    )
+    return q_start + np.where(tie, literal, wrapped)
+
+
 def _plan_idc(pair, q_start, q_goal, duration, options, report) -> PlanResult:
     """The iDC loop in the pair's own charts (inputs validated)."""
     q_start = pair.wrap(q_start)
-    q_goal_rep = q_start + pair.coordinate_error(q_goal, q_start)
+    q_goal_rep = _goal_representative(pair, q_start, q_goal)
     lower, upper = _chart_bounds(pair, options.chart_margin)
     # Start and goal may lie inside the margin band: widen the interior bounds to include them.
     lower = np.minimum(lower, np.minimum(q_start, q_goal_rep))

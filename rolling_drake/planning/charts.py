@@ -251,8 +251,11 @@ def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
                 np.linalg.norm(pair.coordinate_error(result.q_fine[-1], q_goal))
             )
             result.success = result.final_error <= options.goal_tolerance
-            if not result.success and result.status == "converged":
-                result.status = "tolerance_not_met"
+            if result.status in ("converged", "tolerance_not_met"):
+                # Judged in the original chart (the second chart's tolerance is only a means).
+                result.status = "converged" if result.success else "tolerance_not_met"
+            else:
+                result.success = False
             result.message += (
                 f"; planned in a second chart to {inner.goal_tolerance:.3g} (error gain "
                 f"{gain:.3g} near the pole), goal error in the original chart "

@@ -26,7 +26,9 @@ import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
 from rolling_drake.kinematics import RollingPair
+from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
+from rolling_drake.planning.forward_mode import first_order_jacobian_batch
 from rolling_drake.planning.trapezoid import _chain
 
 # eps of the module docstring: W's entries are O(T / rho^2) ~ 0.01-1 for the thesis's tasks.
@@ -230,9 +232,11 @@ def knot_gramian(J: np.ndarray, h: float) -> np.ndarray:
 def trace_inverse_cost(pair: RollingPair, Q: np.ndarray, W: np.ndarray, h: float, gradient=True):
     """(tr((W_knots + eps I)^-1), its gradient (N+1, 7) with respect to (q_k, Omega_k) or None)."""
     if not gradient:
-        from rolling_drake.planning.forward_mode import first_order_jacobian_batch
-
-        _, J = first_order_jacobian_batch(pair, Q, W)
+        compiled = compiled_first_order(pair)
+        if compiled is not None:
+            _, J = compiled.jacobian_batch(Q, W)
+        else:
+            _, J = first_order_jacobian_batch(pair, Q, W)
         Wg = knot_gramian(J, h) + GRAMIAN_REGULARIZATION * np.eye(5)
         return float(np.trace(np.linalg.inv(Wg))), None
     _, J, H = first_order_hessian_batch(pair, Q, W)

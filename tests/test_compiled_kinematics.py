@@ -6,14 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from rolling_drake.dynamics.compiled import find_c_compiler
 from rolling_drake.errors import (
     DegenerateContactError,
     NonFiniteError,
     OutOfChartError,
     SingularPointError,
 )
-from rolling_drake.geometry import Ellipsoid, Plane, Sphere
+from rolling_drake.geometry import Ellipsoid, Plane, Sphere, cbuild
+from rolling_drake.geometry.cbuild import find_c_compiler
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.kinematics import compiled as compiled_module
 from rolling_drake.kinematics.compiled import CompiledFirstOrder, compiled_first_order
@@ -122,9 +122,7 @@ def test_resimulation_leaving_the_chart_raises_out_of_chart():
 
 
 def test_without_a_compiler_the_python_kinematics_are_used(monkeypatch):
-    import rolling_drake.dynamics.compiled as dynamics_compiled
-
-    monkeypatch.setattr(dynamics_compiled, "find_c_compiler", lambda: None)
+    monkeypatch.setattr(cbuild, "find_c_compiler", lambda: None)
     pair = RollingPair(object=Sphere(2.5), hand=Sphere(9.0))  # not compiled before
     assert compiled_first_order(pair) is None
     q, _ = resimulate(pair, [PI / 2, 0.0, PI / 2, 0.0, 0.0], [0.0, 0.5], [[0.3, 0.1], [0.2, 0.0]])

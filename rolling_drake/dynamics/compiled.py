@@ -14,87 +14,46 @@ The expressions are flattened into one SSA program with common subexpressions sh
     depends on; geometry nodes depend on q only), and implicit differentiation of the solve,
     dx = A^-1 (db - dA x), reusing A's LU factors. No symbolic inverse, no symbolic Jacobian.
 
-The C source is compiled with the system compiler (`$CC`, else cc/gcc) with -O2 -shared -fPIC,
-cached in `$XDG_CACHE_HOME/rolling_drake` (default ~/.cache/rolling_drake, else a temp dir) under
-the hash of source and flags, and loaded with ctypes. The chart-range, chart-regularity and
-contact-degeneracy checks of the Python model are compiled as guards; when one fails the Python
-model is evaluated at that state so the caller sees its named error (OutOfChartError, ...).
+The C source is compiled and cached by rolling_drake.geometry.cbuild and loaded with ctypes. The
+chart-range, chart-regularity and contact-degeneracy checks of the Python model are compiled as
+guards (rolling_drake.kinematics.compiled.contact_guards); when one fails the Python model is
+evaluated at that state so the caller sees its named error (OutOfChartError, ...).
 """
 
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 import time
-from pathlib import Path
 from unittest import mock
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression, Variable
-from pydrake.symbolic import abs as sym_abs
 
 from rolling_drake.dynamics import rolling_dynamics
 from rolling_drake.dynamics.rolling_dynamics import RollingDynamics
 from rolling_drake.errors import NonFiniteError, RollingDrakeError
-from rolling_drake.geometry.codegen import SsaNode, c_partial, c_value, ssa_program
-from rolling_drake.geometry.surface import math_namespace
-from rolling_drake.kinematics.rolling_pair import _DEGENERATE_TOLERANCE, ContactEvaluation
+from rolling_drake.geometry.cbuild import (  # noqa: F401 (re-exported: the public names)
+    CompilationError,
+    CompilerNotFoundError,
+    cache_directory,
+    compile_library,
+    find_c_compiler,
+)
+from rolling_drake.geometry.codegen import SsaNode, c_partial, c_value, drake_namespace, ssa_program
+from rolling_drake.kinematics.compiled import contact_guards
+from rolling_drake.kinematics.rolling_pair import ContactEvaluation
 
 NS, NU, NX = 22, 6, 6
 NJ = NS + NU  # Jacobian columns: d/ds then d/du
-CFLAGS = ("-fPIC", "-std=c99")  # plus -O2 (values) / -O1 (Jacobian), see _compile
 # A pivot below this times max |A_ij| makes the 6x6 contact system singular.
 PIVOT_TOLERANCE = 1e-13
-# Same tolerance as Surface._check_regular: |f_u x f_v|^2 <= tol (|f_u|^2 + |f_v|^2)^2 is singular.
-_SINGULAR_TOLERANCE = 1e-20
 
 _OK, _SINGULAR, _BAD_INPUT, _BAD_OUTPUT, _GUARD0 = 0, 1, 2, 3, 10
 
 
-class CompilerNotFoundError(RollingDrakeError, RuntimeError):
-    """No C compiler on PATH: use the Python RollingDynamics instead."""
-
-
-class CompilationError(RollingDrakeError, RuntimeError):
-    """The generated C source did not compile or load: use the Python RollingDynamics instead."""
-
-
 class SingularContactSystemError(RollingDrakeError, ValueError):
     """The 6x6 contact dynamics system (Eq 5.8/5.9) is singular at the state."""
-
-
-def find_c_compiler() -> str | None:
-    """The C compiler used: `$CC` if set (and found), else cc or gcc on PATH; None if none."""
-    for name in (os.environ.get("CC"), "cc", "gcc"):
-        if name:
-            path = shutil.which(name)
-            if path:
-                return path
-    return None
-
-
-def cache_directory() -> Path:
-    """Per-user cache for compiled models: $XDG_CACHE_HOME/rolling_drake or ~/.cache/...;
-    a per-user temp directory when neither is writable."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    for candidate in (Path(base) / "rolling_drake", _temp_cache()):
-        try:
-            candidate.mkdir(parents=True, exist_ok=True)
-            if os.access(candidate, os.W_OK):
-                return candidate
-        except OSError:
-            continue
-    raise CompilationError("no writable cache directory for compiled rolling models")
-
-
-def _temp_cache() -> Path:
-    uid = os.getuid() if hasattr(os, "getuid") else "user"
-    return Path(tempfile.gettempdir()) / f"rolling_drake-{uid}"
 
 
 # ---- tracing -------------------------------------------------------------------------------
@@ -128,35 +87,12 @@ def _trace(model: RollingDynamics):
 
 
 def _guards(model: RollingDynamics, se):
-    """(range guards, other guards, descriptions): expressions that are > 0 exactly where the
-    Python model's checks pass (range checks are skipped with check_range=False)."""
-    pair = model.pair
+    """(range guards, other guards, descriptions) of the state's contact coordinates q = s[6:11]
+    (range checks are skipped with check_range=False); see contact_guards."""
     q = se[6:11]
-    ranges, others, descriptions = [], [], []
-    names = ("u_o", "v_o", "u_h", "v_h")
-    coordinates = ((pair.object, "u"), (pair.object, "v"), (pair.hand, "u"), (pair.hand, "v"))
-    for k, (surface, which) in enumerate(coordinates):
-        periodic = surface.u_periodic if which == "u" else surface.v_periodic
-        lo, hi = surface.u_range if which == "u" else surface.v_range
-        where = f"surface '{surface.name}': coordinate {names[k]} outside ({lo:.6g}, {hi:.6g})"
-        for bound, guard in ((lo, q[k] - lo), (hi, hi - q[k])):
-            if not periodic and np.isfinite(bound):
-                ranges.append(guard)
-                descriptions.append(where)
-    for surface, (u, v) in ((pair.object, q[0:2]), (pair.hand, q[2:4])):
-        # |f_u x f_v|^2 > tol (|f_u|^2 + |f_v|^2)^2 as in Surface._check_regular.
-        F = surface.symbolic_chart
-        fu = [e.Differentiate(surface._u) for e in F]
-        fv = [e.Differentiate(surface._v) for e in F]
-        c = rolling_dynamics._cross(fu, fv)
-        g = sum(e * e for e in fu) + sum(e * e for e in fv)
-        guard = sum(e * e for e in c) - _SINGULAR_TOLERANCE * g * g
-        others.append(guard.Substitute({surface._u: u, surface._v: v}))
-        descriptions.append(f"surface '{surface.name}': the chart is singular (f_u x f_v = 0)")
-    a, b, d, det = ContactEvaluation(pair, q, math_namespace(*q), False).hrel
-    others.append(sym_abs(det) - _DEGENERATE_TOLERANCE * (a * a + 2.0 * b * b + d * d))
-    descriptions.append(f"{pair}: the relative curvature H_rel is singular (degenerate contact)")
-    return ranges, others, descriptions
+    m = drake_namespace()
+    ev = ContactEvaluation(model.pair, q, m, False, check_range=False)
+    return contact_guards(model.pair, q, ev, m)
 
 
 # ---- C printing ----------------------------------------------------------------------------
@@ -469,67 +405,6 @@ int rd_jacobian_batch(long n, const double* S, const double* U, double* SD, doub
 """
 
 
-def _compile(sources: dict[str, str]) -> tuple[Path, float]:
-    """(path of the shared library, seconds spent compiling: 0 when cached).
-
-    The translation units compile in parallel (values at -O2; the large Jacobian at -O1, which
-    halves its compile time), then link into one library.
-    """
-    compiler = find_c_compiler()
-    if compiler is None:
-        raise CompilerNotFoundError(
-            "CompiledRollingDynamics needs a C compiler (cc or gcc on PATH, or $CC); none was "
-            "found: use the Python RollingDynamics instead"
-        )
-    text = "\n".join([*sources.values(), *CFLAGS, *_OPT.values()])
-    key = hashlib.sha256(text.encode()).hexdigest()[:24]
-    directory = cache_directory()
-    library = directory / f"rolling_{key}.so"
-    if library.exists():
-        return library, 0.0
-    start = time.perf_counter()
-    work = Path(tempfile.mkdtemp(prefix=f"rolling_{key}_", dir=directory))
-    try:
-        objects, jobs = [], []
-        for name, source in sources.items():
-            c_file, o_file = work / f"{name}.c", work / f"{name}.o"
-            c_file.write_text(source)
-            objects.append(str(o_file))
-            command = [compiler, _OPT[name], *CFLAGS, "-c", "-o", str(o_file), str(c_file)]
-            jobs.append((command, _spawn(command)))
-        for command, job in jobs:
-            _finish(command, job)
-        tmp = work / "model.so"
-        _finish(link := [compiler, "-shared", "-o", str(tmp), *objects, "-lm"], _spawn(link))
-        os.replace(tmp, library)  # atomic: concurrent builds of the same model are safe
-    finally:
-        shutil.rmtree(work, ignore_errors=True)
-    return library, time.perf_counter() - start
-
-
-_OPT = {"eval": "-O2", "jacobian": "-O1"}
-
-
-def _spawn(command):
-    try:
-        return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    except OSError as err:
-        raise CompilationError(f"running the C compiler {command[0]} failed: {err}") from err
-
-
-def _finish(command, job) -> None:
-    try:
-        _, stderr = job.communicate(timeout=600)
-    except subprocess.TimeoutExpired as err:
-        job.kill()
-        raise CompilationError(f"the C compiler timed out: {' '.join(command)}") from err
-    if job.returncode != 0:
-        raise CompilationError(
-            f"the C compiler failed (exit {job.returncode}) on {' '.join(command)}; use the "
-            f"Python RollingDynamics instead. Compiler output:\n{stderr[-2000:]}"
-        )
-
-
 _P = ctypes.c_void_p
 
 
@@ -565,7 +440,7 @@ class CompiledRollingDynamics:
         program = _CProgram(A, b, sdot, wrench, guards, variables)
         self.sources = program.sources()
         generated = time.perf_counter()
-        library, cc_seconds = _compile(self.sources)
+        library, cc_seconds = compile_library(self.sources, "CompiledRollingDynamics")
         try:
             # PyDLL keeps the GIL during calls: the per-object buffers below stay race-free.
             self._lib = ctypes.PyDLL(str(library))

@@ -37,6 +37,7 @@ import numpy as np
 from pydrake.symbolic import Expression, Variable
 
 from rolling_drake.errors import NonFiniteError, RollingDrakeError
+from rolling_drake.geometry.cbuild import CompilationError, compile_library
 from rolling_drake.geometry.codegen import SsaNode, c_partial, c_value, drake_namespace, ssa_program
 from rolling_drake.kinematics.rolling_pair import (
     _DEGENERATE_TOLERANCE,
@@ -63,17 +64,19 @@ def _trace(pair: RollingPair):
     with np.errstate(all="ignore"):
         ev = ContactEvaluation(pair, qe, m, False, check_range=False)
         qdot = ev.first_order([we[0], we[1], 0.0])
-        ranges, others, descriptions = _guards(pair, qe, ev, m)
+        ranges, others, descriptions = contact_guards(pair, qe, ev, m)
     variables = [(v, f"q[{i}]") for i, v in enumerate(q)] + [
         (v, f"w[{i}]") for i, v in enumerate(w)
     ]
     return list(qdot), ranges, others, descriptions, variables
 
 
-def _guards(pair: RollingPair, q, ev: ContactEvaluation, m):
-    """Expressions that are > 0 exactly where the Python kinematics' checks pass: the bounded
+def contact_guards(pair: RollingPair, q, ev: ContactEvaluation, m):
+    """(range guards, other guards, descriptions): symbolic expressions of the contact
+    coordinates q that are > 0 exactly where the Python kinematics' checks pass: the bounded
     coordinates' open ranges (checked only with check_range), each chart's regularity
-    (Surface._check_regular) and the contact's non-degeneracy (_check_nondegenerate)."""
+    (Surface._check_regular) and the contact's non-degeneracy (_check_nondegenerate); ev is the
+    ContactEvaluation at q in namespace m. Shared by the compiled kinematics and dynamics."""
     ranges, others, descriptions = [], [], []
     names = ("u_o", "v_o", "u_h", "v_h")
     coordinates = ((pair.object, "u"), (pair.object, "v"), (pair.hand, "u"), (pair.hand, "v"))
@@ -199,7 +202,7 @@ class _CProgram:
         ]
 
     def sources(self) -> dict[str, str]:
-        """Two translation units (the keys are rolling_drake.dynamics.compiled's)."""
+        """Two translation units (keyed as rolling_drake.geometry.cbuild.OPTIMIZATION)."""
         return {
             "eval": "\n".join([_C_PRELUDE, *self.values_function(), _C_API_EVAL, _dop853_source()]),
             "jacobian": "\n".join([_C_PRELUDE, *self.jacobian_function(), _C_API_JACOBIAN]),
@@ -460,7 +463,7 @@ class CompiledFirstOrder:
         pair: the rolling pair (its charts are compiled in).
 
     Raises:
-        CompilerNotFoundError, CompilationError (rolling_drake.dynamics.compiled): no working C
+        CompilerNotFoundError, CompilationError (rolling_drake.geometry.cbuild): no working C
             compiler; use the Python kinematics instead. ValueError/TypeError from tracing a
             chart that pydrake.symbolic cannot represent.
 
@@ -471,8 +474,6 @@ class CompiledFirstOrder:
     """
 
     def __init__(self, pair: RollingPair):
-        from rolling_drake.dynamics.compiled import CompilationError, _compile
-
         if not isinstance(pair, RollingPair):
             raise TypeError("CompiledFirstOrder takes a RollingPair")
         self.pair = pair
@@ -488,7 +489,7 @@ class CompiledFirstOrder:
             program = _CProgram(qdot, ranges, others, variables)
             self.sources = program.sources()
             generated = time.perf_counter()
-            library, cc_seconds = _compile(self.sources)
+            library, cc_seconds = compile_library(self.sources, "CompiledFirstOrder")
             try:
                 # PyDLL keeps the GIL during calls: the per-object buffers stay race-free.
                 lib = ctypes.PyDLL(str(library))

@@ -15,7 +15,8 @@ Gramian). tr(W^-1) is smooth, and large when any direction is weakly controllabl
 1 / lambda_min); eps = GRAMIAN_REGULARIZATION keeps it finite on an exactly degenerate guess.
 
 Its exact gradient needs the second derivatives of the kinematics (A_k depends on dq'/dq):
-`HyperDual` extends the planner's batched forward mode (forward_mode.Dual) to second order, and
+`HyperDual` extends the planner's batched forward mode (forward_mode.Dual) to second order
+(over q only: q' is linear in Omega), and
 the adjoint of the recursion, Lambda_N = dJ/dW, Lambda_k = A_k^T Lambda_{k+1} A_k, gives
 dJ/dA_k = 2 Lambda_{k+1} A_k X_k and dJ/dB_k = 2 h Lambda_{k+1} B_k. No finite differences.
 """
@@ -193,6 +194,11 @@ class HyperDualMath:
 def first_order_hessian_batch(pair: RollingPair, Q: np.ndarray, W: np.ndarray):
     """q' = F(q) Omega with its exact first and second derivatives at N states at once.
 
+    q' is linear in Omega, so only F(q) needs second derivatives, and only in q: one
+    second-order pass over q (5 derivative directions, the geometry evaluated once) gives the
+    columns F_j = q'(q, e_j) with dF/dq and d2F/dq2, from which
+    d2q'/dq2 = sum_j Omega_j d2F_j/dq2, d2q'/dq dOmega_j = dF_j/dq and d2q'/dOmega2 = 0.
+
     Args:
         pair: the rolling pair.
         Q: (N, 5) states; W: (N, 2) controls.
@@ -203,19 +209,23 @@ def first_order_hessian_batch(pair: RollingPair, Q: np.ndarray, W: np.ndarray):
     Q = np.asarray(Q, dtype=float)
     W = np.asarray(W, dtype=float)
     n = Q.shape[0]
-    eye = np.eye(7)
-    zero_h = np.zeros((n, 7, 7))
-    x = [HyperDual(Q[:, i], np.broadcast_to(eye[i], (n, 7)), zero_h) for i in range(5)]
-    w = [HyperDual(W[:, i], np.broadcast_to(eye[5 + i], (n, 7)), zero_h) for i in range(2)]
-    cols = ContactEvaluation(pair, x, HyperDualMath, False, check_range=False).first_order(
-        [*w, 0.0]
-    )
-    qdot, J, H = np.zeros((n, 5)), np.zeros((n, 5, 7)), np.zeros((n, 5, 7, 7))
-    for i, c in enumerate(cols):
-        if isinstance(c, HyperDual):
-            qdot[:, i], J[:, i], H[:, i] = c.val, c.der, c.hes
-        else:  # a constant row
-            qdot[:, i] = c
+    eye = np.eye(5)
+    zero_h = np.zeros((n, 5, 5))
+    x = [HyperDual(Q[:, i], np.broadcast_to(eye[i], (n, 5)), zero_h) for i in range(5)]
+    ev = ContactEvaluation(pair, x, HyperDualMath, False, check_range=False)
+    F, dF, d2F = np.zeros((n, 5, 2)), np.zeros((n, 5, 2, 5)), np.zeros((n, 5, 2, 5, 5))
+    for j, unit in enumerate(([1.0, 0.0, 0.0], [0.0, 1.0, 0.0])):
+        for i, c in enumerate(ev.first_order(unit)):
+            if isinstance(c, HyperDual):
+                F[:, i, j], dF[:, i, j], d2F[:, i, j] = c.val, c.der, c.hes
+            else:  # a constant entry
+                F[:, i, j] = c
+    qdot = np.einsum("nij,nj->ni", F, W)
+    J = np.concatenate([np.einsum("nijl,nj->nil", dF, W), F], axis=2)
+    H = np.zeros((n, 5, 7, 7))
+    H[:, :, :5, :5] = np.einsum("nijab,nj->niab", d2F, W)
+    H[:, :, :5, 5:] = dF.transpose(0, 1, 3, 2)
+    H[:, :, 5:, :5] = dF
     return qdot, J, H
 
 

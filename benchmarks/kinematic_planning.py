@@ -46,6 +46,13 @@ THESIS_3_4 = {
 START = [PI / 2, 0.0, PI / 2, 0.0, 0.0]
 
 
+VARIANTS = [("trapezoidal", True), ("trapezoidal", False), ("hermite_simpson", True)]
+
+
+def _variant(collocation: str, correction: bool) -> str:
+    return f"{collocation}{'' if correction else ' (iDC only)'}"
+
+
 def random_goals(count: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     lo, hi = np.array([0, -PI, 0, -PI, -PI]), np.full(5, PI)
@@ -84,25 +91,31 @@ def main() -> None:
     parser.add_argument("--collocation", default="trapezoidal")
     args = parser.parse_args()
 
-    print("Worked examples (Table 3.1 settings; ours | thesis)")
+    print("Worked examples (Table 3.1 settings; ours | thesis); 'iDC only': without the")
+    print("shooting correction, the thesis's algorithm")
     for name, (pair, qs, qg, thesis) in WORKED.items():
-        for colloc in ("trapezoidal", "hermite_simpson"):
+        for colloc, correction in VARIANTS:
             start = time.perf_counter()
-            r = plan_kinematic_problem(pair, qs, qg, 1.0, PlannerOptions(collocation=colloc))
+            options = PlannerOptions(collocation=colloc, shooting_correction=correction)
+            r = plan_kinematic_problem(pair, qs, qg, 1.0, options)
             wall = time.perf_counter() - start
             print(
-                f"  {name:24s} {colloc:15s} {r.status:10s} {len(r.iterations)} it, {wall:.2f} s, "
-                f"err {r.final_error:.2g}, cost {r.cost:.3g}, hand path {r.path_length_hand:.3g}"
-                f" | {thesis}"
+                f"  {name:24s} {_variant(colloc, correction):25s} {r.status:10s} "
+                f"{len(r.iterations)} it, {wall:.2f} s, err {r.final_error:.2g}, cost "
+                f"{r.cost:.3g}, hand path {r.path_length_hand:.3g} | {thesis}"
             )
     if args.skip_random:
         return
     goals = random_goals(args.count, args.seed)
-    options = PlannerOptions(goal_tolerance=0.1, collocation=args.collocation)
     print(f"\nTable 3.3: {args.count} random goals, seed {args.seed}, eta 0.1, {args.collocation}")
     for name, pair in (("spheres", SPHERES), ("ellipsoids", ELLIPSOIDS)):
-        s = run_set(pair, goals, options)
-        print(f"  {name:10s} {fmt_set(s, len(goals))} | thesis {THESIS_3_3[name]}")
+        for correction in (True, False):
+            options = PlannerOptions(
+                goal_tolerance=0.1, collocation=args.collocation, shooting_correction=correction
+            )
+            s = run_set(pair, goals, options)
+            label = f"{name} {'' if correction else '(iDC only)'}"
+            print(f"  {label:21s} {fmt_set(s, len(goals))} | thesis {THESIS_3_3[name]}")
     print(f"\nTable 3.4: initial guesses, ellipsoids, same {args.count} goals")
     for guess in ("tsc_object", "tsc_hand", "linear", "stationary"):
         opts = PlannerOptions(goal_tolerance=0.1, initial_guess=guess, collocation=args.collocation)

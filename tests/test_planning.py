@@ -1,6 +1,7 @@
 """Kinematic motion planner (thesis Ch. 3.6, 3.8): the worked examples converge, as checked by
 re-simulating the returned controls independently; constraints hold; bad input gets a status."""
 
+import dataclasses as dc
 import json
 import math
 import types
@@ -63,8 +64,15 @@ def test_worked_examples_converge(case, tmp_path):
     err = _independent_final_error(pair, np.array(q_start), q_goal, result.t, result.omega)
     assert err <= 0.01
     assert err == pytest.approx(result.final_error, abs=1e-4)
-    # Hard goal constraint at the collocation solution, start fixed, controls within limits.
-    assert np.abs(pair.coordinate_error(result.q[-1], q_goal)).max() < 1e-6
+    # The hard goal constraint holds at the collocation solution; a plan the shooting
+    # correction finished returns its fine trajectory's knots instead (within eta of the goal).
+    corrected = (
+        "correction_steps" in result.iterations[-1]
+        and result.iterations[-1]["fine_error_before_correction"]
+        > result.iterations[-1]["fine_final_error"]
+    )
+    goal_gap = np.linalg.norm(pair.coordinate_error(result.q[-1], q_goal))
+    assert goal_gap == pytest.approx(result.final_error, abs=1e-8) if corrected else goal_gap < 1e-6
     assert np.abs(result.q[0] - q_start).max() < 1e-9
     assert np.abs(result.omega).max() <= 30.0 + 1e-6
     # Rolling without slip: equal contact-path lengths on both bodies.
@@ -233,16 +241,19 @@ def test_near_pole_goal_is_planned_in_a_second_chart():
 
 
 def test_retry_rescues_a_goal_the_first_attempt_misses():
-    """A Table 3.3 goal (seed 20240, #17) where trapezoidal/tsc_hand ends above eta = 0.1;
-    the default retry (hermite_simpson/tsc_hand) converges."""
+    """A Table 3.3 goal (seed 20240, #17) where the thesis's iDC (trapezoidal/tsc_hand, no
+    shooting correction) ends above eta = 0.1; the default retry (hermite_simpson/tsc_hand)
+    converges. With the shooting correction the first attempt converges already."""
     pair = SPHERES[0]
     goal = [0.046557309826216864, 0.33390568612111426, 2.009713035178143, -1.6375945009309922,
             1.8900764240034933]  # fmt: skip
     start = [PI / 2, 0.0, PI / 2, 0.0, 0.0]
-    options = PlannerOptions(goal_tolerance=0.1, retry=[])
-    first = plan_kinematic_problem(pair, start, goal, 1.0, options)
+    thesis = PlannerOptions(goal_tolerance=0.1, shooting_correction=False)
+    first = plan_kinematic_problem(pair, start, goal, 1.0, dc.replace(thesis, retry=[]))
     assert first.status == "tolerance_not_met"
-    result = plan_kinematic_problem(pair, start, goal, 1.0, PlannerOptions(goal_tolerance=0.1))
+    corrected = plan_kinematic_problem(pair, start, goal, 1.0, PlannerOptions(goal_tolerance=0.1))
+    assert corrected.status == "converged" and corrected.attempts == ["trapezoidal/tsc_hand"]
+    result = plan_kinematic_problem(pair, start, goal, 1.0, thesis)
     assert result.status == "converged", result.message
     assert result.attempts == ["trapezoidal/tsc_hand", "hermite_simpson/tsc_hand"]
     assert "retry hermite_simpson/tsc_hand" in result.message
@@ -257,10 +268,10 @@ def test_a_goal_half_a_turn_away_is_reached_the_way_it_is_given():
     pair, q_start, q_goal = SPHERES
     result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
     assert result.status == "converged", result.message
-    assert result.q[-1, 1] == pytest.approx(q_goal[1], abs=1e-6)  # not q_goal[1] + 2 pi
+    assert result.q[-1, 1] == pytest.approx(q_goal[1], abs=0.01)  # not q_goal[1] + 2 pi
     assert result.cost <= 5.3
     other_way = list(q_goal)
     other_way[1] += 2 * PI - 1e-5  # clearly nearer the other way
     detour = plan_kinematic_problem(pair, q_start, other_way, 1.0)
-    assert detour.q[-1, 1] == pytest.approx(q_goal[1] + 2 * PI, abs=1e-4)
+    assert detour.q[-1, 1] == pytest.approx(q_goal[1] + 2 * PI, abs=0.01)
     assert detour.cost > 1.5 * result.cost

@@ -238,7 +238,7 @@ def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
     # (v' ~ 1/sin u): plan to the tolerance that maps back within eta.
     gain = chart_error_gain(pair2, pair, qg2)
     inner = dc.replace(options, goal_tolerance=options.goal_tolerance / max(1.0, gain))
-    result = _plan_idc(pair2, qs2, qg2, duration, inner, report)
+    result = _plan_idc(pair2, qs2, qg2, duration, inner, report, eta=options.goal_tolerance)
     back = lambda Q: pair.wrap(map_states(pair2, pair, Q))  # noqa: E731
     if len(result.t):
         t_dense, omega_dense = _dense_controls(pair2, pair, qs2, result, options)

@@ -66,6 +66,18 @@ class CollocationSolution:
     solve_time_s: float
 
 
+def collocation_cost(problem: CollocationProblem, q: np.ndarray, omega: np.ndarray) -> float:
+    """The Eq 3.7 cost of knots (q, omega) as solve_collocation states it: sum_k h/2 (|q_k -
+    q_des,k|_Q^2 + |Omega_k|_R^2) + 1/2 |q_N - q_goal|_P1^2 (q_des the straight line)."""
+    p = problem
+    N = len(q) - 1
+    h = p.duration / N
+    q_des = np.linspace(0.0, 1.0, N + 1)[:, None] * (p.q_goal - p.q_start) + p.q_start
+    running = np.sum((q - q_des) ** 2 * p.Q) + np.sum(omega**2 * p.R)
+    terminal = np.sum(p.pair.coordinate_error(q[-1], p.q_goal) ** 2 * p.P1)
+    return float(0.5 * h * running + 0.5 * terminal)
+
+
 def make_solver(name: str):
     return IpoptSolver() if name == "ipopt" else SnoptSolver()
 

@@ -15,6 +15,7 @@ from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning.collocation import (
     CollocationProblem,
+    collocation_cost,
     kinematic_ipopt_defaults,
     make_solver,
     solve_collocation,
@@ -23,6 +24,7 @@ from rolling_drake.planning.collocation import (
 from rolling_drake.planning.initial_guess import initial_guess
 from rolling_drake.planning.options import PlannerOptions, PlanResult, TrajectoryArrays
 from rolling_drake.planning.resimulation import path_lengths, resimulate
+from rolling_drake.planning.shooting_correction import correct_controls
 
 ProgressCallback = Callable[[dict], object]
 
@@ -194,6 +196,12 @@ def plan_kinematic_problem(
     return result
 
 
+# The shooting correction refines the solutions of the second and later iDC iterations whose
+# fine goal error is within this many eta: a larger error, or the first solve from the initial
+# guess, is a collocation still too coarse to trust its optimum (corrected, 20 random sphere
+# goals' N = 25 solutions cost up to 1.8x the iDC's final plans; at N >= 50 within 1 %).
+CORRECTION_RANGE = 10.0
+
 # A periodic coordinate whose goal lies this close to half a turn from the start is a tie.
 _HALF_TURN_TIE = 1e-6
 
@@ -210,14 +218,20 @@ def _goal_representative(pair: RollingPair, q_start, q_goal) -> np.ndarray:
     return q_start + np.where(tie, literal, wrapped)
 
 
-def _plan_idc(pair, q_start, q_goal, duration, options, report) -> PlanResult:
-    """The iDC loop in the pair's own charts (inputs validated)."""
+def _plan_idc(pair, q_start, q_goal, duration, options, report, eta=None) -> PlanResult:
+    """The iDC loop in the pair's own charts (inputs validated); eta: the user's goal
+    tolerance when options.goal_tolerance is a second chart's stricter one (it scales
+    CORRECTION_RANGE: how far the collocation may miss and still be trusted)."""
+    eta = options.goal_tolerance if eta is None else eta
     q_start = pair.wrap(q_start)
     q_goal_rep = _goal_representative(pair, q_start, q_goal)
     lower, upper = _chart_bounds(pair, options.chart_margin)
     # Start and goal may lie inside the margin band: widen the interior bounds to include them.
     lower = np.minimum(lower, np.minimum(q_start, q_goal_rep))
     upper = np.maximum(upper, np.maximum(q_start, q_goal_rep))
+    # A corrected plan's whole fine trajectory (not only its knots) keeps a quarter margin.
+    lower_c, upper_c = _chart_bounds(pair, 0.25 * options.chart_margin)
+    correction_bounds = (np.minimum(lower_c, lower), np.maximum(upper_c, upper))
     common = dict(q_start=q_start.tolist(), q_goal=np.asarray(q_goal).tolist(), duration=duration)
     solver = make_solver(options.solver)
     tuned = kinematic_ipopt_defaults(options.solver_options) if options.solver == "ipopt" else {}
@@ -275,18 +289,42 @@ def _plan_idc(pair, q_start, q_goal, duration, options, report) -> PlanResult:
             "collocation_final_error": colloc_err,
             "fine_final_error": fine_err,
         }
+        if first is None:
+            first = TrajectoryArrays(t=sol.t, q=sol.q, omega=sol.omega)
+        correction = None
+        if options.shooting_correction and q_fine is not None and it > 0:
+            if options.goal_tolerance < fine_err <= CORRECTION_RANGE * eta:
+                correction = correct_controls(
+                    problem, sol.t, sol.omega, tolerance=options.goal_tolerance,
+                    rtol=options.fine_rtol, state_bounds=correction_bounds,
+                )  # fmt: skip
+                record |= {
+                    "fine_error_before_correction": fine_err,
+                    "correction_steps": correction.steps,
+                    "correction_time_s": correction.seconds,
+                    "correction_note": correction.reason,
+                }
+                if correction.converged:
+                    q_fine, fine_err = correction.q_fine, correction.error_after
+                    cost = collocation_cost(problem, q_fine, correction.omega)
+                    sol = dc.replace(sol, q=q_fine, omega=correction.omega, cost=cost)
+                    record |= {"fine_final_error": fine_err, "cost": cost}
         iterations.append(record)
         if report is not None:
             report(record)
-        if first is None:
-            first = TrajectoryArrays(t=sol.t, q=sol.q, omega=sol.omega)
         if best is None or fine_err <= best[1] or fine_err <= options.goal_tolerance:
             best = (sol, fine_err, q_fine)
         if fine_err <= options.goal_tolerance:
             status = "converged"
+            corrected = (
+                f" and a shooting correction ({correction.steps} step(s) from "
+                f"{correction.error_before:.3g})"
+                if correction is not None
+                else ""
+            )
             message = (
-                f"converged after {it + 1} iDC iteration(s): fine goal error {fine_err:.3g} "
-                f"<= {options.goal_tolerance:g} (solver: {sol.solver_status})"
+                f"converged after {it + 1} iDC iteration(s){corrected}: fine goal error "
+                f"{fine_err:.3g} <= {options.goal_tolerance:g} (solver: {sol.solver_status})"
             )
             best = (sol, fine_err, q_fine)
             break

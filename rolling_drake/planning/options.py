@@ -61,6 +61,11 @@ class PlannerOptions:
             the plan's linearization at the knots (beyond the thesis: 3.7.3 suggests steering
             plans away from weakly controllable ones; see planning/controllability_cost.py);
             0 (the default) leaves Eq 3.5 unchanged.
+        shooting_correction: after each iDC solve whose fine goal error exceeds eta, correct
+            its knot controls by Gauss-Newton steps on the fine re-simulated goal error (beyond
+            the thesis, see planning/shooting_correction.py); a correction that meets eta ends
+            the iDC, and the plan's cost is Eq 3.7 at the corrected knots. False: the thesis's
+            iDC, which doubles N until the collocation solution itself meets eta.
     """
 
     initial_guess: str = "tsc_hand"
@@ -83,6 +88,7 @@ class PlannerOptions:
         default_factory=lambda: ["hermite_simpson/tsc_hand", "trapezoidal/tsc_object"]
     )
     controllability_weight: float = 0.0
+    shooting_correction: bool = True
 
     def validate(self) -> list[str]:
         """Problems with the options, as messages naming the field (empty when valid)."""

@@ -54,10 +54,9 @@ def resimulate(
         )
         if samples <= 0:
             return q_knots, None
-        dense_t = [
-            np.linspace(t_knots[k], t_knots[k + 1], samples) for k in range(len(t_knots) - 1)
-        ]
-        return q_knots, (np.concatenate(dense_t), dense_q.reshape(-1, 5))
+        s = np.linspace(0.0, 1.0, samples)
+        dense_t = t_knots[:-1, None] + s[None, :] * np.diff(t_knots)[:, None]
+        return q_knots, (dense_t.ravel(), dense_q.reshape(-1, 5))
     q = np.array(q0, dtype=float)
     out = [q.copy()]
     dense_t, dense_q = [], []

@@ -31,9 +31,11 @@ from rolling_drake.planning.forward_mode import (
 )
 from rolling_drake.planning.trapezoid import trapezoidal_defects
 
-# Segments per defect constraint: large enough to amortize numpy's per-call overhead, small
-# enough that the dense AutoDiff identity Drake passes in (O(variables^2)) stays cheap.
-BLOCK_SEGMENTS = 25
+# Segments per defect constraint at most (blocks split N evenly): large enough to amortize the
+# per-call overhead, small enough that Drake's AutoDiff conversions (O(variables^2) per call:
+# the identity it seeds and the dense gradient it reads back) stay cheap. Measured per segment
+# and Jacobian evaluation: 25 segments 33 us, 15 22 us, 10 23-30 us, 5 28 us.
+BLOCK_SEGMENTS = 15
 
 
 @dc.dataclass
@@ -86,8 +88,12 @@ def make_solver(name: str):
 #  * SPRAL with a METIS ordering and no scaling: SPRAL's defaults (matching-based ordering and
 #    scaling) redo a value-dependent analysis at every factorization, which costs more than
 #    factoring these small banded KKT systems: the linear algebra takes about half the time, with
-#    the same iterations on the worked examples and the demo (a smaller nemin, 8, was faster
-#    still but led the demo's solve to another local optimum).
+#    the same iterations on the worked examples and the demo.
+#    SPRAL's nemin stays 32 although smaller supernodes factor these banded systems with less
+#    dense work (callgrind, three Table 3.3 sphere goals, instructions inside IpoptSolver:
+#    nemin 32 8.97e9, 16 7.24e9, 8 6.09e9, 4 6.28e9, same iterates): on 3.8.2 the changed
+#    roundoff leads IPOPT to another local optimum (cost 10.4, lambda_min(W_c) 0.020) from
+#    which TVLQR recovers the Fig 3.9 perturbation only to 2e-3 instead of 2.5e-5.
 #  * tol 1e-5 (IPOPT: 1e-8) with constr_viol_tol 1e-8 (IPOPT: 1e-4): what the planner accepts is
 #    the fine re-simulated goal error against eta (1e-2 by default), which depends on the defects
 #    (kept within 1e-8), not on the Eq 3.5 cost's last digits (now within ~1e-5 relative); the
@@ -187,8 +193,8 @@ def solve_collocation(
     lim = p.control_limit
     prog.AddBoundingBoxConstraint(-lim, lim, w.ravel())
     # Trapezoidal defects, in blocks of consecutive segments.
-    for a in range(0, N, BLOCK_SEGMENTS):
-        b = min(a + BLOCK_SEGMENTS, N)
+    block_ends = np.linspace(0, N, -(-N // BLOCK_SEGMENTS) + 1).round().astype(int)
+    for a, b in zip(block_ends[:-1], block_ends[1:], strict=True):
         fn, pattern = _defect_constraint(p.pair, b - a + 1, h, scheme == "hermite_simpson")
         zeros = np.zeros(5 * (b - a))
         variables = np.concatenate([q[a : b + 1].ravel(), w[a : b + 1].ravel()])

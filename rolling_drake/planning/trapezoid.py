@@ -17,12 +17,23 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 
+def _seeds_identity(x) -> bool:
+    """Whether x's derivatives are the identity, as IPOPT and SNOPT seed them (Drake seeds a
+    binding's variables all at once, so the first and last unit vectors tell; the dense check
+    would cost O(n^2) per call)."""
+    x = np.ravel(x)
+    n = len(x)
+    first, last = x[0].derivatives(), x[n - 1].derivatives()
+    if first.shape != (n,) or last.shape != (n,):
+        return False
+    return first[0] == 1.0 == last[n - 1] and np.count_nonzero(first) == 1 == np.count_nonzero(last)
+
+
 def _chain(x, value: np.ndarray, G: np.ndarray):
     """An AutoDiffXd result with gradient G wrt the evaluator's variables, chained through x's
     own derivatives when the solver does not seed the identity."""
-    dx = ExtractGradient(x)
-    if dx.shape != (G.shape[1], G.shape[1]) or not np.array_equal(dx, np.eye(G.shape[1])):
-        G = G @ dx
+    if not _seeds_identity(x):
+        G = G @ ExtractGradient(x)
     return InitializeAutoDiff(value, G)
 
 

@@ -4,8 +4,11 @@
 # the closed loop ends at 0.0004). The planner block is Table 3.1's defaults except the initial
 # guess: two-state control on the object's coordinates (tsc_object, one of Table 3.4's guesses)
 # plans a cheaper (cost 10.3 vs 11.0) and better-conditioned path (lambda_min(W_c) 0.026 vs 0.022)
-# than tsc_hand, from which TVLQR recovers to 2.4e-5 instead of 9.6e-4 (the thesis's 3.7.3
-# remark: well-conditioned Gramians recover better). The stabilize block is Table 3.2's weights.
+# than tsc_hand, from which TVLQR recovers to 2.5e-5 instead of 9.6e-4 (the thesis's 3.7.3
+# remark: well-conditioned Gramians recover better); and the thesis's own iDC
+# (shooting_correction: false): the shooting-corrected plan (N = 50, 0.5 s instead of 0.7 s) is
+# another local optimum, from which TVLQR recovers to 9.7e-5. 3.8.2 has several optima of cost
+# 10.3-10.5 whose recovery ranges from 2.5e-5 to 2e-3. The stabilize block is Table 3.2's weights.
 # omega_rel is only for `simulate` (a constant roll from q_start).
 name: ellipsoid_on_ellipsoid
 description: "Sec 3.8.2: a (1, 1, 1.5) ellipsoid rolls on a (3, 3, 5) ellipsoid (planning start and goal)."
@@ -17,8 +20,9 @@ q_start: [1.5707963267948966, 0.0, 1.5707963267948966, 0.0, 0.0]
 q_goal: [1.5707963267948966, 0.0, 0.7853981633974483, -1.5707963267948966, -0.7853981633974483]
 duration: 1.0                             # [s] T of the plan
 omega_rel: [1.0, 0.5]                     # (wx, wy) [rad/s] in {c_h}, for `simulate`
-planner:                                  # Table 3.1 (initial guess: see above)
+planner:                                  # Table 3.1 (initial guess, correction: see above)
   initial_guess: tsc_object
+  shooting_correction: false
   collocation: trapezoidal
   segments: 25
   max_iterations: 4

@@ -30,12 +30,18 @@ ProgressCallback = Callable[[dict], object]
 
 
 def _print_progress(record: dict) -> None:
-    print(
+    line = (
         f"iDC iteration {record['iteration']}: N = {record['segments']:4d}, "
-        f"solver {record['solver_status']}, fine error {record['fine_final_error']:.3g}, "
-        f"{record['solve_time_s']:.2f} s",
-        flush=True,
+        f"solver {record['solver_status']}, fine error "
+        f"{record.get('fine_error_before_correction', record['fine_final_error']):.3g}, "
+        f"{record['solve_time_s']:.2f} s"
     )
+    if "correction_steps" in record:
+        line += (
+            f"; shooting correction: fine error {record['fine_final_error']:.3g} in "
+            f"{record['correction_steps']} step(s), {record['correction_time_s']:.2f} s"
+        )
+    print(line, flush=True)
 
 
 def _failure(status: str, message: str, start: float, **fields) -> PlanResult:
@@ -292,7 +298,10 @@ def _plan_idc(pair, q_start, q_goal, duration, options, report, eta=None) -> Pla
         if first is None:
             first = TrajectoryArrays(t=sol.t, q=sol.q, omega=sol.omega)
         correction = None
-        if options.shooting_correction and q_fine is not None and it > 0:
+        # The correction's cost model has no controllability term: plans asking for one keep
+        # the collocation's solutions.
+        correct = options.shooting_correction and options.controllability_weight == 0
+        if correct and q_fine is not None and it > 0:
             if options.goal_tolerance < fine_err <= CORRECTION_RANGE * eta:
                 correction = correct_controls(
                     problem, sol.t, sol.omega, tolerance=options.goal_tolerance,

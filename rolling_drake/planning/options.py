@@ -63,9 +63,11 @@ class PlannerOptions:
             0 (the default) leaves Eq 3.5 unchanged.
         shooting_correction: after each iDC solve whose fine goal error exceeds eta, correct
             its knot controls by Gauss-Newton steps on the fine re-simulated goal error (beyond
-            the thesis, see planning/shooting_correction.py); a correction that meets eta ends
-            the iDC, and the plan's cost is Eq 3.7 at the corrected knots. False: the thesis's
-            iDC, which doubles N until the collocation solution itself meets eta.
+            the thesis, see planning/shooting_correction.py; from the second iteration on,
+            within 10 eta; the goal is its constraint in either goal_constraint mode; not with
+            a controllability_weight, which its cost model lacks); a correction that meets eta
+            ends the iDC, and the plan's cost is Eq 3.7 at the corrected knots. False: the
+            thesis's iDC, which doubles N until the collocation solution itself meets eta.
     """
 
     initial_guess: str = "tsc_hand"

@@ -112,15 +112,22 @@ def knot_sensitivities(pair: RollingPair, t_knots, omega, q_dense: np.ndarray) -
     C = M_inv @ (eye + 0.5 * dt * A[:-1])  # dq_{i+1} = C_i dq_i + D_i (B_i dW_i + B_{i+1} dW_{i+1})
     DB0 = (0.5 * dt * M_inv) @ B[:-1]
     DB1 = (0.5 * dt * M_inv) @ B[1:]
+    # Per segment k (batched over segments): the substeps' product Phi_k and the injections G0_k,
+    # G1_k into the knots' controls Omega_k, Omega_{k+1} (weights 1 - s and s of each point).
+    n_seg = K - 1
+    C, DB0, DB1 = (X.reshape(n_seg, sub, 5, -1) for X in (C, DB0, DB1))
+    weight = np.arange(sub + 1) / sub
+    Phi = np.broadcast_to(eye, (n_seg, 5, 5))
+    G0 = G1 = np.zeros((n_seg, 5, 2))
+    for i in range(sub):
+        Phi = C[:, i] @ Phi
+        G0 = C[:, i] @ G0 + (1.0 - weight[i]) * DB0[:, i] + (1.0 - weight[i + 1]) * DB1[:, i]
+        G1 = C[:, i] @ G1 + weight[i] * DB0[:, i] + weight[i + 1] * DB1[:, i]
     Z = np.zeros((K, 5, K, 2))
-    z = np.zeros((5, K, 2))
-    for i in range(len(C)):
-        z = np.tensordot(C[i], z, axes=1)
-        for p, inject in ((i, DB0[i]), (i + 1, DB1[i])):  # the point controls' knot weights
-            z[:, seg[p]] += (1.0 - s[p]) * inject
-            z[:, seg[p] + 1] += s[p] * inject
-        if (i + 1) % sub == 0:
-            Z[(i + 1) // sub] = z
+    for k in range(n_seg):
+        Z[k + 1] = np.tensordot(Phi[k], Z[k], axes=1)
+        Z[k + 1, :, k] += G0[k]
+        Z[k + 1, :, k + 1] += G1[k]
     return Z
 
 

@@ -160,3 +160,9 @@ def test_planner_records_the_correction_and_the_thesis_idc_stays_available():
     # The returned knots are the corrected controls' fine trajectory.
     assert corrected.q == pytest.approx(resimulate(PAIR, START, corrected.t, corrected.omega)[0],
                                         abs=1e-7)  # fmt: skip
+
+
+def test_a_non_boolean_switch_is_an_invalid_problem():
+    result = plan_kinematic_problem(PAIR, START, GOAL, 1.0, PlannerOptions(shooting_correction=1))
+    assert result.status == "invalid_problem"
+    assert "planner.shooting_correction: must be true or false" in result.message

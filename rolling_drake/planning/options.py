@@ -123,6 +123,9 @@ class PlannerOptions:
             if not ok:
                 kind = "positive" if positive else "non-negative"
                 errors.append(f"planner.{name}: must be {kind} and finite, got {value!r}")
+        for name in ("second_chart", "shooting_correction"):
+            if not isinstance(getattr(self, name), bool):
+                errors.append(f"planner.{name}: must be true or false, got {getattr(self, name)!r}")
         for name, n in (("P1", 5), ("Q", 5), ("R", 2)):
             value = np.asarray(getattr(self, name), dtype=float)
             if value.shape != (n,) or not np.all(np.isfinite(value)) or np.any(value < 0):

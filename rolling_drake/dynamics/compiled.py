@@ -39,6 +39,7 @@ from rolling_drake.geometry.cbuild import (  # noqa: F401 (re-exported: the publ
     cache_directory,
     compile_library,
     find_c_compiler,
+    load_library,
 )
 from rolling_drake.geometry.codegen import SsaNode, c_partial, c_value, drake_namespace, ssa_program
 from rolling_drake.kinematics.compiled import contact_guards
@@ -440,14 +441,8 @@ class CompiledRollingDynamics:
         program = _CProgram(A, b, sdot, wrench, guards, variables)
         self.sources = program.sources()
         generated = time.perf_counter()
-        library, cc_seconds = compile_library(self.sources, "CompiledRollingDynamics")
-        try:
-            # PyDLL keeps the GIL during calls: the per-object buffers below stay race-free.
-            self._lib = ctypes.PyDLL(str(library))
-        except OSError as err:
-            raise CompilationError(f"loading the compiled model {library} failed: {err}") from err
-        self.library_path = library
-        lib = self._lib
+        lib, self.library_path, cc_seconds = load_library(self.sources, "CompiledRollingDynamics")
+        self._lib = lib
         lib.rd_eval.argtypes = [_P] * 4 + [ctypes.c_int]
         lib.rd_jacobian.argtypes = [_P] * 6 + [ctypes.c_int]
         lib.rd_eval_batch.argtypes = [ctypes.c_long] + [_P] * 5 + [ctypes.c_int]

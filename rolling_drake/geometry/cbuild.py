@@ -9,6 +9,7 @@ under the hash of sources and flags; a cached library is reused without compilin
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import shutil
@@ -98,6 +99,19 @@ def compile_library(sources: dict[str, str], what: str) -> tuple[Path, float]:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return library, time.perf_counter() - start
+
+
+def load_library(sources: dict[str, str], what: str) -> tuple[ctypes.PyDLL, Path, float]:
+    """(the loaded library, its path, seconds spent compiling) of compile_library's output.
+    The library is loaded with ctypes.PyDLL: calls keep the GIL, so per-object buffers stay
+    race-free."""
+    library, cc_seconds = compile_library(sources, what)
+    try:
+        return ctypes.PyDLL(str(library)), library, cc_seconds
+    except OSError as err:
+        raise CompilationError(
+            f"loading the compiled {what} library {library} failed: {err}"
+        ) from err
 
 
 def _spawn(command):

@@ -37,7 +37,7 @@ import numpy as np
 from pydrake.symbolic import Expression, Variable
 
 from rolling_drake.errors import NonFiniteError, RollingDrakeError
-from rolling_drake.geometry.cbuild import CompilationError, compile_library
+from rolling_drake.geometry.cbuild import load_library
 from rolling_drake.geometry.codegen import SsaNode, c_partial, c_value, drake_namespace, ssa_program
 from rolling_drake.kinematics.rolling_pair import (
     _DEGENERATE_TOLERANCE,
@@ -489,22 +489,20 @@ class CompiledFirstOrder:
             program = _CProgram(qdot, ranges, others, variables)
             self.sources = program.sources()
             generated = time.perf_counter()
-            library, cc_seconds = compile_library(self.sources, "CompiledFirstOrder")
-            try:
-                # PyDLL keeps the GIL during calls: the per-object buffers stay race-free.
-                lib = ctypes.PyDLL(str(library))
-            except OSError as err:
-                raise CompilationError(
-                    f"loading the compiled kinematics {library} failed: {err}"
-                ) from err
-            self.library_path = library
+            lib, self.library_path, cc_seconds = load_library(self.sources, "CompiledFirstOrder")
             lib.rk_eval.argtypes = [_P] * 3 + [ctypes.c_int]
             lib.rk_eval_batch.argtypes = [_L] + [_P] * 4 + [ctypes.c_int]
             lib.rk_jacobian_batch.argtypes = [_L] + [_P] * 5 + [ctypes.c_int]
             lib.rk_integrate.argtypes = [_L, _P, _P, _P, ctypes.c_double, ctypes.c_double, _L]
             lib.rk_integrate.argtypes += [_P] * 4 + [ctypes.c_int]
             nodes = len(program.nodes)
-            _LIBRARIES[key] = (lib, self.sources, library, self._guard_descriptions, nodes)
+            _LIBRARIES[key] = (
+                lib,
+                self.sources,
+                self.library_path,
+                self._guard_descriptions,
+                nodes,
+            )
         self._lib = lib
         self._buffers = [np.empty(n) for n in (NQ, NW, NQ)]
         self._pointers = [_pointer(a) for a in self._buffers]

@@ -123,7 +123,7 @@ def test_correction_meets_the_goal_in_the_fine_simulation():
     assert cost == pytest.approx(sol.cost, rel=0.05)
 
 
-def test_bounded_step_holds_saturated_controls_and_meets_the_linear_goal():
+def test_bounded_step_holds_saturated_and_fixed_controls_and_meets_the_linear_goal():
     rng = np.random.default_rng(3)
     n = 8
     M = rng.normal(size=(n, n))
@@ -131,13 +131,19 @@ def test_bounded_step_holds_saturated_controls_and_meets_the_linear_goal():
     gradient = rng.normal(size=n)
     Z_T = rng.normal(size=(5, n))
     e = rng.normal(size=5)
-    free = _bounded_step(hessian, gradient, Z_T, e, np.zeros(n), 30.0)[0]
+    none_fixed = np.zeros(n, dtype=bool)
+    free = _bounded_step(hessian, gradient, Z_T, e, np.zeros(n), 30.0, none_fixed)[0]
     omega = np.zeros(n)
     omega[0] = 30.0 * np.sign(free[0])  # saturated where the free step pushes outward
-    d, _ = _bounded_step(hessian, gradient, Z_T, e, omega, 30.0)
+    d, _ = _bounded_step(hessian, gradient, Z_T, e, omega, 30.0, none_fixed)
     assert d[0] == 0.0
     assert Z_T @ d == pytest.approx(-e, abs=1e-10)
     assert Z_T @ free == pytest.approx(-e, abs=1e-10)
+    fixed = none_fixed.copy()
+    fixed[[1, n - 1]] = True  # e.g. the junction controls of a pole approach
+    d_fixed, _ = _bounded_step(hessian, gradient, Z_T, e, np.zeros(n), 30.0, fixed)
+    assert d_fixed[1] == 0.0 == d_fixed[n - 1] and free[1] != 0.0
+    assert Z_T @ d_fixed == pytest.approx(-e, abs=1e-10)
 
 
 def test_planner_records_the_correction_and_the_thesis_idc_stays_available():

@@ -55,6 +55,9 @@ class CollocationProblem:
     q_upper: np.ndarray
     hard_goal: bool
     controllability_weight: float = 0.0  # of tr(W^-1), see controllability_cost
+    # Fixed first/last knot controls (None: free): a leg joining a pole approach continuously.
+    omega_start: np.ndarray | None = None
+    omega_end: np.ndarray | None = None
 
 
 @dc.dataclass
@@ -190,8 +193,12 @@ def solve_collocation(
     if p.hard_goal:
         lower[N] = upper[N] = p.q_goal
     prog.AddBoundingBoxConstraint(lower.ravel(), upper.ravel(), q.ravel())
-    lim = p.control_limit
-    prog.AddBoundingBoxConstraint(-lim, lim, w.ravel())
+    w_lower = np.full((N + 1, 2), -p.control_limit)
+    w_upper = -w_lower
+    for k, fixed in ((0, p.omega_start), (N, p.omega_end)):
+        if fixed is not None:
+            w_lower[k] = w_upper[k] = fixed
+    prog.AddBoundingBoxConstraint(w_lower.ravel(), w_upper.ravel(), w.ravel())
     # Trapezoidal defects, in blocks of consecutive segments.
     block_ends = np.linspace(0, N, -(-N // BLOCK_SEGMENTS) + 1).round().astype(int)
     for a, b in zip(block_ends[:-1], block_ends[1:], strict=True):

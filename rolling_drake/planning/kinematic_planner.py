@@ -176,14 +176,37 @@ def plan_kinematic_problem(
     report = _print_progress if progress is True else (progress or None)
     try:
         from rolling_drake.planning.charts import needs_second_chart, plan_in_second_chart
+        from rolling_drake.planning.pole_approach import (
+            POLE_APPROACH_DIRECT,
+            needs_pole_approach,
+            plan_with_pole_approach,
+        )
+
+        def approach(opts, within=None):
+            return plan_with_pole_approach(
+                pair, q_start, q_goal, float(duration), opts, report, within
+            )
 
         def attempt(opts):
             if opts.second_chart and needs_second_chart(pair, q_start, q_goal, opts):
                 return plan_in_second_chart(pair, q_start, q_goal, float(duration), opts, report)
+            direct = min(opts.pole_distance, POLE_APPROACH_DIRECT)
+            if opts.pole_approach and needs_pole_approach(pair, q_start, q_goal, direct):
+                result = approach(opts, direct)
+                if result is not None:
+                    return result
             return _plan_idc(pair, q_start, q_goal, float(duration), opts, report)
 
         result = attempt(options)
         tried = [f"{options.collocation}/{options.initial_guess}"]
+        if result.status in ("tolerance_not_met", "solver_failed") and result.chart == "original":
+            # Near a pole the one-leg plan may fail where meridian legs succeed.
+            retry = approach(options) if options.pole_approach else None
+            if retry is not None:
+                tried.append("pole_approach")
+                if retry.status == "converged" or retry.final_error < result.final_error:
+                    retry.message += f" (retry pole_approach: first attempt {result.status})"
+                    result = retry
         for entry in options.retry:
             if result.status == "converged":
                 break
@@ -224,10 +247,13 @@ def _goal_representative(pair: RollingPair, q_start, q_goal) -> np.ndarray:
     return q_start + np.where(tie, literal, wrapped)
 
 
-def _plan_idc(pair, q_start, q_goal, duration, options, report, eta=None) -> PlanResult:
+def _plan_idc(
+    pair, q_start, q_goal, duration, options, report, eta=None, omega_start=None, omega_end=None
+) -> PlanResult:
     """The iDC loop in the pair's own charts (inputs validated); eta: the user's goal
-    tolerance when options.goal_tolerance is a second chart's stricter one (it scales
-    CORRECTION_RANGE: how far the collocation may miss and still be trusted)."""
+    tolerance when options.goal_tolerance is a second chart's or a pole approach's stricter one
+    (it scales CORRECTION_RANGE: how far the collocation may miss and still be trusted);
+    omega_start, omega_end: fixed first/last controls (None: free)."""
     eta = options.goal_tolerance if eta is None else eta
     q_start = pair.wrap(q_start)
     q_goal_rep = _goal_representative(pair, q_start, q_goal)
@@ -252,6 +278,9 @@ def _plan_idc(pair, q_start, q_goal, duration, options, report, eta=None) -> Pla
         common["message_prefix"] = f"initial guess {options.initial_guess} failed ({err}); "
     guess.q = np.clip(guess.q, lower, upper)
     guess.q[0] = q_start
+    for k, fixed in ((0, omega_start), (-1, omega_end)):
+        if fixed is not None:
+            guess.omega[k] = fixed
     prefix = common.pop("message_prefix", "")
     guess_q, guess_w = guess.q, guess.omega
     iterations, best, first = [], None, None
@@ -271,6 +300,8 @@ def _plan_idc(pair, q_start, q_goal, duration, options, report, eta=None) -> Pla
             q_upper=upper,
             hard_goal=options.goal_constraint == "hard",
             controllability_weight=float(options.controllability_weight),
+            omega_start=omega_start,
+            omega_end=omega_end,
         )
         try:
             sol = solve_collocation(

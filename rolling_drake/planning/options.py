@@ -52,7 +52,11 @@ class PlannerOptions:
         second_chart: plan tasks whose start or goal lies within `pole_distance` of a sphere's
             pole in a second chart of the same sphere (the chart turned so that its poles lie
             away from the motion) and map the result back.
-        pole_distance: see second_chart [rad].
+        pole_approach: plan tasks whose start or goal contact lies near a pole of a chart that
+            has no second chart (an ellipsoid of revolution) with meridian legs at those ends
+            (beyond the thesis, see planning/pole_approach.py): at once within
+            pole_approach.POLE_APPROACH_DIRECT of the pole, as a retry within `pole_distance`.
+        pole_distance: see second_chart and pole_approach [rad].
         fine_rtol: relative tolerance of the DOP853 re-simulation (absolute: fine_rtol / 100).
         retry: when the iDC does not meet the tolerance, plan again with these settings in turn
             (`collocation/initial_guess` pairs, e.g. "hermite_simpson/tsc_hand") and keep the
@@ -84,6 +88,7 @@ class PlannerOptions:
     solver_options: dict[str, float | int | str] = dc.field(default_factory=dict)
     chart_margin: float = 0.2
     second_chart: bool = True
+    pole_approach: bool = True
     pole_distance: float = 0.3
     fine_rtol: float = 1e-10
     retry: list[str] = dc.field(
@@ -123,7 +128,7 @@ class PlannerOptions:
             if not ok:
                 kind = "positive" if positive else "non-negative"
                 errors.append(f"planner.{name}: must be {kind} and finite, got {value!r}")
-        for name in ("second_chart", "shooting_correction"):
+        for name in ("second_chart", "pole_approach", "shooting_correction"):
             if not isinstance(getattr(self, name), bool):
                 errors.append(f"planner.{name}: must be true or false, got {getattr(self, name)!r}")
         for name, n in (("P1", 5), ("Q", 5), ("R", 2)):

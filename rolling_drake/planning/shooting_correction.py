@@ -131,11 +131,12 @@ def knot_sensitivities(pair: RollingPair, t_knots, omega, q_dense: np.ndarray) -
     return Z
 
 
-def _bounded_step(hessian, gradient, Z_T, e, omega, limit, rounds: int = 4):
-    """(d, multipliers) of min g^T d + d^T H d / 2 subject to Z_T d = -e, with the controls at
-    their limit held there when the step would push them beyond (a small active set)."""
+def _bounded_step(hessian, gradient, Z_T, e, omega, limit, fixed, rounds: int = 4):
+    """(d, multipliers) of min g^T d + d^T H d / 2 subject to Z_T d = -e, with the `fixed`
+    controls (mask) held, and those at their limit held there when the step would push them
+    beyond (a small active set)."""
     at_limit = np.abs(omega) >= limit * (1.0 - 1e-9)
-    held = np.zeros(len(omega), dtype=bool)
+    held = np.array(fixed, dtype=bool)
     for _ in range(rounds):
         free = ~held
         n = int(free.sum())
@@ -206,6 +207,9 @@ def correct_controls(
     q_des = np.linspace(0.0, 1.0, K)[:, None] * (p.q_goal - p.q_start) + p.q_start
     R_knots = np.tile(p.R, K)
     limit = p.control_limit
+    fixed = np.zeros((K, 2), dtype=bool)
+    fixed[0], fixed[-1] = p.omega_start is not None, p.omega_end is not None
+    fixed = fixed.ravel()
 
     def simulate(controls):
         """(q at the knots, dense samples, goal error vector, Eq 3.7 cost), or None outside
@@ -241,7 +245,9 @@ def correct_controls(
         Z = knot_sensitivities(pair, t_knots, omega, dense).reshape(K, 5, 2 * K)
         gradient, hessian = _gauss_newton_model(p, Z, q_knots - q_des, omega, e, h)
         try:
-            direction, multiplier = _bounded_step(hessian, gradient, Z[-1], e, omega.ravel(), limit)
+            direction, multiplier = _bounded_step(
+                hessian, gradient, Z[-1], e, omega.ravel(), limit, fixed
+            )
         except np.linalg.LinAlgError:
             reason = "the plan's goal sensitivity is singular (not controllable along it)"
             break
@@ -261,7 +267,7 @@ def correct_controls(
             # the goal error alone (the smallest weighted control change cancelling it).
             control_only = np.diag(h * R_knots)
             direction, _ = _bounded_step(
-                control_only, np.zeros(2 * K), Z[-1], e, omega.ravel(), limit
+                control_only, np.zeros(2 * K), Z[-1], e, omega.ravel(), limit, fixed
             )
 
             def lower_error(trial, error=error):

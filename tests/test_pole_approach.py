@@ -73,6 +73,10 @@ def test_near_pole_goal_converges_with_a_pole_approach_where_one_leg_fails():
     assert v_rate == pytest.approx(np.zeros(len(tail)), abs=5e-3)
     assert u_rate == pytest.approx(np.full(len(tail), (0.3 - 7.1e-4) / 0.15), rel=1e-2)
     assert np.isfinite(result.cost) and result.cost > 0
+    # The guess and the first iteration are shown over the whole task, legs included.
+    for stage in (result.initial_guess, result.first_iteration):
+        assert stage.t[0] == 0.0 and stage.t[-1] == pytest.approx(1.0)
+        assert stage.q[-1] == pytest.approx(result.q[-1])
 
 
 def test_near_pole_start_leaves_along_its_meridian():

@@ -92,17 +92,18 @@ def make_solver(name: str):
 #    scaling) redo a value-dependent analysis at every factorization, which costs more than
 #    factoring these small banded KKT systems: the linear algebra takes about half the time, with
 #    the same iterations on the worked examples and the demo.
-#    SPRAL's nemin stays 32 although smaller supernodes factor these banded systems with less
+#    SPRAL's nemin 8 (its default 32): smaller supernodes factor these banded systems with less
 #    dense work (callgrind, three Table 3.3 sphere goals, instructions inside IpoptSolver:
-#    nemin 32 8.97e9, 16 7.24e9, 8 6.09e9, 4 6.28e9, same iterates): on 3.8.2 the changed
-#    roundoff leads IPOPT to another local optimum (cost 10.4, lambda_min(W_c) 0.020) from
-#    which TVLQR recovers the Fig 3.9 perturbation only to 2e-3 instead of 2.5e-5.
+#    nemin 32 8.97e9, 16 7.24e9, 8 6.09e9, 4 6.28e9, same iterates; process time of 30 sphere
+#    goals, median per goal 0.81 s -> 0.60 s). The roundoff changes which of 3.8.2's nearby
+#    optima IPOPT finds: the ellipsoid_on_ellipsoid scenario pins nemin 32 for its documented
+#    plan (TVLQR recovers Fig 3.9 to 2.5e-5 from it, 3.8e-4 from nemin 8's).
 #  * tol 1e-5 (IPOPT: 1e-8) with constr_viol_tol 1e-8 (IPOPT: 1e-4): what the planner accepts is
 #    the fine re-simulated goal error against eta (1e-2 by default), which depends on the defects
 #    (kept within 1e-8), not on the Eq 3.5 cost's last digits (now within ~1e-5 relative); the
 #    tighter tol spent ~20 % more iterations on those digits.
 KINEMATIC_IPOPT_DEFAULTS = {"tol": 1e-5, "constr_viol_tol": 1e-8}
-IPOPT_SPRAL_DEFAULTS = {"spral_order": "metis", "spral_scaling": "none"}
+IPOPT_SPRAL_DEFAULTS = {"spral_order": "metis", "spral_scaling": "none", "spral_nemin": 8}
 
 
 @functools.cache

@@ -51,10 +51,13 @@ def _pole_offset(u: float, lo: float, hi: float) -> float:
 
 def near_pole(pair: RollingPair, q, distance: float) -> int | None:
     """The row (0 object, 2 hand) of the non-sphere surface whose contact in q lies nearest a
-    pole of its chart within `distance`, or None (spheres are re-charted instead)."""
+    pole of its chart within `distance`, or None (spheres are re-charted instead). Poles: the
+    ends of a bounded u whose v is periodic (its circles shrink there, as on a surface of
+    revolution)."""
     best, row = distance, None
     for i, surface in ((0, pair.object), (2, pair.hand)):
-        if surface.u_periodic or sphere_radius(surface) is not None:
+        poles = surface.v_periodic and not surface.u_periodic
+        if not poles or sphere_radius(surface) is not None:
             continue
         lo, hi = surface.u_range
         if not (math.isfinite(lo) and math.isfinite(hi)):
@@ -151,23 +154,29 @@ def plan_with_pole_approach(
         omega_end=goal_leg[2][0] if goal_leg else None,
     )
     offset = tau if start_leg else 0.0
+
+    def with_legs(t_mid, q_mid, omega_mid):
+        """The parts (t, q, Omega) start leg, middle, goal leg on the task's time axis, and
+        their concatenation (each junction knot once)."""
+        parts = [start_leg] if start_leg else []
+        parts.append((offset + t_mid, q_mid, omega_mid))
+        if goal_leg:
+            parts.append((duration - tau + goal_leg[0], goal_leg[1], goal_leg[2]))
+        joined = (
+            np.concatenate([part[j] if i == 0 else part[j][1:] for i, part in enumerate(parts)])
+            for j in range(3)
+        )
+        return parts, *joined
+
     mid.q_start, mid.q_goal, mid.duration = list(q_start), list(q_goal), duration
     mid.chart = "original (pole approach: meridian legs at the near-pole ends)"
     for stage in (mid.initial_guess, mid.first_iteration):
-        if stage is not None:  # the middle leg's time axis -> the task's
-            stage.t = offset + stage.t
+        if stage is not None:  # shown over the whole task, legs included
+            _, stage.t, stage.q, stage.omega = with_legs(stage.t, stage.q, stage.omega)
     if not len(mid.t):
         mid.message += "; while planning the middle leg of a pole approach"
         return mid
-    # One trajectory: start leg, middle, goal leg (each junction knot once).
-    parts = [start_leg] if start_leg else []
-    parts.append((offset + mid.t, mid.q, mid.omega))
-    if goal_leg:
-        parts.append((duration - tau + goal_leg[0], goal_leg[1], goal_leg[2]))
-    t, q, omega = (
-        np.concatenate([part[j] if i == 0 else part[j][1:] for i, part in enumerate(parts)])
-        for j in range(3)
-    )
+    parts, t, q, omega = with_legs(mid.t, mid.q, mid.omega)
     result = mid
     result.t, result.q, result.omega = t, q, omega
     result.q_trajectory = PiecewisePolynomial.FirstOrderHold(t, q.T)

@@ -8,7 +8,9 @@
 # remark: well-conditioned Gramians recover better); and the thesis's own iDC
 # (shooting_correction: false): the shooting-corrected plan (N = 50, 0.5 s instead of 0.7 s) is
 # another local optimum, from which TVLQR recovers to 9.7e-5. 3.8.2 has several optima of cost
-# 10.3-10.5 whose recovery ranges from 2.5e-5 to 2e-3. The stabilize block is Table 3.2's weights.
+# 10.3-10.5 whose recovery ranges from 2.5e-5 to 2e-3, and which one IPOPT finds depends on its
+# roundoff: SPRAL's supernode size nemin = 32 (the planner's default is 8, faster) finds the
+# plan above; nemin = 8 finds one recovering to 3.8e-4. The stabilize block is Table 3.2's weights.
 # omega_rel is only for `simulate` (a constant roll from q_start).
 name: ellipsoid_on_ellipsoid
 description: "Sec 3.8.2: a (1, 1, 1.5) ellipsoid rolls on a (3, 3, 5) ellipsoid (planning start and goal)."
@@ -32,6 +34,7 @@ planner:                                  # Table 3.1 (initial guess, correction
   Q: [1, 1, 1, 1, 1]
   R: [0.1, 0.1]
   solver: ipopt
+  solver_options: {spral_nemin: 32}       # see above
 stabilize:                                # Table 3.2: P1 = Qf = 1e5 I, Q = 100 I, R = 0.1 I
   Q: [100, 100, 100, 100, 100]
   R: [0.1, 0.1]

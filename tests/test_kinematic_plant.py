@@ -30,6 +30,27 @@ def test_ports_and_sizes():
         KinematicRollingPlant(plant.pair, friction_model="sticky")
 
 
+def test_out_of_chart_raises_by_default_and_is_nan_for_optimizers():
+    from rolling_drake.errors import RollingDrakeError
+
+    pole = [1e-14, 0.3, PI / 2, 0.0, 0.0]  # the object sphere's pole: a singular chart point
+    for mode in ("raise", "nan"):
+        plant = KinematicRollingPlant(_equator_plant().pair, out_of_chart=mode)
+        for system in (plant, plant.ToAutoDiffXd()):  # the option survives scalar conversion
+            context = system.CreateDefaultContext()
+            context.SetContinuousState(pole)
+            system.get_input_port(0).FixValue(context, [1.0, 0.5])
+            if mode == "raise":
+                with pytest.raises(RollingDrakeError, match="singular"):
+                    system.EvalTimeDerivatives(context)
+            else:
+                qdot = system.EvalTimeDerivatives(context).CopyToVector()
+                values = [getattr(x, "value", lambda x=x: x)() for x in qdot]
+                assert np.all(np.isnan(np.asarray(values, dtype=float)))
+    with pytest.raises(ValueError, match="out_of_chart"):
+        KinematicRollingPlant(_equator_plant().pair, out_of_chart="clip")
+
+
 def test_scalar_conversion():
     plant = _equator_plant()
     assert plant.ToAutoDiffXdMaybe() is not None

@@ -9,7 +9,14 @@ a handful of numpy passes instead of one Python call per knot, and the declared 
 sparsity (block bidiagonal) keeps IPOPT's KKT system sparse. The Eq 3.5 cost is quadratic and
 added as Drake quadratic costs (evaluated in C++).
 
-Hermite-Simpson collocation uses Drake's DirectCollocation on the KinematicRollingPlant.
+Hermite-Simpson collocation (`hermite_simpson`) is the same scheme as Drake's DirectCollocation
+(cubic states, first-order-hold controls, the defect at the midpoint; Drake's
+DirectCollocationConstraint f_c = 3/(2h)(x_1 - x_0) - (f_0 + f_1)/4 is ours times 3/(2h)), in the
+same vectorized blocks. `direct_collocation` builds the problem with Drake's DirectCollocation on
+the KinematicRollingPlant itself: the same optimum, but Drake evaluates the plant in Python with
+AutoDiffXd once per knot and collocation point (a 3.8.1 solve at N = 25: 27 s against 0.15 s),
+so it serves as a cross-check (tests/test_planning.py) and for users who want Drake's own
+transcription.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import functools
 import time
 
 import numpy as np
+from pydrake.planning import DirectCollocation
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from rolling_drake.errors import RollingDrakeError
@@ -158,6 +166,38 @@ def _defect_constraint(pair: RollingPair, n_knots: int, h: float, hermite: bool 
     return trapezoidal_defects(evaluate, 5, 2, n_knots, h, hermite)
 
 
+def _add_defects(prog, p: CollocationProblem, q, w, hermite: bool) -> None:
+    """The collocation defects, in blocks of at most BLOCK_SEGMENTS consecutive segments."""
+    N = p.segments
+    h = p.duration / N
+    block_ends = np.linspace(0, N, -(-N // BLOCK_SEGMENTS) + 1).round().astype(int)
+    for a, b in zip(block_ends[:-1], block_ends[1:], strict=True):
+        fn, pattern = _defect_constraint(p.pair, b - a + 1, h, hermite)
+        zeros = np.zeros(5 * (b - a))
+        variables = np.concatenate([q[a : b + 1].ravel(), w[a : b + 1].ravel()])
+        binding = prog.AddConstraint(fn, zeros, zeros, variables, description=f"defects_{a}_{b}")
+        binding.evaluator().SetGradientSparsityPattern(pattern)
+
+
+def _direct_collocation_program(p: CollocationProblem):
+    """(prog, q (N + 1, 5), w (N + 1, 2), the DirectCollocation owning prog) for Drake's
+    transcription on the KinematicRollingPlant, with equal fixed time steps T / N."""
+    from rolling_drake.systems import KinematicRollingPlant
+
+    N = p.segments
+    h = p.duration / N
+    plant = KinematicRollingPlant(p.pair, out_of_chart="nan")
+    context = plant.CreateDefaultContext()
+    port = plant.get_input_port(0).get_index()
+    dircol = DirectCollocation(plant, context, N + 1, h, h, input_port_index=port)
+    prog = dircol.prog()
+    for k in range(N):
+        prog.SetInitialGuess(dircol.time_step(k), [h])
+    q = np.array([dircol.state(k) for k in range(N + 1)])
+    w = np.array([dircol.input(k) for k in range(N + 1)])
+    return prog, q, w, (dircol, plant, context)
+
+
 def solve_interruptibly(solver, prog, options):
     """solver.Solve, with a Ctrl-C inside the solver's Python callbacks raised again as
     KeyboardInterrupt (Drake reports it as a RuntimeError) and other callback failures as
@@ -184,9 +224,13 @@ def solve_collocation(
     N = p.segments
     h = p.duration / N
     t = np.linspace(0.0, p.duration, N + 1)
-    prog = MathematicalProgram()
-    q = prog.NewContinuousVariables(N + 1, 5, "q")
-    w = prog.NewContinuousVariables(N + 1, 2, "w")
+    if scheme == "direct_collocation":
+        prog, q, w, keep_alive = _direct_collocation_program(p)
+    else:
+        prog, keep_alive = MathematicalProgram(), None
+        q = prog.NewContinuousVariables(N + 1, 5, "q")
+        w = prog.NewContinuousVariables(N + 1, 2, "w")
+        _add_defects(prog, p, q, w, scheme == "hermite_simpson")
     # Boundary conditions and chart/control bounds as bounding boxes.
     lower = np.tile(p.q_lower, (N + 1, 1))
     upper = np.tile(p.q_upper, (N + 1, 1))
@@ -200,14 +244,6 @@ def solve_collocation(
         if fixed is not None:
             w_lower[k] = w_upper[k] = fixed
     prog.AddBoundingBoxConstraint(w_lower.ravel(), w_upper.ravel(), w.ravel())
-    # Trapezoidal defects, in blocks of consecutive segments.
-    block_ends = np.linspace(0, N, -(-N // BLOCK_SEGMENTS) + 1).round().astype(int)
-    for a, b in zip(block_ends[:-1], block_ends[1:], strict=True):
-        fn, pattern = _defect_constraint(p.pair, b - a + 1, h, scheme == "hermite_simpson")
-        zeros = np.zeros(5 * (b - a))
-        variables = np.concatenate([q[a : b + 1].ravel(), w[a : b + 1].ravel()])
-        binding = prog.AddConstraint(fn, zeros, zeros, variables, description=f"defects_{a}_{b}")
-        binding.evaluator().SetGradientSparsityPattern(pattern)
     # Eq 3.5/3.7: sum_k l(q_k, Omega_k) dt + terminal cost.
     q_des = np.linspace(0.0, 1.0, N + 1)[:, None] * (p.q_goal - p.q_start) + p.q_start
     Qd, Rd = np.diag(0.5 * h * p.Q), np.diag(0.5 * h * p.R)
@@ -221,6 +257,7 @@ def solve_collocation(
     prog.SetInitialGuess(w, guess_omega)
     start = time.perf_counter()
     result = solve_interruptibly(solver, prog, options)
+    del keep_alive  # DirectCollocation owns prog: alive until here
     details = result.get_solver_details()
     status = str(result.get_solution_result()).replace("SolutionResult.", "")
     if hasattr(details, "ConvertStatusToString"):

@@ -13,7 +13,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
 INITIAL_GUESSES = ("tsc_hand", "tsc_object", "linear", "stationary")
-COLLOCATIONS = ("trapezoidal", "hermite_simpson")
+COLLOCATIONS = ("trapezoidal", "hermite_simpson", "direct_collocation")
 SOLVERS = ("ipopt", "snopt")
 GOAL_CONSTRAINTS = ("hard", "soft")
 STATUSES = (
@@ -35,7 +35,9 @@ class PlannerOptions:
         initial_guess: tsc_hand (two-state control on the hand's coordinates, Eq 3.4, the
             thesis's default) | tsc_object | linear (q = q_des, Omega = 0) | stationary.
         collocation: trapezoidal (Eq 3.6, written on MathematicalProgram) | hermite_simpson
-            (Drake's DirectCollocation on the KinematicRollingPlant).
+            (the scheme of Drake's DirectCollocation, in the same vectorized constraints) |
+            direct_collocation (Drake's DirectCollocation on the KinematicRollingPlant: the
+            same optimum as hermite_simpson, ~100x slower; see planning/collocation.py).
         segments: N of the first iDC iteration; doubled at every iteration.
         max_iterations: iDC iterations at most.
         goal_tolerance: eta, on the fine re-simulated Euclidean goal error (wrapped angles).

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 from pydrake.common.value import Value
 from pydrake.math import RigidTransform_
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
 
 FRICTION_MODELS = ("pure_rolling", "rolling")
+OUT_OF_CHART = ("raise", "nan")
 
 
 @TemplateSystem.define("KinematicRollingPlant_")
@@ -27,17 +31,34 @@ def KinematicRollingPlant_(T):
             object_pose: RigidTransform X_HO, the object frame in the hand frame [m].
 
         Scalar-convertible to AutoDiffXd and symbolic::Expression (the math is scalar-generic).
+
+        out_of_chart: "raise" (a state outside the charts or at a singular point raises
+        RollingDrakeError, naming it), or "nan" (its derivatives are NaN: for optimizers such
+        as DirectCollocation, whose collocation points are unbounded and which shorten a step
+        that meets a NaN).
         """
 
-        def _construct(self, pair: RollingPair, friction_model="pure_rolling", converter=None):
+        def _construct(
+            self,
+            pair: RollingPair,
+            friction_model="pure_rolling",
+            out_of_chart="raise",
+            converter=None,
+        ):
             super().__init__(converter)
             if friction_model not in FRICTION_MODELS:
                 raise ValueError(
                     f"KinematicRollingPlant: friction_model must be one of {FRICTION_MODELS}, "
                     f"got {friction_model!r}"
                 )
+            if out_of_chart not in OUT_OF_CHART:
+                raise ValueError(
+                    f"KinematicRollingPlant: out_of_chart must be one of {OUT_OF_CHART}, "
+                    f"got {out_of_chart!r}"
+                )
             self.pair = pair
             self.friction_model = friction_model
+            self.out_of_chart = out_of_chart
             self._omega = self.DeclareVectorInputPort(
                 "omega_rel", 2 if friction_model == "pure_rolling" else 3
             )
@@ -51,12 +72,20 @@ def KinematicRollingPlant_(T):
             )
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.pair, other.friction_model, converter=converter)
+            Impl._construct(
+                self, other.pair, other.friction_model, other.out_of_chart, converter=converter
+            )
 
         def DoCalcTimeDerivatives(self, context, derivatives):
             q = context.get_continuous_state_vector().CopyToVector()
             omega = self._omega.Eval(context)
-            derivatives.get_mutable_vector().SetFromVector(self.pair.first_order(q, omega))
+            try:
+                qdot = self.pair.first_order(q, omega)
+            except RollingDrakeError:
+                if self.out_of_chart == "raise":
+                    raise
+                qdot = q * math.nan
+            derivatives.get_mutable_vector().SetFromVector(qdot)
 
         def _calc_object_pose(self, context, output):
             q = context.get_continuous_state_vector().CopyToVector()

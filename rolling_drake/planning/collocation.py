@@ -13,10 +13,10 @@ Hermite-Simpson collocation (`hermite_simpson`) is the same scheme as Drake's Di
 (cubic states, first-order-hold controls, the defect at the midpoint; Drake's
 DirectCollocationConstraint f_c = 3/(2h)(x_1 - x_0) - (f_0 + f_1)/4 is ours times 3/(2h)), in the
 same vectorized blocks. `direct_collocation` builds the problem with Drake's DirectCollocation on
-the KinematicRollingPlant itself: the same optimum, but Drake evaluates the plant in Python with
-AutoDiffXd once per knot and collocation point (a 3.8.1 solve at N = 25: 27 s against 0.15 s),
-so it serves as a cross-check (tests/test_planning.py) and for users who want Drake's own
-transcription.
+the KinematicRollingPlant itself: the same transcription, but Drake evaluates the plant in Python
+with AutoDiffXd once per knot and collocation point (3.8.1's plan: N = 25 in 3.0 s against
+0.12 s, N = 50 in 5.9 s against 0.26 s), so it serves as a cross-check
+(tests/test_direct_collocation.py) and for users who want Drake's own transcription.
 """
 
 from __future__ import annotations

@@ -37,7 +37,7 @@ class PlannerOptions:
         collocation: trapezoidal (Eq 3.6, written on MathematicalProgram) | hermite_simpson
             (the scheme of Drake's DirectCollocation, in the same vectorized constraints) |
             direct_collocation (Drake's DirectCollocation on the KinematicRollingPlant: the
-            same optimum as hermite_simpson, ~100x slower; see planning/collocation.py).
+            same optimum as hermite_simpson, ~20x slower; see planning/collocation.py).
         segments: N of the first iDC iteration; doubled at every iteration.
         max_iterations: iDC iterations at most.
         goal_tolerance: eta, on the fine re-simulated Euclidean goal error (wrapped angles).

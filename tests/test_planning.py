@@ -144,6 +144,14 @@ def test_plan_kinematic_reads_a_scenario():
             "invalid_problem",
             "planner.solver",
         ),
+        (  # rejected once, up front: not in every solve and retry
+            [2.19, -2.36, 0.96, 0.78, 0.0],
+            1.0,
+            PlannerOptions(solver_options={"linear_solver": "mumps"}),
+            "invalid_problem",
+            "planner.solver_options: ipopt rejects: Error setting IPOPT string option "
+            "linear_solver='mumps'",
+        ),
     ],
 )
 def test_bad_input_gets_a_status(q_goal, duration, options, status, words):
@@ -151,6 +159,7 @@ def test_bad_input_gets_a_status(q_goal, duration, options, status, words):
     result = plan_kinematic_problem(pair, q_start, q_goal, duration, options)
     assert result.status == status and not result.success
     assert words in result.message
+    assert result.iterations == []
     assert result.to_json_dict()["status"] == status
     assert "status" in json.loads(json.dumps(result.to_json_dict()))
 

@@ -137,6 +137,21 @@ def kinematic_ipopt_defaults(user: dict) -> dict:
     return defaults
 
 
+def rejected_solver_options(name: str, user: dict) -> str | None:
+    """Why the solver rejects the user's options (a tiny test solve), or None when it takes them:
+    a misspelled or invalid option then fails once, up front, instead of in every solve."""
+    if not user:
+        return None
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(1, "x")
+    prog.AddQuadraticCost([[2.0]], [-2.0], x)
+    try:
+        make_solver(name).Solve(prog, None, solver_options(name, user))
+    except (RuntimeError, ValueError, TypeError) as err:
+        return str(err)
+    return None
+
+
 def solver_options(name: str, user: dict, defaults: dict | None = None) -> SolverOptions:
     """The SolverOptions of a solve: the user's options over `defaults` (e.g.
     kinematic_ipopt_defaults) over print_level 0 for IPOPT."""

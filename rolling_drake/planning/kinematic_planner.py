@@ -18,6 +18,7 @@ from rolling_drake.planning.collocation import (
     collocation_cost,
     kinematic_ipopt_defaults,
     make_solver,
+    rejected_solver_options,
     solve_collocation,
     solver_options,
 )
@@ -136,6 +137,9 @@ def _validate(pair, q_start, q_goal, duration, options) -> tuple[str, str] | Non
         return "solver_unavailable", (
             f"solver {options.solver!r} is not available/enabled in this Drake build"
         )
+    rejected = rejected_solver_options(options.solver, options.solver_options)
+    if rejected is not None:
+        return "invalid_problem", f"planner.solver_options: {options.solver} rejects: {rejected}"
     return None
 
 

@@ -110,7 +110,16 @@ def make_solver(name: str):
 #    the fine re-simulated goal error against eta (1e-2 by default), which depends on the defects
 #    (kept within 1e-8), not on the Eq 3.5 cost's last digits (now within ~1e-5 relative); the
 #    tighter tol spent ~20 % more iterations on those digits.
-KINEMATIC_IPOPT_DEFAULTS = {"tol": 1e-5, "constr_viol_tol": 1e-8}
+#  * bound_push and bound_frac 1e-6 (IPOPT: 1e-2): IPOPT moves the initial point this far into
+#    its bounds; every iDC solve after the first starts from the previous solution, and the
+#    default push moves it off (100 Table 3.3 sphere goals: 32 % fewer Jacobian evaluations,
+#    mean plan time 0.67-0.91 s -> 0.50-0.61 s, mean cost 15.07 -> 14.78; ellipsoids 5 % fewer).
+KINEMATIC_IPOPT_DEFAULTS = {
+    "tol": 1e-5,
+    "constr_viol_tol": 1e-8,
+    "bound_push": 1e-6,
+    "bound_frac": 1e-6,
+}
 IPOPT_SPRAL_DEFAULTS = {"spral_order": "metis", "spral_scaling": "none", "spral_nemin": 8}
 
 

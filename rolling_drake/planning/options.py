@@ -47,7 +47,8 @@ class PlannerOptions:
         goal_constraint: hard (q(T) = q_goal, Eq 3.7) | soft (only through P1).
         solver_options: passed to the solver unchanged (e.g. {max_iter: 3000, tol: 1e-8}), over
             the planner's IPOPT settings (collocation.KINEMATIC_IPOPT_DEFAULTS: tol 1e-5,
-            constr_viol_tol 1e-8; and SPRAL's ordering/scaling, IPOPT_SPRAL_DEFAULTS); give
+            constr_viol_tol 1e-8, bound_push/bound_frac 1e-6; and SPRAL's ordering, scaling and
+            nemin, IPOPT_SPRAL_DEFAULTS); give
             {tol: 1e-8, constr_viol_tol: 1e-4} for IPOPT's own termination test.
         chart_margin: bounded chart coordinates are kept this far inside their open range
             (a sphere's or ellipsoid's colatitude u stays in [margin, pi - margin]) [rad or m].

@@ -31,6 +31,9 @@ ProgressCallback = Callable[[dict], object]
 
 
 def _print_progress(record: dict) -> None:
+    if "note" in record:
+        print(record["note"], flush=True)
+        return
     line = (
         f"iDC iteration {record['iteration']}: N = {record['segments']:4d}, "
         f"solver {record['solver_status']}, fine error "
@@ -161,7 +164,8 @@ def plan_kinematic_problem(
             representative (the goal's nearest representative to the start is used).
         duration: T [s].
         options: PlannerOptions (Table 3.1 defaults when None).
-        progress: called with each iDC iteration's record (a dict); True prints it.
+        progress: called with each iDC iteration's record (a dict), and with {"note": text}
+            when the planner changes strategy (a pole approach); True prints them.
 
     Returns:
         PlanResult.

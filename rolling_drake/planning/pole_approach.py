@@ -142,11 +142,20 @@ def plan_with_pole_approach(
     if any(np.abs(leg[2]).max() > options.control_limit for leg in legs):
         return None
     inner = dc.replace(options, goal_tolerance=options.goal_tolerance / gain)
+    middle = duration - tau * len(legs)
+    if report is not None:
+        legs_text = " and ".join(
+            f"{name} leg ({'object' if row == 0 else 'hand'} meridian)"
+            for name, row in (("start", start_row), ("goal", goal_row))
+            if row is not None
+        )
+        report({"note": f"pole approach: {legs_text}, {tau:.3g} s; the iDC plans the middle "
+                        f"{middle:.3g} s to {inner.goal_tolerance:.3g}"})  # fmt: skip
     mid = _plan_idc(
         pair,
         start_leg[1][-1] if start_leg else q_start,
         goal_leg[1][0] if goal_leg else q_goal_rep,
-        duration - tau * len(legs),
+        middle,
         inner,
         report,
         eta=options.goal_tolerance,

@@ -1,5 +1,7 @@
 """Dynamic planning (Ch. 5.7) and dynamic TVLQR (Ch. 5.8) on the ball-on-plate task."""
 
+import dataclasses as dc
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -113,6 +115,11 @@ def test_bad_requests_get_a_status_not_a_traceback():
     outside[3] = 4.0  # u_o beyond the sphere chart's range (0, pi)
     result = plan_dynamic_problem(view, x0, outside, 1.0)
     assert result.status == "invalid_problem" and "valid rolling state" in result.message
+    misspelled = dc.replace(scenario.dynamic_planner, solver_options={"major_iteration_limt": 5})
+    result = plan_dynamic_problem(view, x0, x0, 1.0, misspelled)
+    assert result.status == "invalid_problem" and result.iterations == []
+    assert "dynamic_planner.solver_options" in result.message
+    assert "major_iteration_limt" in result.message
 
 
 @pytest.mark.parametrize("hermite_simpson", [False, True])

@@ -29,7 +29,12 @@ from scipy.integrate import solve_ivp
 from rolling_drake.dynamics.batch import BatchDynamics
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.geometry.surface import wrap_angle
-from rolling_drake.planning.collocation import make_solver, solve_interruptibly, solver_options
+from rolling_drake.planning.collocation import (
+    make_solver,
+    rejected_solver_options,
+    solve_interruptibly,
+    solver_options,
+)
 from rolling_drake.planning.options import json_number, plan_summary_json
 from rolling_drake.planning.trapezoid import knot_constraints, trapezoidal_defects
 
@@ -514,6 +519,10 @@ def plan_dynamic_problem(
     if not (solver.available() and solver.enabled()):
         result.status = "solver_unavailable"
         result.message = f"solver {options.solver!r} is not available in this Drake build"
+        return result
+    rejected = rejected_solver_options(options.solver, options.solver_options)
+    if rejected is not None:
+        result.message = f"dynamic_planner.solver_options: {options.solver} rejects: {rejected}"
         return result
     opts = solver_options(options.solver, options.solver_options)
     N = options.segments

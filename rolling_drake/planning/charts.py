@@ -187,19 +187,22 @@ def second_chart_pair(pair: RollingPair, q_start, q_goal, distance: float) -> Ro
     return RollingPair(object=surfaces[0], hand=surfaces[1]) if changed else None
 
 
-def chart_error_gain(pair_from: RollingPair, pair_to: RollingPair, q, step: float = 1e-6) -> float:
-    """||d map_state / dq||_2 at q: how much a small error of q in pair_from's charts grows in
-    pair_to's (a tolerance scale, by central differences of the exact map; not a solver input)."""
+def error_gain(pair_to: RollingPair, fn, q, step: float = 1e-6) -> float:
+    """||d fn / dq||_2 at q, fn mapping a state to a state of pair_to: how much a small error of
+    q grows through fn (a tolerance scale, by central differences; not a solver input)."""
     q = np.asarray(q, dtype=float)
     J = np.empty((5, 5))
     for i in range(5):
         dq = np.zeros(5)
         dq[i] = step
-        diff = pair_to.coordinate_error(
-            map_state(pair_from, pair_to, q + dq), map_state(pair_from, pair_to, q - dq)
-        )
-        J[:, i] = diff / (2.0 * step)
+        J[:, i] = pair_to.coordinate_error(fn(q + dq), fn(q - dq)) / (2.0 * step)
     return float(np.linalg.norm(J, 2))
+
+
+def chart_error_gain(pair_from: RollingPair, pair_to: RollingPair, q, step: float = 1e-6) -> float:
+    """||d map_state / dq||_2 at q: how much a small error of q in pair_from's charts grows in
+    pair_to's."""
+    return error_gain(pair_to, lambda x: map_state(pair_from, pair_to, x), q, step)
 
 
 def needs_second_chart(pair, q_start, q_goal, options) -> bool:

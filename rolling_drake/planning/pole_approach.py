@@ -28,7 +28,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.planning.charts import sphere_radius
+from rolling_drake.planning.charts import error_gain, sphere_radius
 from rolling_drake.planning.initial_guess import straight_line, two_state_control
 from rolling_drake.planning.options import PlannerOptions, PlanResult
 from rolling_drake.planning.resimulation import path_lengths, resimulate
@@ -40,8 +40,6 @@ POLE_APPROACH_DIRECT = 0.01
 # Each approach leg's share of the duration, and its segments.
 APPROACH_FRACTION = 0.15
 APPROACH_SEGMENTS = 20
-# Central-difference step of the goal leg's error gain (a tolerance scale, not a solver input).
-_GAIN_STEP = 1e-6
 
 
 def _pole_offset(u: float, lo: float, hi: float) -> float:
@@ -88,15 +86,8 @@ def meridian_leg(pair: RollingPair, q_from, row: int, distance: float, duration:
 
 
 def _flow_gain(pair, q0, t, omega, rtol) -> float:
-    """||d q(T) / d q0||_2 of the re-simulation (central differences)."""
-    J = np.empty((5, 5))
-    for i in range(5):
-        dq = np.zeros(5)
-        dq[i] = _GAIN_STEP
-        plus = resimulate(pair, q0 + dq, t, omega, rtol=rtol)[0][-1]
-        minus = resimulate(pair, q0 - dq, t, omega, rtol=rtol)[0][-1]
-        J[:, i] = pair.coordinate_error(plus, minus) / (2.0 * _GAIN_STEP)
-    return float(np.linalg.norm(J, 2))
+    """||d q(T) / d q0||_2 of the re-simulation."""
+    return error_gain(pair, lambda x: resimulate(pair, x, t, omega, rtol=rtol)[0][-1], q0)
 
 
 def _leg_cost(problem_q_des, t, q, omega, options: PlannerOptions) -> float:

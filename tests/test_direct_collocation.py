@@ -2,17 +2,13 @@
 solution Drake's own transcription (on the KinematicRollingPlant) is satisfied, and solving that
 transcription from there keeps the same optimum."""
 
-import math
-
 import numpy as np
 import pytest
 from pydrake.planning import DirectCollocationConstraint
+from worked_example_3_8_1 import GOAL, PAIR, START, collocation_problem
 
-from rolling_drake.geometry import Sphere
-from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning import PlannerOptions
 from rolling_drake.planning.collocation import (
-    CollocationProblem,
     _direct_collocation_program,
     make_solver,
     solve_collocation,
@@ -20,21 +16,12 @@ from rolling_drake.planning.collocation import (
 )
 from rolling_drake.planning.initial_guess import initial_guess
 
-PI = math.pi
-PAIR = RollingPair(object=Sphere(2.0), hand=Sphere(10.0))
-START = np.array([1.5707963, 0.7853982, 1.5707963, 0.0, 0.0])
-GOAL = np.array([2.19, -2.3561945, 0.96, 0.7853982, 0.0])  # 3.8.1
 N = 10
 
 
 @pytest.fixture(scope="module")
 def hermite_simpson():
-    problem = CollocationProblem(
-        pair=PAIR, q_start=START, q_goal=GOAL, duration=1.0, segments=N,
-        P1=np.full(5, 100.0), Q=np.ones(5), R=np.full(2, 0.1), control_limit=30.0,
-        q_lower=np.array([0.2, -np.inf, 0.2, -np.inf, -np.inf]),
-        q_upper=np.array([PI - 0.2, np.inf, PI - 0.2, np.inf, np.inf]), hard_goal=True,
-    )  # fmt: skip
+    problem = collocation_problem(N)
     guess = initial_guess("tsc_hand", PAIR, START, GOAL, np.linspace(0.0, 1.0, N + 1), 1.0)
     options = solver_options("ipopt", {})
     solution = solve_collocation(

@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
+from worked_example_3_8_1 import GOAL, PAIR, START, collocation_problem
 
-from rolling_drake.geometry import Sphere
-from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning import PlannerOptions, plan_kinematic_problem
 from rolling_drake.planning.collocation import (
-    CollocationProblem,
     collocation_cost,
     make_solver,
     solve_collocation,
@@ -25,34 +21,12 @@ from rolling_drake.planning.shooting_correction import (
     knot_sensitivities,
 )
 
-PI = math.pi
-PAIR = RollingPair(object=Sphere(2.0), hand=Sphere(10.0))
-START = np.array([1.5707963, 0.7853982, 1.5707963, 0.0, 0.0])
-GOAL = np.array([2.19, -2.3561945, 0.96, 0.7853982, 0.0])  # 3.8.1
-
-
-def _problem(segments: int) -> CollocationProblem:
-    return CollocationProblem(
-        pair=PAIR,
-        q_start=START,
-        q_goal=GOAL,
-        duration=1.0,
-        segments=segments,
-        P1=np.full(5, 100.0),
-        Q=np.ones(5),
-        R=np.full(2, 0.1),
-        control_limit=30.0,
-        q_lower=np.array([0.2, -np.inf, 0.2, -np.inf, -np.inf]),
-        q_upper=np.array([PI - 0.2, np.inf, PI - 0.2, np.inf, np.inf]),
-        hard_goal=True,
-    )
-
 
 @pytest.fixture(scope="module")
 def coarse_plan():
     """3.8.1 by trapezoidal collocation at N = 25 from the TSC guess: the hard goal holds at
     the knots, its fine re-simulation misses the goal."""
-    problem = _problem(25)
+    problem = collocation_problem(25)
     t = np.linspace(0.0, 1.0, 26)
     guess = initial_guess("tsc_hand", PAIR, START, GOAL, t, 1.0)
     solution = solve_collocation(
@@ -102,7 +76,7 @@ def test_collocation_cost_is_the_solvers_cost(coarse_plan):
 def test_correction_meets_the_goal_in_the_fine_simulation():
     """A 3.8.1 solution at N = 50 misses eta = 0.01 in its fine re-simulation; the corrected
     controls meet it (checked by a fresh re-simulation), at about the iDC's final cost."""
-    problem = _problem(50)
+    problem = collocation_problem(50)
     t = np.linspace(0.0, 1.0, 51)
     guess = initial_guess("tsc_hand", PAIR, START, GOAL, t, 1.0)
     sol = solve_collocation(

@@ -23,11 +23,12 @@ import time
 
 import numpy as np
 
-from rolling_drake.control import TvlqrOptions, closed_loop_recovery, simulate_nominal
+from rolling_drake.control import TvlqrOptions, simulate_nominal
 from rolling_drake.geometry import Ellipsoid, Sphere
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning import PlannerOptions, plan_kinematic_problem
 from rolling_drake.systems import KinematicRollingPlant
+from rolling_drake.workflows import closed_loop_recovery
 
 PI = math.pi
 START = [PI / 2, 0.0, PI / 2, 0.0, 0.0]

@@ -18,13 +18,11 @@ import time
 
 import numpy as np
 
-from rolling_drake.control.dynamic_tvlqr import (
-    default_dynamic_tvlqr_options,
-    stabilize_dynamic_plan,
-)
+from rolling_drake.control.dynamic_tvlqr import default_dynamic_tvlqr_options
 from rolling_drake.dynamics.compiled import CompiledRollingDynamics
 from rolling_drake.planning.dynamic_planner import plan_dynamic, planning_model
 from rolling_drake.scenarios import LoadScenario
+from rolling_drake.workflows import stabilize_dynamic_plan
 
 THESIS = {  # Table 5.3: geometric [64], optimized (Sec 5.7)
     "path length on hand [m]": ("0.60", "0.24"),
@@ -48,20 +46,20 @@ def main(argv=None) -> None:
     compile_time = time.perf_counter() - start
     plan = plan_dynamic(scenario, progress=True)
     view = planning_model(compiled, scenario.dynamic_planner)
-    stab = stabilize_dynamic_plan(
+    stab, _ = stabilize_dynamic_plan(
         view, plan, default_dynamic_tvlqr_options(scenario.dynamic_planner)
     )
     ours = {
         "path length on hand [m]": f"{plan.path_length_hand:.3f}",
         "bounding box on hand [m^2]": f"{plan.bounding_box_hand:.2g}",
         "final state error (open loop)": f"{plan.final_error:.3f}",
-        "final state error (closed loop, 5.8.1)": f"{stab.final_error_closed_loop:.2g}",
+        "final state error (closed loop, 5.8.1)": f"{stab['final_error_closed_loop']:.2g}",
         "planning time": f"{plan.solve_time_s:.1f} s",
         "iDC iterations (segments)": f"{len(plan.iterations)} "
         f"({', '.join(str(it['segments']) for it in plan.iterations)})",
     }
     print(f"\nTable 5.3, ball-on-plate reorientation (status {plan.status}; model compiled in "
-          f"{compile_time:.1f} s; TVLQR gains {stab.tvlqr_time_s:.1f} s)")  # fmt: skip
+          f"{compile_time:.1f} s; TVLQR gains {stab['tvlqr_time_s']:.1f} s)")  # fmt: skip
     print(f"{'':<40}{'geometric [64]':>16}{'thesis (5.7)':>20}{'rolling_drake':>20}")
     for key, (geometric, thesis) in THESIS.items():
         print(f"{key:<40}{geometric:>16}{thesis:>20}{ours[key]:>20}")

@@ -63,7 +63,7 @@ def test_plan_sphere_on_sphere_converges_and_writes_the_artifacts(sphere_plan):
     assert len(result["iterations"]) >= 2
     for record in result["iterations"]:
         assert {"segments", "solver_status", "fine_final_error", "solve_time_s"} <= set(record)
-    assert result["animation"] == {"written": False, "reason": "disabled by --no-animation"}
+    assert result["animation"] == {"written": False, "reason": "disabled (no_animation)"}
     assert (out / "plan.png").read_bytes()[:8] == PNG_MAGIC
     data = np.load(out / "trajectory.npz")
     t, q, omega = data["t"], data["q"], data["omega"]
@@ -106,14 +106,15 @@ def test_stabilize_a_saved_plan(sphere_plan, tmp_path):
 def test_stabilize_equator_roll_reproduces_fig_3_9a(tmp_path, capsys):
     out = tmp_path / "equator"
     argv = ["stabilize", "sphere_equator_roll", "--no-animation", "--output-dir", str(out)]
-    assert main(argv) == 0
+    assert main(argv) == 1  # rank deficient: the closed loop only halves the error
     assert "closed loop" in capsys.readouterr().out
     result = _result(out)
     assert sorted(p.name for p in out.iterdir()) == sorted(result["artifacts"])
     assert {"result.json", "trajectory.npz", "stabilization.png", "scenario.yaml"} <= set(
         result["artifacts"]
     )
-    assert result["status"] == "stabilized"
+    assert result["status"] == "rank_deficient"
+    assert "rank 4 of 5" in result["message"]
     assert result["nominal"] == {"source": "omega_rel"}
     assert result["gramian_rank"] == 4  # Eq 3.13: the equator roll's linearization
     assert result["gramian_trace_inverse"] is None  # infinite: W_c is singular
@@ -193,10 +194,11 @@ def test_plan_goal_outside_the_chart_is_an_invalid_problem(tmp_path):
     assert "q_goal" in result["message"] and "outside" in result["message"]
 
 
-def test_plan_without_a_goal_is_an_invalid_problem(tmp_path):
+def test_plan_without_a_goal_is_bad_input(tmp_path, capsys):
     out = tmp_path / "no_goal"
-    assert main(["plan", "sphere_on_plane", "--no-animation", "--output-dir", str(out)]) == 1
-    assert _result(out)["status"] == "invalid_problem"
+    assert main(["plan", "sphere_on_plane", "--no-animation", "--output-dir", str(out)]) == 2
+    assert "q_goal: scenario 'sphere_on_plane' has no goal" in _one_line_error(capsys)
+    assert not (out / "result.json").exists()
 
 
 def test_stabilize_when_the_plan_fails_reports_it(tmp_path):
@@ -270,8 +272,9 @@ def test_plan_and_stabilize_write_the_meshcat_animation(tmp_path):
     if not _meshcat_allowed():
         pytest.skip("DRAKE_ALLOW_NETWORK does not allow meshcat")
     out = tmp_path / "equator"
-    assert main(["stabilize", "sphere_equator_roll", "--output-dir", str(out)]) == 0
+    assert main(["stabilize", "sphere_equator_roll", "--output-dir", str(out)]) == 1
     result = _result(out)
+    assert result["status"] == "rank_deficient"
     assert result["animation"] == {"written": True, "file": "animation.html"}
     html = (out / "animation.html").read_text()
     assert "<html" in html[:1000].lower() and len(html) > 100_000

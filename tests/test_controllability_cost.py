@@ -9,7 +9,6 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from rolling_drake.control import (
     TvlqrOptions,
-    closed_loop_recovery,
     piecewise_controllability_gramian,
     simulate_nominal,
 )
@@ -23,6 +22,7 @@ from rolling_drake.planning.controllability_cost import (
 )
 from rolling_drake.planning.forward_mode import first_order_jacobian_batch
 from rolling_drake.systems import KinematicRollingPlant
+from rolling_drake.workflows import closed_loop_recovery
 
 PI = math.pi
 START = np.array([PI / 2, 0.0, PI / 2, 0.0, 0.0])

@@ -6,10 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from rolling_drake.control.dynamic_tvlqr import (
-    default_dynamic_tvlqr_options,
-    stabilize_dynamic_plan,
-)
+from rolling_drake.control.dynamic_tvlqr import default_dynamic_tvlqr_options
 from rolling_drake.dynamics.compiled import CompiledRollingDynamics, find_c_compiler
 from rolling_drake.planning.dynamic_planner import (
     DynamicPlannerOptions,
@@ -18,6 +15,7 @@ from rolling_drake.planning.dynamic_planner import (
     planning_model,
 )
 from rolling_drake.scenarios import LoadScenario
+from rolling_drake.workflows import stabilize_dynamic_plan
 
 pytestmark = pytest.mark.skipif(find_c_compiler() is None, reason="needs a C compiler")
 
@@ -79,14 +77,14 @@ def test_dynamic_tvlqr_removes_the_collocation_error(reorient):
     scenario, plan = reorient
     full = scenario.make_dynamics()
     view = planning_model(CompiledRollingDynamics(full), scenario.dynamic_planner)
-    result = stabilize_dynamic_plan(
+    metrics, _ = stabilize_dynamic_plan(
         view, plan, default_dynamic_tvlqr_options(scenario.dynamic_planner)
     )
-    assert result.final_error_closed_loop <= 0.002
-    assert result.final_error_closed_loop < 0.1 * result.final_error_open_loop
-    assert result.tangent_space_dimension == 14  # 16 states less the 2 rolling constraints
-    assert 1 <= result.gramian_rank <= 14
-    assert not result.termination_closed_loop
+    assert metrics["final_error_closed_loop"] <= 0.002
+    assert metrics["final_error_closed_loop"] < 0.1 * metrics["final_error_open_loop"]
+    assert metrics["tangent_space_dimension"] == 14  # 16 states less the 2 rolling constraints
+    assert 1 <= metrics["gramian_rank"] <= 14
+    assert not metrics["termination_closed_loop"]
 
 
 def test_release_goal_that_rotation_alone_cannot_reach_is_infeasible_and_named():

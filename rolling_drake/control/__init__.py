@@ -21,7 +21,6 @@ from rolling_drake.control.nominal import (
     NominalTrajectory,
     simulate_nominal,
 )
-from rolling_drake.control.recovery import RecoveryReport, closed_loop_recovery
 from rolling_drake.control.tvlqr import (
     ComputeTvlqr,
     MakeLinearizedPlant,
@@ -42,10 +41,8 @@ __all__ = [
     "MakeTvlqrController",
     "piecewise_controllability_gramian",
     "NominalTrajectory",
-    "RecoveryReport",
     "TrajectoryLinearization",
     "TvlqrOptions",
-    "closed_loop_recovery",
     "controllability_gramian",
     "discrete_gramian_metrics",
     "kalman_controllability_matrix",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
-import time
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
@@ -12,13 +12,18 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
+from rolling_drake.diagrams.simulation import AdvanceWithProgress
 from rolling_drake.errors import ScenarioError
 from rolling_drake.scenarios import Scenario
 
-# Logged samples per second of simulated time (at least MIN_SAMPLES in all): enough for smooth
-# plots and 30 fps animations.
+# The kinematic plant's state output (q = (u_o, v_o, u_h, v_h, psi)).
+STATE_PORT = "contact_coordinates"
+
+# Logged samples per second of simulated time (at least MIN_SAMPLES, at most MAX_SAMPLES in all):
+# enough for smooth plots and 30 fps animations, bounded in memory for very long runs.
 SAMPLE_RATE = 100.0  # [Hz]
 MIN_SAMPLES = 200
+MAX_SAMPLES = 100_000
 
 
 def MakeOmegaSource(scenario: Scenario) -> LeafSystem:
@@ -43,8 +48,9 @@ def MakeOmegaSource(scenario: Scenario) -> LeafSystem:
     )
 
 
-def _sample_period(duration: float) -> float:
-    count = max(MIN_SAMPLES, math.ceil(duration * SAMPLE_RATE))
+def sample_period(duration: float) -> float:
+    """The logging period of a run of this duration [s] (see SAMPLE_RATE)."""
+    count = min(MAX_SAMPLES, max(MIN_SAMPLES, math.ceil(duration * SAMPLE_RATE)))
     return duration / count
 
 
@@ -54,8 +60,8 @@ def MakeKinematicRollingDiagram(
     """Builds the kinematic rolling diagram of a scenario.
 
     Subsystems: `plant` (KinematicRollingPlant), `omega_rel_source` (see MakeOmegaSource),
-    `contact_coordinates_log` and `omega_rel_log` (VectorLogSinks sampling uniformly, at least
-    SAMPLE_RATE per second). Exported outputs: `plant.contact_coordinates` (5: u_o, v_o, u_h,
+    `state_log` and `omega_rel_log` (VectorLogSinks sampling uniformly, at least
+    SAMPLE_RATE per second). Exported outputs: `plant.state` (5: u_o, v_o, u_h,
     v_h, psi) and `plant.object_pose` (RigidTransform X_HO).
 
     Args:
@@ -69,18 +75,18 @@ def MakeKinematicRollingDiagram(
     from rolling_drake.systems import KinematicRollingPlant
 
     pair = scenario.make_pair() if pair is None else pair
-    period = _sample_period(scenario.duration if duration is None else duration)
+    period = sample_period(scenario.duration if duration is None else duration)
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem(
         "plant", KinematicRollingPlant(pair, friction_model=scenario.pair.friction_model)
     )
     source = builder.AddNamedSystem("omega_rel_source", MakeOmegaSource(scenario))
     builder.Connect(source.get_output_port(0), plant.GetInputPort("omega_rel"))
-    q_log = builder.AddNamedSystem("contact_coordinates_log", VectorLogSink(5, period))
-    builder.Connect(plant.GetOutputPort("contact_coordinates"), q_log.get_input_port())
+    q_log = builder.AddNamedSystem("state_log", VectorLogSink(5, period))
+    builder.Connect(plant.GetOutputPort(STATE_PORT), q_log.get_input_port())
     omega_log = builder.AddNamedSystem("omega_rel_log", VectorLogSink(scenario.omega_size, period))
     builder.Connect(source.get_output_port(0), omega_log.get_input_port())
-    builder.ExportOutput(plant.GetOutputPort("contact_coordinates"), "plant.contact_coordinates")
+    builder.ExportOutput(plant.GetOutputPort(STATE_PORT), "plant.state")
     builder.ExportOutput(plant.GetOutputPort("object_pose"), "plant.object_pose")
     diagram = builder.Build()
     diagram.set_name("kinematic_rolling")
@@ -100,6 +106,9 @@ class KinematicRun:
         qdot: q rates (N, 5) from the first-order kinematics at the samples.
         rolling_constraint_residual: per-sample max |residual| of the rolling constraint (N,).
         wall_time: wall-clock time of the simulation [s].
+        events: why the run ended before its duration ({event, time, message}: `chart_boundary`
+            when the contact reached a chart's singular point or bound, `interrupted` on
+            Ctrl-C); empty when it ran to the end.
     """
 
     scenario: Scenario
@@ -110,6 +119,11 @@ class KinematicRun:
     qdot: np.ndarray
     rolling_constraint_residual: np.ndarray
     wall_time: float
+    events: list[dict] = dc.field(default_factory=list)
+
+    @property
+    def stopped_early(self) -> bool:
+        return bool(self.events)
 
     @property
     def q_final(self) -> np.ndarray:
@@ -120,12 +134,21 @@ class KinematicRun:
         return np.hstack([self.omega, np.zeros((self.omega.shape[0], 3 - self.omega.shape[1]))])
 
 
-def SimulateKinematicScenario(scenario: Scenario, *, duration: float | None = None) -> KinematicRun:
+def SimulateKinematicScenario(
+    scenario: Scenario,
+    *,
+    duration: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> KinematicRun:
     """Simulates a kinematic scenario from q_start with its SimulatorConfig.
+
+    A contact that reaches a chart's singular point or bound, and Ctrl-C, end the run early
+    with what was computed up to then and a named entry in `events` (never an exception).
 
     Args:
         scenario: the scenario; must prescribe omega_rel or omega_rel_table.
         duration: overrides scenario.duration [s].
+        progress: receives a line every few seconds on long runs (time, fraction, estimate).
 
     Returns:
         The sampled run, with the rolling-constraint residual evaluated at every sample.
@@ -142,35 +165,51 @@ def SimulateKinematicScenario(scenario: Scenario, *, duration: float | None = No
     plant.GetMyMutableContextFromRoot(context).SetContinuousState(
         np.array(scenario.q_start, dtype=float)
     )
-    start = time.perf_counter()
+    start_time = scenario.simulator.start_time
     simulator.Initialize()
-    simulator.AdvanceTo(scenario.simulator.start_time + duration)
-    wall_time = time.perf_counter() - start
+    outcome = AdvanceWithProgress(simulator, start_time + duration, progress)
+    events = []
+    if outcome.error is not None:
+        message = " ".join(str(outcome.error).split())
+        events.append({"event": "chart_boundary", "time": None, "message": message})
+    if outcome.interrupted:
+        events.append({"event": "interrupted", "time": None, "message": "interrupted by the user"})
 
-    q_log = diagram.GetSubsystemByName("contact_coordinates_log").FindLog(context)
+    q_log = diagram.GetSubsystemByName("state_log").FindLog(context)
     omega_log = diagram.GetSubsystemByName("omega_rel_log").FindLog(context)
-    t = q_log.sample_times() - scenario.simulator.start_time
-    q = q_log.data().T.copy()
-    omega = omega_log.data().T.copy()
-    final_q = plant.GetOutputPort("contact_coordinates").Eval(plant.GetMyContextFromRoot(context))
-    if t.size == 0 or t[-1] < duration - 1e-9 * max(1.0, duration):
-        # The last periodic sample can fall a round-off short of the end: add the end state.
-        t = np.append(t, duration)
-        q = np.vstack([q, final_q])
-        omega = np.vstack([omega, scenario.omega_at(duration)])
-    run = KinematicRun(
+    t = q_log.sample_times() - start_time
+    q = q_log.data().T.copy().reshape(-1, 5)
+    omega = omega_log.data().T.copy().reshape(-1, scenario.omega_size)
+    if events:
+        # The context may hold a step that failed part-way: end at the last logged sample, where
+        # the state is known to be valid.
+        t_end = float(t[-1]) if t.size else 0.0
+        for event in events:
+            event["time"] = t_end
+    else:
+        final_q = plant.GetOutputPort(STATE_PORT).Eval(plant.GetMyContextFromRoot(context))
+        if t.size == 0 or t[-1] < duration - 1e-9 * max(1.0, duration):
+            # The last periodic sample can fall a round-off short of the end: add the end state.
+            t = np.append(t, duration)
+            q = np.vstack([q, final_q])
+            omega = np.vstack([omega, scenario.omega_at(duration)])
+    omega3 = np.hstack([omega, np.zeros((omega.shape[0], 3 - omega.shape[1]))])
+    qdot = np.array([pair.first_order(qi, wi) for qi, wi in zip(q, omega3, strict=True)])
+    qdot = qdot.reshape(-1, 5)
+    residual = np.array(
+        [
+            float(np.max(np.abs(pair.rolling_constraint_residual(qi, qdi))))
+            for qi, qdi in zip(q, qdot, strict=True)
+        ]
+    )
+    return KinematicRun(
         scenario=scenario,
         pair=pair,
         t=t,
         q=q,
         omega=omega,
-        qdot=np.zeros_like(q),
-        rolling_constraint_residual=np.zeros(t.size),
-        wall_time=wall_time,
+        qdot=qdot,
+        rolling_constraint_residual=residual,
+        wall_time=outcome.wall_time,
+        events=events,
     )
-    omega3 = run.omega3()
-    for i in range(t.size):
-        run.qdot[i] = pair.first_order(q[i], omega3[i])
-        residual = pair.rolling_constraint_residual(q[i], run.qdot[i])
-        run.rolling_constraint_residual[i] = float(np.max(np.abs(residual)))
-    return run

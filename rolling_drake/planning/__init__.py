@@ -5,12 +5,14 @@ from rolling_drake.planning.artifacts import plot_plan, write_plan_artifacts
 from rolling_drake.planning.kinematic_planner import plan_kinematic, plan_kinematic_problem
 from rolling_drake.planning.options import (
     STATUSES,
+    PlanFileError,
     PlannerOptions,
     PlanResult,
     TrajectoryArrays,
 )
 
 __all__ = [
+    "PlanFileError",
     "PlanResult",
     "PlannerOptions",
     "STATUSES",

@@ -225,9 +225,14 @@ class DynamicPlanResult:
         out = Path(output_dir)
         out.mkdir(parents=True, exist_ok=True)
         json_path, npz_path = out / "result.json", out / "trajectory.npz"
-        json_path.write_text(json.dumps(self.to_json_dict(), indent=2) + "\n")
+        self.save_trajectory(npz_path)
+        json_path.write_text(json.dumps(self.to_json_dict(), indent=2, allow_nan=False) + "\n")
+        return json_path, npz_path
+
+    def save_trajectory(self, path) -> Path:
+        """Writes t, s, u, s_fine, state_names and input_names as one .npz file."""
         np.savez(
-            npz_path,
+            path,
             t=np.asarray(self.t, float),
             s=np.asarray(self.s, float),
             u=np.asarray(self.u, float),
@@ -235,7 +240,7 @@ class DynamicPlanResult:
             state_names=np.array(self.state_names),
             input_names=np.array(self.input_names),
         )
-        return json_path, npz_path
+        return Path(path)
 
 
 class _Problem:
@@ -448,18 +453,23 @@ def _refine(t_old, X, U, t_new):
     return Xn, Un
 
 
-def _print_progress(record: dict) -> None:
+def format_progress(record: dict) -> str:
+    """One line for a dynamic iDC progress record."""
     if record.get("event") == "solving":
-        print(f"  ... N = {record['segments']}: {record['evaluations']} solver evaluations, "
-              f"{record['elapsed_s']:.1f} s", flush=True)  # fmt: skip
-        return
-    print(
+        return (
+            f"  ... N = {record['segments']}: {record['evaluations']} solver evaluations, "
+            f"{record['elapsed_s']:.1f} s"
+        )
+    return (
         f"iDC iteration {record['iteration']}: N = {record['segments']:4d}, "
         f"{record['solver_status']}, max constraint violation "
         f"{record['max_constraint_violation']:.2g}, fine error {record['fine_final_error']:.3g}, "
-        f"{record['solve_time_s']:.1f} s (elapsed {record['elapsed_s']:.1f} s)",
-        flush=True,
+        f"{record['solve_time_s']:.1f} s (elapsed {record['elapsed_s']:.1f} s)"
     )
+
+
+def _print_progress(record: dict) -> None:
+    print(format_progress(record), flush=True)
 
 
 def plan_dynamic_problem(

@@ -30,10 +30,10 @@ from rolling_drake.planning.shooting_correction import correct_controls
 ProgressCallback = Callable[[dict], object]
 
 
-def _print_progress(record: dict) -> None:
+def format_progress(record: dict) -> str:
+    """One line for an iDC iteration's progress record (or its note)."""
     if "note" in record:
-        print(record["note"], flush=True)
-        return
+        return record["note"]
     line = (
         f"iDC iteration {record['iteration']}: N = {record['segments']:4d}, "
         f"solver {record['solver_status']}, fine error "
@@ -45,7 +45,11 @@ def _print_progress(record: dict) -> None:
             f"; shooting correction: fine error {record['fine_final_error']:.3g} in "
             f"{record['correction_steps']} step(s), {record['correction_time_s']:.2f} s"
         )
-    print(line, flush=True)
+    return line
+
+
+def _print_progress(record: dict) -> None:
+    print(format_progress(record), flush=True)
 
 
 def _failure(status: str, message: str, start: float, **fields) -> PlanResult:

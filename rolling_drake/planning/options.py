@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
+from rolling_drake.errors import RollingDrakeError
+
 INITIAL_GUESSES = ("tsc_hand", "tsc_object", "linear", "stationary")
 COLLOCATIONS = ("trapezoidal", "hermite_simpson", "direct_collocation")
 SOLVERS = ("ipopt", "snopt")
@@ -172,6 +174,10 @@ def plan_summary_json(result) -> dict:
     }
 
 
+class PlanFileError(RollingDrakeError, ValueError):
+    """A saved plan directory cannot be read as a plan."""
+
+
 @dc.dataclass
 class TrajectoryArrays:
     """Knot times t (K,), contact coordinates q (K, 5) and controls omega (K, 2)."""
@@ -251,11 +257,89 @@ class PlanResult:
         out = Path(output_dir)
         out.mkdir(parents=True, exist_ok=True)
         json_path, npz_path = out / "result.json", out / "trajectory.npz"
-        json_path.write_text(json.dumps(self.to_json_dict(), indent=2) + "\n")
+        self.save_trajectory(npz_path)
+        json_path.write_text(json.dumps(self.to_json_dict(), indent=2, allow_nan=False) + "\n")
+        return json_path, npz_path
+
+    def save_trajectory(self, path) -> Path:
+        """Writes the arrays (t, q, omega, q_fine, guess_*, first_*) as one .npz file."""
         arrays = {"t": self.t, "q": self.q, "omega": self.omega, "q_fine": self.q_fine}
         for prefix, stage in (("guess", self.initial_guess), ("first", self.first_iteration)):
             if stage is not None:
                 arrays |= {f"{prefix}_t": stage.t, f"{prefix}_q": stage.q}
                 arrays[f"{prefix}_omega"] = stage.omega
-        np.savez(npz_path, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
-        return json_path, npz_path
+        np.savez(path, **{k: np.asarray(v, dtype=float) for k, v in arrays.items()})
+        return Path(path)
+
+    @classmethod
+    def load(cls, plan_dir) -> "PlanResult":
+        """Reads a plan written by `save` (or by `rolling-drake plan`): trajectory.npz and, if
+        present, result.json. omega_trajectory is the first-order hold through the knots.
+
+        Raises:
+            PlanFileError: the directory holds no kinematic plan, or an unusable one.
+        """
+        path = Path(plan_dir) / "trajectory.npz"
+        if not path.is_file():
+            raise PlanFileError(f"{path}: no such file (a `rolling-drake plan` directory)")
+        try:
+            with np.load(path) as data:
+                arrays = {k: np.asarray(data[k], dtype=float) for k in data.files}
+        except (OSError, ValueError, EOFError) as e:
+            raise PlanFileError(f"{path}: not a readable .npz file: {e}") from e
+        missing = [k for k in ("t", "q", "omega") if k not in arrays]
+        if missing:
+            raise PlanFileError(f"{path}: not a kinematic plan (no {', '.join(missing)})")
+        t, q, omega = arrays["t"], arrays["q"], arrays["omega"]
+        if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+            raise PlanFileError(f"{path}: t must hold >= 2 increasing times (no trajectory)")
+        if q.shape != (t.size, 5) or omega.ndim != 2 or omega.shape[0] != t.size:
+            raise PlanFileError(
+                f"{path}: q must be ({t.size}, 5) and omega ({t.size}, m), got {q.shape} and "
+                f"{omega.shape}"
+            )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(omega))):
+            raise PlanFileError(f"{path}: q or omega is not finite")
+        saved = {}
+        json_path = Path(plan_dir) / "result.json"
+        if json_path.is_file():
+            try:
+                saved = json.loads(json_path.read_text())
+            except (ValueError, UnicodeDecodeError) as e:
+                raise PlanFileError(f"{json_path}: not valid JSON: {e}") from e
+            if not isinstance(saved, dict):
+                raise PlanFileError(f"{json_path}: not a plan's result.json")
+
+        def number(key, default):
+            value = saved.get(key)
+            return float(value) if isinstance(value, int | float) else default
+
+        def stage(prefix):
+            keys = [f"{prefix}_{k}" for k in ("t", "q", "omega")]
+            if all(k in arrays for k in keys):
+                return TrajectoryArrays(*(arrays[k] for k in keys))
+            return None
+
+        return cls(
+            success=bool(saved.get("success", False)),
+            status=str(saved.get("status", "unknown")),
+            message=str(saved.get("message", "")),
+            final_error=number("final_error", math.inf),
+            cost=number("cost", math.nan),
+            solve_time_s=number("solve_time_s", 0.0),
+            iterations=list(saved.get("iterations", [])),
+            path_length_hand=number("path_length_hand", math.nan),
+            path_length_object=number("path_length_object", math.nan),
+            t=t - t[0],
+            q=q,
+            omega=omega,
+            q_fine=arrays.get("q_fine", np.zeros((0, 5))),
+            omega_trajectory=PiecewisePolynomial.FirstOrderHold(t - t[0], omega.T),
+            initial_guess=stage("guess"),
+            first_iteration=stage("first"),
+            chart=str(saved.get("chart", "original")),
+            attempts=list(saved.get("attempts", [])),
+            q_start=[float(x) for x in (saved.get("q_start") or q[0])],
+            q_goal=[float(x) for x in (saved.get("q_goal") or [])],
+            duration=number("duration", float(t[-1] - t[0])),
+        )

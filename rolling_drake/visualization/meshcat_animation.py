@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ from rolling_drake.visualization.surface_mesh import SampleSurfaceMesh, SurfaceS
 OBJECT_RGBA = Rgba(0.12, 0.47, 0.71, 0.9)
 HAND_RGBA = Rgba(0.84, 0.15, 0.16, 0.6)
 ROOT = "/rolling"
+MAX_FRAMES = 3000
 
 
 class MeshcatUnavailableError(RuntimeError):
@@ -25,15 +27,23 @@ def StartMeshcat() -> Meshcat:
     Raises:
         MeshcatUnavailableError: Meshcat refused to start; the message says why.
     """
+    # The server is used only to export HTML: keep its "listening at http://..." line, an
+    # invitation to open a page nobody needs, off the console.
+    logger = logging.getLogger("drake")
+    previous = logger.level
+    logger.setLevel(logging.WARNING)
     try:
         return Meshcat(MeshcatParams(host="localhost", port=0))
     except RuntimeError as e:
         raise MeshcatUnavailableError(f"Meshcat could not start: {e}") from e
+    finally:
+        logger.setLevel(previous)
 
 
 def _resample(t: np.ndarray, q: np.ndarray, fps: float) -> np.ndarray:
     """q at frame times 0, 1/fps, ..., T (linear interpolation of the logged samples)."""
-    count = max(2, int(np.ceil((t[-1] - t[0]) * fps)) + 1)
+    # Very long runs are shown faster than real time rather than with millions of frames.
+    count = min(MAX_FRAMES, max(2, int(np.ceil((t[-1] - t[0]) * fps)) + 1))
     frame_t = np.linspace(t[0], t[-1], count)
     return np.stack([np.interp(frame_t, t, q[:, i]) for i in range(q.shape[1])], axis=1)
 
@@ -87,7 +97,8 @@ def ExportMeshcatAnimation(
 def _resample_poses(t: np.ndarray, poses, fps: float) -> list[RigidTransform]:
     """Poses at frame times 0, 1/fps, ..., T: the logged pose nearest before each frame time
     (the logs are dense, at least 100 Hz, so no rotation interpolation is needed)."""
-    count = max(2, int(np.ceil((t[-1] - t[0]) * fps)) + 1)
+    # Very long runs are shown faster than real time rather than with millions of frames.
+    count = min(MAX_FRAMES, max(2, int(np.ceil((t[-1] - t[0]) * fps)) + 1))
     frame_t = np.linspace(t[0], t[-1], count)
     index = np.clip(np.searchsorted(t, frame_t, side="right") - 1, 0, len(poses) - 1)
     return [poses[i] for i in index]

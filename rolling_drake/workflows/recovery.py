@@ -6,9 +6,6 @@ import dataclasses as dc
 
 import numpy as np
 
-from rolling_drake.control.controllability import piecewise_controllability_gramian
-from rolling_drake.control.nominal import NominalTrajectory
-from rolling_drake.control.tvlqr import ComputeTvlqr, TvlqrOptions
 from rolling_drake.errors import RollingDrakeError
 
 
@@ -30,9 +27,7 @@ class RecoveryReport:
     failures: dict[int, str] = dc.field(default_factory=dict)
 
 
-def closed_loop_recovery(
-    plant_factory, nominal: NominalTrajectory, perturbations, options: TvlqrOptions | None = None
-) -> RecoveryReport:
+def closed_loop_recovery(plant_factory, nominal, perturbations, options=None) -> RecoveryReport:
     """Runs the TVLQR closed loop (gains computed once) from x_nom(0) + eps for every eps.
 
     Args:
@@ -41,6 +36,7 @@ def closed_loop_recovery(
         perturbations: (P, n) initial perturbations eps_i.
         options: TvlqrOptions (default: Table 3.2).
     """
+    from rolling_drake.control import ComputeTvlqr, TvlqrOptions, piecewise_controllability_gramian
     from rolling_drake.diagrams import MakeClosedLoopDiagram, simulate_closed_loop
 
     options = options or TvlqrOptions()

@@ -1,0 +1,259 @@
+"""`simulate`: run a kinematic or dynamic scenario and report it (result.json, plots, animation)."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+
+from rolling_drake.errors import ScenarioError
+from rolling_drake.workflows.common import ExportAnimation, Progress, WorkflowResult
+from rolling_drake.workflows.output import floats
+
+SIMULATION_STATUSES = ("completed", "stopped", "interrupted")
+
+
+def _check_duration(duration) -> float | None:
+    if duration is None:
+        return None
+    duration = float(duration)
+    if not (np.isfinite(duration) and duration > 0):
+        raise ScenarioError(f"--duration: must be positive and finite, got {duration}")
+    return duration
+
+
+def _run_status(events) -> str:
+    if any(e["event"] == "interrupted" for e in events):
+        return "interrupted"
+    return "stopped" if events else "completed"
+
+
+@dc.dataclass
+class KinematicSimulationResult(WorkflowResult):
+    """A kinematic scenario run (rolling_drake.diagrams.KinematicRun) and its report.
+
+    status: `completed`, `stopped` (the contact reached a chart's singular point or bound:
+    `events` says when) or `interrupted` (Ctrl-C; what was computed is kept).
+    """
+
+    scenario: object
+    run: object
+    command: str = "simulate"
+
+    @property
+    def status(self) -> str:
+        return _run_status(self.run.events)
+
+    @property
+    def success(self) -> bool:
+        return self.status == "completed"
+
+    def to_json_dict(self) -> dict:
+        s, run = self.scenario, self.run
+        result = {
+            "command": self.command,
+            "kind": "kinematic",
+            "scenario": s.name,
+            "description": s.description,
+            "status": self.status,
+            "events": run.events,
+            "friction_model": s.pair.friction_model,
+            "duration": float(run.t[-1]) if run.t.size else 0.0,
+            "num_samples": int(run.t.size),
+            "q_start": floats(s.q_start),
+            "q_final": floats(run.q_final),
+            "q_final_wrapped": floats(run.pair.wrap(run.q_final)),
+            "omega_rel_final": floats(run.omega[-1]),
+            "max_rolling_constraint_residual": float(np.max(run.rolling_constraint_residual)),
+            "integration_scheme": s.simulator.integration_scheme,
+            "accuracy": float(s.simulator.accuracy),
+            "wall_time_s": float(run.wall_time),
+        }
+        if s.q_goal is not None:
+            result["q_goal"] = floats(s.q_goal)
+            result["final_error_to_goal"] = floats(run.pair.coordinate_error(run.q_final, s.q_goal))
+        return result
+
+    def _write_files(self, writer, animation: bool) -> dict:
+        from rolling_drake.scenarios import DumpScenario
+        from rolling_drake.visualization import ExportMeshcatAnimation, SaveTrajectoryFigure
+
+        s, run = self.scenario, self.run
+        writer.add("scenario.yaml", lambda p: DumpScenario(s, p))
+        writer.add(
+            "trajectory.npz",
+            lambda p: np.savez(p, t=run.t, q=run.q, omega=run.omega, qdot=run.qdot),
+        )
+        title = f"{s.name}: {s.description}" if s.description else None
+        writer.add(
+            "trajectory.png",
+            lambda p: SaveTrajectoryFigure(p, run.pair, run.t, run.q, q_goal=s.q_goal, title=title),
+        )
+        status = ExportAnimation(
+            writer,
+            animation and run.t.size >= 2,
+            lambda p: ExportMeshcatAnimation(p, run.pair, run.t, run.q),
+        )
+        return {"animation": status}
+
+    def summary(self) -> str:
+        run = self.run
+        if run.events:
+            ended = f"stopped at t = {run.t[-1]:.6g} s ({run.events[0]['message']})"
+        else:
+            ended = f"reached t = {run.t[-1]:.6g} s"
+        residual = float(np.max(run.rolling_constraint_residual))
+        return (
+            f"{self.command} {self.scenario.name}: {ended}; max rolling-constraint residual "
+            f"{residual:.2g} m/s, {run.wall_time:.2f} s"
+        )
+
+
+@dc.dataclass
+class DynamicSimulationResult(WorkflowResult):
+    """A dynamic scenario run (rolling_drake.diagrams.DynamicRun) and its report.
+
+    status: `completed`, `stopped` (a named event ended it: contact lost, friction exceeded,
+    chart boundary; see `events`) or `interrupted` (Ctrl-C; what was computed is kept).
+    """
+
+    scenario: object
+    run: object
+    requested_duration: float
+    command: str = "simulate"
+
+    @property
+    def status(self) -> str:
+        return _run_status(self.run.events)
+
+    @property
+    def success(self) -> bool:
+        # A named physical stop is a result of the simulation, not a failure of it.
+        return self.status != "interrupted"
+
+    def _hand_at_rest(self) -> bool:
+        """Only a hand at rest does no work on the object: then energy must be conserved."""
+        spec = self.scenario.hand_acceleration
+        zero_input = (
+            spec is None or not np.any(spec.constant or []) and not np.any(spec.values or [])
+        )
+        return bool(zero_input and not np.any(self.run.s[0, 11:17]))
+
+    def to_json_dict(self) -> dict:
+        s, run = self.scenario, self.run
+        names = list(run.state_names)
+        return {
+            "command": self.command,
+            "kind": "dynamic",
+            "scenario": s.name,
+            "description": s.description,
+            "friction_model": s.pair.friction_model,
+            "dynamics_backend": s.dynamics_backend or "python",
+            "duration": float(self.requested_duration),
+            "simulated_duration": float(run.t[-1]),
+            "stopped_early": run.stopped_early,
+            "events": run.events,
+            "status": self.status,
+            "simulator_status": run.status,
+            "num_samples": int(run.t.size),
+            "state_names": names,
+            "initial_state": dict(zip(names, floats(run.s[0]), strict=True)),
+            "final_state": dict(zip(names, floats(run.final_state), strict=True)),
+            "final_contact_point_space": floats(run.contact_point_space[-1]),
+            "final_contact_wrench": floats(run.contact_wrench[-1]),
+            "energy_initial": float(run.energy[0]),
+            "energy_final": float(run.energy[-1]),
+            "energy_drift": run.energy_drift,
+            "energy_conserved_expected": self._hand_at_rest(),
+            "max_constraint_residual": run.max_constraint_residual,
+            "integration_scheme": s.simulator.integration_scheme,
+            "accuracy": float(s.simulator.accuracy),
+            "wall_time_s": float(run.wall_time),
+            "real_time_factor": run.real_time_factor,
+        }
+
+    def _write_files(self, writer, animation: bool) -> dict:
+        from rolling_drake.scenarios import DumpScenario
+        from rolling_drake.visualization import (
+            ExportDynamicMeshcatAnimation,
+            SaveDynamicTrajectoryFigure,
+        )
+
+        s, run = self.scenario, self.run
+        model = run.model
+        q = run.s[:, 6:11]
+        writer.add("scenario.yaml", lambda p: DumpScenario(s, p))
+        writer.add(
+            "trajectory.npz",
+            lambda p: np.savez(
+                p,
+                t=run.t,
+                s=run.s,
+                state_names=np.array(run.state_names),
+                contact_point_space=run.contact_point_space,
+                contact_wrench=run.contact_wrench,
+                energy=run.energy,
+            ),
+        )
+        title = f"{s.name}: {s.description}" if s.description else None
+        writer.add(
+            "trajectory.png",
+            lambda p: SaveDynamicTrajectoryFigure(
+                p, model.pair, run.t, q, run.contact_point_space, run.contact_wrench, title=title
+            ),
+        )
+
+        def export(path):
+            ExportDynamicMeshcatAnimation(
+                path,
+                model.pair,
+                run.t,
+                q,
+                [model.object_pose(si) for si in run.s],
+                [model.hand_pose(si) for si in run.s],
+                contact_point_space=run.contact_point_space,
+            )
+
+        return {"animation": ExportAnimation(writer, animation and run.t.size >= 2, export)}
+
+    def summary(self) -> str:
+        run = self.run
+        if run.stopped_early:
+            ended = (
+                f"stopped at t = {run.t[-1]:.6g} s ({', '.join(e['event'] for e in run.events)})"
+            )
+        else:
+            ended = f"reached t = {run.t[-1]:.6g} s"
+        return (
+            f"{self.command} {self.scenario.name}: {ended}; energy drift {run.energy_drift:.3g}, "
+            f"max constraint residual {run.max_constraint_residual:.2g}, "
+            f"{run.wall_time:.2f} s ({run.real_time_factor:.3g}x real time)"
+        )
+
+
+def simulate(
+    scenario, duration: float | None = None, *, progress: Progress = None
+) -> KinematicSimulationResult | DynamicSimulationResult:
+    """Simulates a scenario: kinematic ones integrate the prescribed omega_rel (Ch. 3), dynamic
+    ones (with object_inertia) the rolling dynamics (Ch. 5.5-5.6), which stop at a named event
+    (contact lost, friction exceeded, chart boundary).
+
+    Args:
+        scenario: a Scenario (rolling_drake.scenarios.LoadScenario).
+        duration: overrides the scenario's duration [s].
+        progress: receives progress lines on long runs.
+
+    Returns:
+        The result; `.write(dir)` writes result.json, scenario.yaml, trajectory.npz,
+        trajectory.png and animation.html, `.summary()` is one line.
+    """
+    from rolling_drake.diagrams import SimulateDynamicScenario, SimulateKinematicScenario
+
+    duration = _check_duration(duration)
+    if scenario.is_dynamic:
+        run = SimulateDynamicScenario(scenario, duration=duration)
+        requested = scenario.duration if duration is None else duration
+        return DynamicSimulationResult(scenario, run, requested)
+    return KinematicSimulationResult(
+        scenario, SimulateKinematicScenario(scenario, duration=duration, progress=progress)
+    )

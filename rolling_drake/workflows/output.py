@@ -37,7 +37,7 @@ class OutputDirectoryError(RollingDrakeError, OSError):
 def safe_name(name: str) -> str:
     """A file-name component from a scenario or experiment name: no separators, no leading dots
     (so `../x` cannot leave the output root), at most 80 characters."""
-    cleaned = re.sub(r"[^A-Za-z0-9_.+-]", "_", str(name)).lstrip(".")
+    cleaned = re.sub(r"\.{2,}", "_", re.sub(r"[^A-Za-z0-9_.+-]", "_", str(name))).lstrip(".")
     return cleaned[:80] or "unnamed"
 
 

@@ -46,7 +46,8 @@ class KinematicSimulationResult(WorkflowResult):
 
     @property
     def success(self) -> bool:
-        return self.status == "completed"
+        # A stop at a chart boundary is a result of the simulation (as a dynamic stop is).
+        return self.status != "interrupted"
 
     def to_json_dict(self) -> dict:
         s, run = self.scenario, self.run

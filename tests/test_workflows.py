@@ -1,0 +1,272 @@
+"""The workflows (RD-10): library functions with result objects, the CLI writing the API's
+numbers, output directories that never lose or mix files, Ctrl-C keeping what was computed."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rolling_drake import workflows
+from rolling_drake.cli import main
+from rolling_drake.diagrams import simulation
+from rolling_drake.scenarios import LoadScenario
+from rolling_drake.workflows.output import (
+    ArtifactWriter,
+    OutputDirectory,
+    OutputDirectoryError,
+    write_json_atomic,
+)
+
+POLE_YAML = """\
+name: pole_run
+pair:
+  object: {shape: sphere, radius: 1.0}
+  hand: {shape: sphere, radius: 3.0}
+  friction_model: pure_rolling
+q_start: [1.5707963267948966, 0.0, 1.5707963267948966, 0.0, 0.0]
+duration: 2.0
+omega_rel: [0.0, 4.0]
+"""
+
+
+def _result(out: Path) -> dict:
+    return json.loads((out / "result.json").read_text())
+
+
+def _error_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+# --- output directories -----------------------------------------------------------------------
+
+
+def test_output_directory_is_created_and_an_empty_one_accepted(tmp_path):
+    with OutputDirectory(tmp_path / "new" / "deep") as out:
+        assert out.path.is_dir() and out.cleaned == []
+    (tmp_path / "empty").mkdir()
+    with OutputDirectory(tmp_path / "empty") as out:
+        assert out.cleaned == []
+    assert not (tmp_path / "empty" / ".rolling_drake.lock").exists()
+
+
+def test_an_earlier_run_is_cleaned_first_and_foreign_files_are_refused(tmp_path):
+    out_dir = tmp_path / "run"
+    with OutputDirectory(out_dir) as out:
+        writer = ArtifactWriter(out)
+        writer.add("a.txt", lambda p: p.write_text("a"))
+        writer.add("sub/b.txt", lambda p: p.write_text("b"))
+        writer.finish({"status": "done"})
+    with OutputDirectory(out_dir) as out:
+        assert sorted(out.cleaned) == ["a.txt", "result.json", "sub/b.txt"]
+        assert list(out_dir.iterdir()) == [out_dir / ".rolling_drake.lock"]
+    (out_dir / "mine.txt").write_text("not a rolling-drake file")
+    with pytest.raises(OutputDirectoryError, match="no earlier rolling-drake run"):
+        OutputDirectory(out_dir).__enter__()
+    assert (out_dir / "mine.txt").exists()
+    # An earlier run plus a foreign file: nothing is deleted.
+    (out_dir / "result.json").write_text(json.dumps({"artifacts": ["result.json"]}))
+    with pytest.raises(OutputDirectoryError, match="not the earlier run's"):
+        OutputDirectory(out_dir).__enter__()
+    assert (out_dir / "result.json").exists() and (out_dir / "mine.txt").exists()
+
+
+def test_a_file_a_locked_directory_and_a_protected_path_are_refused(tmp_path):
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(OutputDirectoryError, match="not a directory"):
+        OutputDirectory(tmp_path / "file").__enter__()
+    with OutputDirectory(tmp_path / "busy"):
+        with pytest.raises(OutputDirectoryError, match="another rolling-drake run"):
+            OutputDirectory(tmp_path / "busy").__enter__()
+    plan_dir = tmp_path / "plan"
+    for path in (plan_dir, plan_dir / "inner", tmp_path):
+        with pytest.raises(OutputDirectoryError, match="overlaps"):
+            OutputDirectory(path, protect=[plan_dir]).__enter__()
+
+
+def test_a_lock_held_by_another_process_refuses_the_directory(tmp_path):
+    code = (
+        "import sys, time; from rolling_drake.workflows.output import OutputDirectory\n"
+        f"with OutputDirectory({str(tmp_path / 'shared')!r}):\n"
+        "    print('locked', flush=True); time.sleep(30)\n"
+    )
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(OutputDirectoryError, match="another rolling-drake run"):
+            OutputDirectory(tmp_path / "shared").__enter__()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_result_json_is_strict_and_written_atomically(tmp_path):
+    path = write_json_atomic(
+        tmp_path / "r.json", {"x": math.nan, "y": [np.inf, np.float64(1.5)], "n": np.int64(3)}
+    )
+    text = path.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"x": None, "y": [None, 1.5], "n": 3}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]  # no temporary left
+
+
+def test_ctrl_c_while_writing_keeps_a_result_listing_exactly_the_files_present(tmp_path):
+    def interrupted(path):
+        path.write_text("partial")
+        raise KeyboardInterrupt
+
+    with OutputDirectory(tmp_path / "run") as out:
+        writer = ArtifactWriter(out)
+        writer.add("first.txt", lambda p: p.write_text("1"))
+        writer.add("plot.png", interrupted)
+        writer.add("later.txt", lambda p: p.write_text("3"))
+        result = writer.finish({"status": "done"})
+    assert result["interrupted_while_writing"] is True
+    assert result["not_written"] == ["plot.png", "later.txt"]
+    present = sorted(p.name for p in (tmp_path / "run").iterdir())
+    assert present == sorted(result["artifacts"]) == ["first.txt", "result.json"]
+
+
+def test_a_scenario_name_cannot_leave_the_output_root():
+    path = workflows.default_output_dir("plan", "../../etc/evil")
+    assert path.parent == Path("rolling_drake_out") and ".." not in path.name
+    assert workflows.safe_name("") == "unnamed"
+
+
+# --- the CLI writes the API's numbers ---------------------------------------------------------
+
+
+def test_simulate_cli_writes_the_api_numbers(tmp_path):
+    scenario = LoadScenario("sphere_equator_roll")
+    api = workflows.simulate(scenario).to_json_dict()
+    assert main(["simulate", "sphere_equator_roll", "--no-animation", "--output-dir",
+                 str(tmp_path)]) == 0  # fmt: skip
+    cli = _result(tmp_path)
+    for key in ("q_final", "max_rolling_constraint_residual", "status", "num_samples"):
+        assert cli[key] == api[key], key
+
+
+def test_plan_cli_writes_the_api_numbers(tmp_path):
+    report = workflows.plan(LoadScenario("sphere_on_sphere"))
+    assert report.status == "converged" and report.success
+    assert main(["plan", "sphere_on_sphere", "--no-animation", "--output-dir",
+                 str(tmp_path)]) == 0  # fmt: skip
+    cli = _result(tmp_path)
+    assert cli["final_error"] == pytest.approx(report.plan.final_error, rel=1e-9)
+    assert cli["cost"] == pytest.approx(report.plan.cost, rel=1e-9)
+    assert len(cli["iterations"]) == len(report.plan.iterations)
+
+
+def test_stabilize_cli_writes_the_api_numbers_and_a_saved_plan_loads_back(tmp_path):
+    scenario = LoadScenario("sphere_on_sphere")
+    report = workflows.plan(scenario)
+    plan_dir = tmp_path / "plan"
+    report.write(plan_dir, animation=False)
+    from rolling_drake.planning import PlanResult
+
+    saved = PlanResult.load(plan_dir)
+    np.testing.assert_allclose(saved.omega, report.plan.omega, rtol=0, atol=0)
+    assert saved.status == report.plan.status and saved.cost == pytest.approx(report.plan.cost)
+    api = workflows.stabilize(scenario, saved)
+    assert api.status == "stabilized", api.message
+    out = tmp_path / "stab"
+    argv = ["stabilize", "sphere_on_sphere", "--plan", str(plan_dir), "--no-animation"]
+    assert main([*argv, "--output-dir", str(out)]) == 0
+    cli = _result(out)
+    assert cli["final_error_closed_loop"] == pytest.approx(api.final_error_closed_loop, rel=1e-6)
+    assert cli["gramian_rank"] == api.gramian["gramian_rank"] == 5
+    assert cli["nominal"]["source"] == "saved_plan"
+
+
+def test_stabilize_refuses_another_scenarios_plan_and_its_own_plan_dir(tmp_path, capsys):
+    plan_dir = tmp_path / "plan"
+    workflows.plan(LoadScenario("sphere_on_sphere")).write(plan_dir, animation=False)
+    argv = ["stabilize", "ellipsoid_on_ellipsoid", "--plan", str(plan_dir)]
+    assert main([*argv, "--output-dir", str(tmp_path / "x")]) == 2
+    line = _error_line(capsys)
+    assert "planned for scenario 'sphere_on_sphere'" in line and "pair" in line
+    before = sorted(p.name for p in plan_dir.iterdir())
+    argv = ["stabilize", "sphere_on_sphere", "--plan", str(plan_dir), "--output-dir"]
+    assert main([*argv, str(plan_dir)]) == 2
+    assert "overlaps" in _error_line(capsys)
+    assert sorted(p.name for p in plan_dir.iterdir()) == before
+
+
+def test_stabilize_a_dynamic_scenario_without_a_goal_is_bad_input(tmp_path, capsys):
+    out = tmp_path / "plate"
+    assert main(["stabilize", "ball_on_rotating_plate", "--output-dir", str(out)]) == 2
+    assert "has no goal" in _error_line(capsys)
+
+
+def test_an_output_path_that_is_a_file_is_one_line_exit_2(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    argv = ["simulate", "sphere_equator_roll", "--output-dir", str(tmp_path / "f")]
+    assert main(argv) == 2
+    assert "exists and is not a directory" in _error_line(capsys)
+
+
+# --- stops, long runs and Ctrl-C --------------------------------------------------------------
+
+
+def test_a_kinematic_run_into_a_pole_stops_with_an_event_and_keeps_its_files(tmp_path):
+    path = tmp_path / "pole.yaml"
+    path.write_text(POLE_YAML)
+    out = tmp_path / "pole"
+    assert main(["simulate", str(path), "--no-animation", "--output-dir", str(out)]) == 0
+    result = _result(out)
+    assert result["status"] == "stopped"
+    (event,) = result["events"]
+    assert event["event"] == "chart_boundary" and "u" in event["message"]
+    # The object's colatitude rises at rho_h w / (rho_o + rho_h) = 3 rad/s: the pole at
+    # u_o = pi is reached at t = (pi/2) / 3 = 0.52 s.
+    assert event["time"] == pytest.approx(math.pi / 6, abs=0.02)
+    assert result["duration"] == event["time"]
+    assert {"trajectory.npz", "trajectory.png"} <= set(result["artifacts"])
+
+
+def test_long_runs_report_progress_and_ctrl_c_keeps_what_was_computed(monkeypatch):
+    monkeypatch.setattr(simulation, "PROGRESS_INTERVAL", 0.0)
+    lines = []
+
+    def progress(line):
+        lines.append(line)
+        if len(lines) == 5:
+            raise KeyboardInterrupt
+
+    result = workflows.simulate(LoadScenario("sphere_equator_roll"), 10.0, progress=progress)
+    assert result.status == "interrupted" and not result.success
+    assert "of 10 s" in lines[0] and "left" in lines[0]
+    t = result.run.t
+    assert 0.5 < t[-1] < 10.0 and t.size > 10
+    # What was computed is the exact equator roll: v_o = pi t, v_h = -pi t / 3.
+    np.testing.assert_allclose(result.run.q[:, 1], np.pi * t, atol=1e-8)
+    assert result.to_json_dict()["events"][0]["event"] == "interrupted"
+
+
+def test_ctrl_c_in_stabilize_keeps_the_gramian(monkeypatch, tmp_path):
+    import rolling_drake.control as control
+
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(control, "ComputeTvlqr", interrupt)
+    result = workflows.stabilize(LoadScenario("sphere_equator_roll"))
+    assert result.status == "interrupted" and result.gramian["gramian_rank"] == 4
+    written = result.write(tmp_path / "out", animation=False)
+    assert written["status"] == "interrupted" and written["gramian_rank"] == 4
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(written["artifacts"])
+
+
+def test_the_cli_prints_no_traceback_for_an_unexpected_error(monkeypatch, capsys, tmp_path):
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(workflows, "simulate", broken)
+    monkeypatch.delenv("ROLLING_DRAKE_DEBUG", raising=False)
+    assert main(["simulate", "sphere_equator_roll", "--output-dir", str(tmp_path)]) == 3
+    assert "internal error: ZeroDivisionError: boom" in _error_line(capsys)

@@ -1,6 +1,13 @@
-"""Diagram builders: wiring of systems into runnable Diagrams (no math of their own)."""
+"""Diagram builders: wiring of systems into runnable Diagrams (no math of their own), and the
+functions that run them (SimulateKinematicScenario, SimulateDynamicScenario,
+simulate_closed_loop, AdvanceWithProgress)."""
 
-from rolling_drake.diagrams.closed_loop import *  # noqa: F403 - MakeClosedLoopDiagram, ...
+from rolling_drake.diagrams.closed_loop import (
+    LOG_SAMPLES,
+    ClosedLoopLog,
+    MakeClosedLoopDiagram,
+    simulate_closed_loop,
+)
 from rolling_drake.diagrams.dynamic_rolling import (
     DynamicRun,
     MakeDynamicRollingDiagram,
@@ -13,14 +20,21 @@ from rolling_drake.diagrams.kinematic_rolling import (
     MakeOmegaSource,
     SimulateKinematicScenario,
 )
+from rolling_drake.diagrams.simulation import AdvanceOutcome, AdvanceWithProgress
 
 __all__ = [
+    "LOG_SAMPLES",
+    "AdvanceOutcome",
+    "AdvanceWithProgress",
+    "ClosedLoopLog",
     "DynamicRun",
     "KinematicRun",
+    "MakeClosedLoopDiagram",
     "MakeDynamicRollingDiagram",
     "MakeHandAccelerationSource",
     "MakeKinematicRollingDiagram",
     "MakeOmegaSource",
     "SimulateDynamicScenario",
     "SimulateKinematicScenario",
+    "simulate_closed_loop",
 ]

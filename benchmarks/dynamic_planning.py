@@ -46,7 +46,7 @@ def main(argv=None) -> None:
     start = time.perf_counter()
     compiled = CompiledRollingDynamics(full)  # cached after the first build
     compile_time = time.perf_counter() - start
-    plan = plan_dynamic(scenario, progress=True)
+    plan = plan_dynamic(scenario, progress=print)
     view = planning_model(compiled, scenario.dynamic_planner)
     stab = stabilize_dynamic_plan(
         view, plan, default_dynamic_tvlqr_options(scenario.dynamic_planner)

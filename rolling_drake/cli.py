@@ -376,7 +376,7 @@ def _plan_kinematic_and_write(scenario, out: Path, *, command: str, animation: b
         flush=True,
     )
     try:
-        plan = plan_kinematic(scenario, progress=True)
+        plan = plan_kinematic(scenario, progress=print)
     except KeyboardInterrupt:  # the planner catches its own; this covers its set-up
         plan = PlanResult(
             status="interrupted",
@@ -453,7 +453,7 @@ def _plan_dynamic_and_write(scenario, out: Path, *, animation: bool) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     print(f"{command} {scenario.name}: dynamic planning", flush=True)
     try:
-        plan = plan_dynamic(scenario, progress=True, output_dir=out)
+        plan = plan_dynamic(scenario, progress=print)
     except KeyboardInterrupt:  # the planner catches its own; this covers its set-up
         plan = DynamicPlanResult(status="interrupted", message="interrupted by the user")
     plan.save(out)
@@ -783,7 +783,7 @@ def _stabilize_dynamic(scenario, args, out: Path) -> int:
         raise _CommandError("--plan: not supported for dynamic scenarios (a fresh plan is made)")
     from rolling_drake.planning.dynamic_planner import plan_dynamic
 
-    plan = plan_dynamic(scenario, progress=True, output_dir=out / "plan")
+    plan = plan_dynamic(scenario, progress=print)
     plan.save(out / "plan")
     result = stabilize_dynamic(scenario, plan, out)
     ok = result.get("success", True) if isinstance(result, dict) else bool(result)

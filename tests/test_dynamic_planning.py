@@ -179,3 +179,32 @@ def test_linear_control_subset_plans_on_the_full_model():
     assert plan.final_error < 1e-6
     np.testing.assert_allclose(plan.u, 0.0, atol=1e-6)
     assert plan.min_normal_force == pytest.approx(0.05 * 9.81, rel=1e-6)
+
+
+def test_ctrl_c_keeps_the_finished_iteration_and_writes_nothing(tmp_path, monkeypatch):
+    """A KeyboardInterrupt after iteration 1 (raised by the progress callback) returns
+    iteration 1's trajectory, status interrupted; the planner writes no files."""
+    monkeypatch.chdir(tmp_path)
+    scenario = LoadScenario("ball_on_plate_reorient")
+    options = DynamicPlannerOptions(
+        model="full", controls="linear", segments=10, max_iterations=1, control_limit=[5.0]
+    )
+    view = planning_model(scenario.make_dynamics(), options)
+    s0 = scenario.initial_state()
+    reference = plan_dynamic_problem(view, s0, s0, 0.5, options)
+    lines = []
+
+    def interrupt(line):
+        lines.append(line)
+        raise KeyboardInterrupt
+
+    more = dc.replace(options, max_iterations=3)
+    plan = plan_dynamic_problem(view, s0, s0, 0.5, more, interrupt)
+    assert lines[0].startswith("iDC iteration 1: N =   10,")
+    assert plan.status == "interrupted" and not plan.success
+    assert "kept iteration 1" in plan.message and len(plan.iterations) == 1
+    np.testing.assert_allclose(plan.t, reference.t)
+    np.testing.assert_allclose(plan.u, reference.u, atol=1e-9)
+    np.testing.assert_allclose(plan.s, reference.s, atol=1e-9)
+    assert plan.final_error == pytest.approx(reference.final_error, abs=1e-12)
+    assert list(tmp_path.iterdir()) == []

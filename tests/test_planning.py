@@ -54,12 +54,13 @@ def _independent_final_error(pair, q_start, q_goal, t, omega):
 @pytest.mark.parametrize("case", [SPHERES, ELLIPSOIDS], ids=["sphere_on_sphere", "ellipsoids"])
 def test_worked_examples_converge(case, tmp_path):
     pair, q_start, q_goal = case
-    records = []
-    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0, PlannerOptions(), records.append)
+    lines = []
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0, PlannerOptions(), lines.append)
     assert result.status == "converged", result.message
     assert result.success and result.final_error <= 0.01
-    assert len(records) == len(result.iterations) >= 1
-    assert records[0]["segments"] == 25
+    assert len(lines) == len(result.iterations) >= 1
+    assert lines[0].startswith("iDC iteration 1: N =   25, solver ")
+    assert result.iterations[0]["segments"] == 25
     # The returned controls, re-simulated without the planner's code, reach the goal.
     err = _independent_final_error(pair, np.array(q_start), q_goal, result.t, result.omega)
     assert err <= 0.01
@@ -284,3 +285,94 @@ def test_a_goal_half_a_turn_away_is_reached_the_way_it_is_given():
     detour = plan_kinematic_problem(pair, q_start, other_way, 1.0)
     assert detour.q[-1, 1] == pytest.approx(q_goal[1] + 2 * PI, abs=0.01)
     assert detour.cost > 1.5 * result.cost
+
+
+@pytest.mark.parametrize("r_object, r_hand", [(1e-6, 1.0), (1e6, 1.0)])
+def test_sizes_out_of_scale_with_the_control_limit_are_invalid_at_once(r_object, r_hand):
+    """A radius ratio of 1e6 needs |Omega| ~ 1e6 rad/s (contact speed / (1/r_o + 1/r_h)):
+    rejected before any guess is integrated (it used to hang there), naming the cause."""
+    pair = RollingPair(object=Sphere(r_object), hand=Sphere(r_hand))
+    _, q_start, q_goal = SPHERES
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
+    assert result.status == "invalid_problem" and not result.success
+    assert "planner.control_limit" in result.message and "control_limit 30" in result.message
+    assert result.iterations == [] and result.solve_time_s < 5.0
+    # The bound: the longer contact chord over T, times the relative curvature 1/r_o + 1/r_h.
+    chords = [
+        np.linalg.norm(
+            np.asarray(s.position(*np.array(q_goal)[rows]), float)
+            - np.asarray(s.position(*np.array(q_start)[rows]), float)
+        )
+        for s, rows in ((pair.object, slice(0, 2)), (pair.hand, slice(2, 4)))
+    ]
+    bound = max(chords) * (1.0 / r_object + 1.0 / r_hand)
+    rep = kinematic_planner.goal_representative(pair, np.array(q_start), np.array(q_goal))
+    assert kinematic_planner.control_lower_bound(pair, q_start, rep, 1.0) == pytest.approx(
+        bound, rel=1e-9
+    )
+    assert f"needs |omega| >= {bound:.3g} rad/s" in result.message
+
+
+def test_control_lower_bound_holds_for_a_converged_plan():
+    pair, q_start, q_goal = SPHERES
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
+    assert result.status == "converged"
+    rep = kinematic_planner.goal_representative(pair, np.array(q_start), np.array(q_goal))
+    bound = kinematic_planner.control_lower_bound(pair, q_start, rep, 1.0)
+    assert 1.0 < bound <= np.linalg.norm(result.omega, axis=1).max()
+
+
+def test_a_two_state_guess_out_of_scale_is_invalid_at_once():
+    """A tiny ellipsoid (no sphere bound): the TSC guess's start control names the cause."""
+    pair = RollingPair(object=Ellipsoid(1e-6, 1e-6, 1.5e-6), hand=Ellipsoid(3, 3, 5))
+    _, q_start, q_goal = ELLIPSOIDS
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
+    assert result.status == "invalid_problem"
+    assert "two-state-control guess (tsc_hand) needs |omega| = " in result.message
+    assert "100 x control_limit 30" in result.message and result.solve_time_s < 5.0
+
+
+def _one_iteration_plan():
+    pair, q_start, q_goal = SPHERES
+    options = PlannerOptions(max_iterations=1, retry=[])
+    return plan_kinematic_problem(pair, q_start, q_goal, 1.0, options)
+
+
+def _assert_holds_iteration_1(result):
+    reference = _one_iteration_plan()
+    assert result.status == "interrupted" and not result.success
+    assert len(result.iterations) == 1 and result.iterations[0]["segments"] == 25
+    assert "kept iteration 1 (N = 25" in result.message
+    np.testing.assert_allclose(result.t, reference.t)
+    np.testing.assert_allclose(result.q, reference.q, atol=1e-9)
+    np.testing.assert_allclose(result.omega, reference.omega, atol=1e-9)
+    assert result.final_error == pytest.approx(result.iterations[0]["fine_final_error"])
+    assert result.final_error == pytest.approx(reference.final_error, rel=1e-6)
+    assert json.loads(json.dumps(result.to_json_dict()))["status"] == "interrupted"
+
+
+def test_ctrl_c_during_iteration_2_keeps_iteration_1(monkeypatch):
+    from rolling_drake.planning import idc
+
+    calls, solve = [], idc.solve_collocation
+
+    def interrupted_second_solve(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(idc, "solve_collocation", interrupted_second_solve)
+    pair, q_start, q_goal = SPHERES
+    result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
+    assert len(calls) == 2 and result.attempts == ["trapezoidal/tsc_hand"]
+    _assert_holds_iteration_1(result)
+
+
+def test_ctrl_c_from_the_progress_callback_keeps_the_finished_iteration():
+    def interrupt(line):
+        assert line.startswith("iDC iteration 1:")
+        raise KeyboardInterrupt
+
+    pair, q_start, q_goal = SPHERES
+    _assert_holds_iteration_1(plan_kinematic_problem(pair, q_start, q_goal, 1.0, None, interrupt))

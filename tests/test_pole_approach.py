@@ -85,8 +85,8 @@ def test_near_pole_start_leaves_along_its_meridian():
     assert result.status == "converged", result.message
     assert "pole approach at the start" in result.message
     # The progress callback hears of the strategy before the middle leg's iterations.
-    assert "start leg (object meridian)" in records[0]["note"]
-    assert all("iteration" in r for r in records[1:]) and len(records) > 1
+    assert "start leg (object meridian)" in records[0]
+    assert all(r.startswith("iDC iteration") for r in records[1:]) and len(records) > 1
     assert _resimulated_error(POLE_GOAL, START, result.omega_trajectory) <= 0.1
     head = result.t <= 0.15 + 1e-12
     assert result.q[head, 1] == pytest.approx(POLE_GOAL[1], abs=1e-3)

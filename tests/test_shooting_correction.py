@@ -13,6 +13,7 @@ from rolling_drake.planning.collocation import (
     solve_collocation,
     solver_options,
 )
+from rolling_drake.planning.idc import format_progress
 from rolling_drake.planning.initial_guess import initial_guess
 from rolling_drake.planning.resimulation import resimulate
 from rolling_drake.planning.shooting_correction import (
@@ -135,6 +136,10 @@ def test_planner_records_the_correction_and_the_thesis_idc_stays_available():
     assert "shooting correction" in corrected.message
     assert last["correction_steps"] >= 1
     assert last["fine_error_before_correction"] > 0.01 >= last["fine_final_error"]
+    line = format_progress(last)
+    assert "no improvement" not in line
+    assert (f"shooting correction: fine error {last['fine_error_before_correction']:.3g} -> "
+            f"{last['fine_final_error']:.3g}") in line  # fmt: skip
     assert len(corrected.iterations) < len(thesis.iterations)
     assert corrected.cost == pytest.approx(thesis.cost, rel=0.05)
     # The returned knots are the corrected controls' fine trajectory.
@@ -146,3 +151,34 @@ def test_a_non_boolean_switch_is_an_invalid_problem():
     result = plan_kinematic_problem(PAIR, START, GOAL, 1.0, PlannerOptions(shooting_correction=1))
     assert result.status == "invalid_problem"
     assert "planner.shooting_correction: must be true or false" in result.message
+
+
+def _corrected_record(before, after, converged, note=""):
+    return {
+        "iteration": 2, "segments": 50, "solver_status": "kSolutionFound", "solve_time_s": 0.1,
+        "fine_final_error": after if converged else before,
+        "fine_error_before_correction": before, "fine_error_after_correction": after,
+        "correction_converged": converged, "correction_steps": 2, "correction_time_s": 0.05,
+        "correction_note": note,
+    }  # fmt: skip
+
+
+def test_progress_line_says_when_the_correction_did_not_improve():
+    line = format_progress(
+        _corrected_record(0.02, 0.02, False, "no step length reduced the goal error")
+    )
+    assert line.startswith("iDC iteration 2: N =   50, solver kSolutionFound, fine error 0.02")
+    assert line.endswith(
+        "; shooting correction: no improvement (fine error 0.02 -> 0.02 in 2 step(s), 0.05 s: "
+        "no step length reduced the goal error)"
+    )
+    worse = format_progress(_corrected_record(0.02, 0.03, False))
+    assert "shooting correction: no improvement (fine error 0.02 -> 0.03" in worse
+    better = format_progress(_corrected_record(0.02, 0.015, False, "8 steps reached"))
+    assert "no improvement" not in better
+    assert better.endswith(
+        "shooting correction: fine error 0.02 -> 0.015 in 2 step(s), 0.05 s (goal tolerance "
+        "not met: 8 steps reached; kept the collocation's controls)"
+    )
+    met = format_progress(_corrected_record(0.02, 0.004, True))
+    assert met.endswith("shooting correction: fine error 0.02 -> 0.004 in 2 step(s), 0.05 s")

@@ -20,11 +20,14 @@ import math
 
 import numpy as np
 from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.trajectories import PiecewisePolynomial
 
 from rolling_drake.geometry import Sphere
 from rolling_drake.geometry.codegen import numpy_namespace
 from rolling_drake.geometry.surface import Surface
 from rolling_drake.kinematics import RollingPair
+from rolling_drake.planning.idc import plan_idc
+from rolling_drake.planning.resimulation import resimulate
 
 _NUMPY = numpy_namespace()
 
@@ -218,8 +221,6 @@ def _dense_controls(pair2, pair, q0, plan, options):
     """(t, Omega) in pair's {c_h}, DENSE_CONTROL_SAMPLES per segment: the controls are linear in
     the second chart's frame, and the frame change near the pole turns fast, so mapping only the
     knots would not reproduce the motion in the original chart."""
-    from rolling_drake.planning.resimulation import resimulate
-
     n = DENSE_CONTROL_SAMPLES + 1
     _, (t_dense, q_dense) = resimulate(
         pair2, q0, plan.t, plan.omega, rtol=options.fine_rtol, samples=n
@@ -233,15 +234,13 @@ def _dense_controls(pair2, pair, q0, plan, options):
 
 def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
     """Plans in the second chart and maps the trajectory back to the pair's charts."""
-    from rolling_drake.planning.kinematic_planner import _plan_idc
-
     pair2 = second_chart_pair(pair, q_start, q_goal, options.pole_distance)
     qs2, qg2 = map_state(pair, pair2, q_start), map_state(pair, pair2, q_goal)
     # The goal error is judged in the original chart, where a goal near a pole amplifies it
     # (v' ~ 1/sin u): plan to the tolerance that maps back within eta.
     gain = chart_error_gain(pair2, pair, qg2)
     inner = dc.replace(options, goal_tolerance=options.goal_tolerance / max(1.0, gain))
-    result = _plan_idc(pair2, qs2, qg2, duration, inner, report, eta=options.goal_tolerance)
+    result = plan_idc(pair2, qs2, qg2, duration, inner, report, eta=options.goal_tolerance)
     back = lambda Q: pair.wrap(map_states(pair2, pair, Q))  # noqa: E731
     if len(result.t):
         t_dense, omega_dense = _dense_controls(pair2, pair, qs2, result, options)
@@ -265,8 +264,6 @@ def plan_in_second_chart(pair, q_start, q_goal, duration, options, report):
                 f"{result.final_error:.3g} {'<=' if result.success else '>'} "
                 f"{options.goal_tolerance:g}"
             )
-        from pydrake.trajectories import PiecewisePolynomial
-
         result.q_trajectory = PiecewisePolynomial.FirstOrderHold(result.t, result.q.T)
         result.omega_trajectory = PiecewisePolynomial.FirstOrderHold(t_dense, omega_dense.T)
     for stage in (result.initial_guess, result.first_iteration):

@@ -448,17 +448,17 @@ def _refine(t_old, X, U, t_new):
     return Xn, Un
 
 
-def _print_progress(record: dict) -> None:
+def format_progress(record: dict) -> str:
+    """One progress line for a dynamic iDC record (an iteration's, or a periodic "solving"
+    record while the solver runs)."""
     if record.get("event") == "solving":
-        print(f"  ... N = {record['segments']}: {record['evaluations']} solver evaluations, "
-              f"{record['elapsed_s']:.1f} s", flush=True)  # fmt: skip
-        return
-    print(
+        return (f"  ... N = {record['segments']}: {record['evaluations']} solver evaluations, "
+                f"{record['elapsed_s']:.1f} s")  # fmt: skip
+    return (
         f"iDC iteration {record['iteration']}: N = {record['segments']:4d}, "
         f"{record['solver_status']}, max constraint violation "
         f"{record['max_constraint_violation']:.2g}, fine error {record['fine_final_error']:.3g}, "
-        f"{record['solve_time_s']:.1f} s (elapsed {record['elapsed_s']:.1f} s)",
-        flush=True,
+        f"{record['solve_time_s']:.1f} s (elapsed {record['elapsed_s']:.1f} s)"
     )
 
 
@@ -468,13 +468,13 @@ def plan_dynamic_problem(
     x_goal,
     duration: float,
     options: DynamicPlannerOptions | None = None,
-    progress: Callable[[dict], object] | bool | None = None,
-    output_dir=None,
+    progress: Callable[[str], object] | None = None,
 ) -> DynamicPlanResult:
     """Plans hand accelerations taking the dynamic model from x_start to x_goal in `duration`.
 
     Never raises for bad input: the result's status says what went wrong. On Ctrl-C the best
-    iterate so far is returned (status `interrupted`) and written to output_dir if given.
+    finished iterate is returned (status `interrupted`). Writes no files and prints nothing:
+    the caller writes the result (DynamicPlanResult.save) and shows the progress lines.
 
     Args:
         model: RollingDynamics (22 states, 6 controls) or a view (BallOnPlateView, PlanarView,
@@ -483,13 +483,15 @@ def plan_dynamic_problem(
             constraints).
         duration: t_f [s].
         options: DynamicPlannerOptions (defaults when None).
-        progress: called with each iteration's record (and periodic "solving" records); True
-            prints them.
-        output_dir: where to write the best iterate if interrupted.
+        progress: called with one line of text per iteration and, while a solve runs, every
+            2 s (e.g. `print`); None: silent. The records are in the result's `iterations`.
+
+    Returns:
+        DynamicPlanResult.
     """
     wall = time.perf_counter()
     options = DynamicPlannerOptions() if options is None else options
-    report = _print_progress if progress is True else (progress or None)
+    report = None if progress is None else (lambda record: progress(format_progress(record)))
     result = DynamicPlanResult(duration=float(duration) if np.isscalar(duration) else math.nan)
     try:
         problem = _Problem(model, x_start, x_goal, duration, options)
@@ -529,7 +531,7 @@ def plan_dynamic_problem(
     t = np.linspace(0.0, problem.duration, N + 1)
     X0, U0 = _guess(problem, t, options.initial_guess)
     Q = problem.Q
-    best = None
+    best, best_iteration = None, 0
     result.status, message = "tolerance_not_met", ""
     try:
         for it in range(options.max_iterations):
@@ -563,10 +565,11 @@ def plan_dynamic_problem(
                 "elapsed_s": time.perf_counter() - wall,
             }
             result.iterations.append(record)
-            if report is not None:
-                report(record)
             if best is None or fine_err <= best[1]:
                 best = (sol, fine_err, x_fine, dense)
+                best_iteration = it + 1
+            if report is not None:
+                report(record)
             if fine_err <= options.goal_tolerance and sol["success"]:
                 result.status = "converged"
                 message = (f"converged after {it + 1} iDC iteration(s): fine goal error "
@@ -592,14 +595,19 @@ def plan_dynamic_problem(
                        f"{options.max_iterations} iDC iterations (best fine error "
                        f"{best[1]:.3g})")  # fmt: skip
     except KeyboardInterrupt:
-        result.status, message = "interrupted", "interrupted by the user; best iterate kept"
+        result.status = "interrupted"
+        done = len(result.iterations)
+        message = (
+            f"interrupted by the user during iteration {done + 1}"
+            if best is None
+            else f"interrupted by the user after {done} iDC iteration(s); kept iteration "
+            f"{best_iteration} (fine goal error {best[1]:.3g})"
+        )
     result.message = message
     if best is not None:
         _fill(result, problem, *best)
     result.success = result.status == "converged"
     result.solve_time_s = time.perf_counter() - wall
-    if result.status == "interrupted" and output_dir is not None:
-        result.save(output_dir)
     return result
 
 
@@ -646,10 +654,18 @@ def planning_model(model, options: DynamicPlannerOptions):
     return ControlSubsetView(model, indices, name=f"controls_{options.controls}")
 
 
-def plan_dynamic(scenario, progress=None, output_dir=None) -> DynamicPlanResult:
+def plan_dynamic(scenario, progress: Callable[[str], object] | None = None) -> DynamicPlanResult:
     """Plans a dynamic scenario: from its `initial` state to its `goal` state in `duration`
     with its `dynamic_planner` options (duck-typed: make_dynamics(), initial_state(),
-    goal_state(), duration, dynamic_planner)."""
+    goal_state(), duration, dynamic_planner).
+
+    Args:
+        scenario: the scenario (see above).
+        progress: as plan_dynamic_problem's (one line of text at a time, or None).
+
+    Returns:
+        DynamicPlanResult (write it with its save(dir)).
+    """
     result = DynamicPlanResult()
     try:
         options = getattr(scenario, "dynamic_planner", None) or DynamicPlannerOptions()
@@ -662,5 +678,5 @@ def plan_dynamic(scenario, progress=None, output_dir=None) -> DynamicPlanResult:
         return result
     reduce = getattr(view, "reduce_state", lambda s: np.asarray(s))
     return plan_dynamic_problem(
-        view, reduce(s0), reduce(s_goal), scenario.duration, options, progress, output_dir
+        view, reduce(s0), reduce(s_goal), scenario.duration, options, progress
     )

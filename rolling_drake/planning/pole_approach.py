@@ -29,6 +29,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning.charts import error_gain, sphere_radius
+from rolling_drake.planning.idc import goal_representative, plan_idc
 from rolling_drake.planning.initial_guess import straight_line, two_state_control
 from rolling_drake.planning.options import PlannerOptions, PlanResult
 from rolling_drake.planning.resimulation import path_lengths, resimulate
@@ -104,8 +105,6 @@ def plan_with_pole_approach(
     options.pole_distance) of a pole (module docstring); the legs end at options.pole_distance
     from it, outside the chart margin. None when no end is near a pole or a leg cannot be
     flown (it leaves the chart or needs controls beyond the limit)."""
-    from rolling_drake.planning.kinematic_planner import _goal_representative, _plan_idc
-
     within = options.pole_distance if within is None else within
     distance = max(options.pole_distance, 1.5 * options.chart_margin)
     start_row = near_pole(pair, q_start, within)
@@ -114,7 +113,7 @@ def plan_with_pole_approach(
         return None
     tau = APPROACH_FRACTION * duration
     q_start = pair.wrap(np.asarray(q_start, dtype=float))
-    q_goal_rep = _goal_representative(pair, q_start, q_goal)
+    q_goal_rep = goal_representative(pair, q_start, q_goal)
     start_leg = goal_leg = None  # (t, q, Omega) at the leg's knots, t from 0
     gain = 1.0
     try:
@@ -142,7 +141,7 @@ def plan_with_pole_approach(
         )
         report({"note": f"pole approach: {legs_text}, {tau:.3g} s; the iDC plans the middle "
                         f"{middle:.3g} s to {inner.goal_tolerance:.3g}"})  # fmt: skip
-    mid = _plan_idc(
+    mid = plan_idc(
         pair,
         start_leg[1][-1] if start_leg else q_start,
         goal_leg[1][0] if goal_leg else q_goal_rep,

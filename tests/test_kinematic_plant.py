@@ -23,7 +23,8 @@ def _equator_plant():
 def test_ports_and_sizes():
     plant = _equator_plant()
     assert plant.GetInputPort("omega_rel").size() == 2
-    assert plant.GetOutputPort("contact_coordinates").size() == 5
+    assert plant.GetOutputPort("state").size() == 5
+    assert not plant.HasOutputPort("contact_coordinates")  # one name for the state everywhere
     rolling = KinematicRollingPlant(plant.pair, friction_model="rolling")
     assert rolling.GetInputPort("omega_rel").size() == 3
     with pytest.raises(ValueError, match="friction_model"):
@@ -114,3 +115,17 @@ def test_autodiff_pose_output():
     plant.get_input_port(0).FixValue(context, [AutoDiffXd(1.0), AutoDiffXd(0.0)])
     X = plant.GetOutputPort("object_pose").Eval(context)
     assert X.translation()[0].value() == pytest.approx(4.0)
+
+
+def test_help_shows_the_constructor_arguments_and_the_ports():
+    import pydoc
+
+    from rolling_drake.systems import KinematicRollingPlant_
+
+    text = pydoc.render_doc(KinematicRollingPlant, renderer=pydoc.plaintext)
+    assert "(pair: 'RollingPair', friction_model='pure_rolling', out_of_chart='raise')" in text
+    assert "system_init" not in text
+    for words in ("Args:", "pair: the RollingPair", "Input ports:", "omega_rel:",
+                  "Output ports:", "state: q (5)", "object_pose:"):  # fmt: skip
+        assert words in text
+    assert "state: q (5)" in pydoc.render_doc(KinematicRollingPlant_, renderer=pydoc.plaintext)

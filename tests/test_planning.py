@@ -21,6 +21,7 @@ from rolling_drake.planning import (
     write_plan_artifacts,
 )
 from rolling_drake.planning.forward_mode import first_order_jacobian_batch
+from rolling_drake.planning.idc import goal_representative
 from rolling_drake.planning.initial_guess import initial_guess
 
 PI = math.pi
@@ -306,7 +307,7 @@ def test_sizes_out_of_scale_with_the_control_limit_are_invalid_at_once(r_object,
         for s, rows in ((pair.object, slice(0, 2)), (pair.hand, slice(2, 4)))
     ]
     bound = max(chords) * (1.0 / r_object + 1.0 / r_hand)
-    rep = kinematic_planner.goal_representative(pair, np.array(q_start), np.array(q_goal))
+    rep = goal_representative(pair, np.array(q_start), np.array(q_goal))
     assert kinematic_planner.control_lower_bound(pair, q_start, rep, 1.0) == pytest.approx(
         bound, rel=1e-9
     )
@@ -317,7 +318,7 @@ def test_control_lower_bound_holds_for_a_converged_plan():
     pair, q_start, q_goal = SPHERES
     result = plan_kinematic_problem(pair, q_start, q_goal, 1.0)
     assert result.status == "converged"
-    rep = kinematic_planner.goal_representative(pair, np.array(q_start), np.array(q_goal))
+    rep = goal_representative(pair, np.array(q_start), np.array(q_goal))
     bound = kinematic_planner.control_lower_bound(pair, q_start, rep, 1.0)
     assert 1.0 < bound <= np.linalg.norm(result.omega, axis=1).max()
 

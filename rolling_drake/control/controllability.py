@@ -31,7 +31,7 @@ import dataclasses as dc
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from rolling_drake.control.linearization import TrajectoryLinearization, _as_trajectory
+from rolling_drake.control.linearization import TrajectoryLinearization, as_trajectory
 
 RANK_TOLERANCE_FACTOR = 100.0
 GRAMIAN_RTOL = 1e-10
@@ -160,8 +160,8 @@ def controllability_gramian(
     else:
         lin = TrajectoryLinearization(
             system_or_linearization,
-            _as_trajectory(q_nom, None, "q_nom"),
-            _as_trajectory(omega_nom, None, "omega_nom"),
+            as_trajectory(q_nom, None, "q_nom"),
+            as_trajectory(omega_nom, None, "omega_nom"),
             input_port_name=input_port_name,
         )
     t0 = lin.start_time if t0 is None else float(t0)

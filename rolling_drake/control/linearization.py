@@ -19,18 +19,28 @@ from pydrake.trajectories import PiecewisePolynomial, Trajectory
 
 from rolling_drake.kinematics import RollingPair
 
-# Output ports that carry the full state, in order of preference: the dynamic plant's `state`,
-# the kinematic plant's `contact_coordinates`.
-STATE_OUTPUT_NAMES = ("state", "contact_coordinates")
+# Every plant's output port carrying its full continuous state (the one port contract).
+STATE_PORT_NAME = "state"
 
 
-def _plant_ports(
+def plant_ports(
     plant: System, input_port_name: str | None = None, state_port_name: str | None = None
 ) -> tuple[InputPort, OutputPort | None]:
     """The plant's (command input, state output) ports.
 
-    The input is `input_port_name`, else the plant's only vector input port; the state output is
-    `state_port_name`, else the first of STATE_OUTPUT_NAMES the plant has (None if none).
+    Args:
+        plant: a System (e.g. KinematicRollingPlant, DynamicRollingPlant).
+        input_port_name: the command input; None: the plant's only vector input port.
+        state_port_name: the state output; None: the port named STATE_PORT_NAME if the plant
+            has one.
+
+    Returns:
+        (input port, state output port or None when the plant has no `state` output and
+        state_port_name is None).
+
+    Raises:
+        ValueError: no unique vector input (and no input_port_name), or no output named
+            state_port_name.
     """
     if input_port_name is not None:
         input_port = plant.GetInputPort(input_port_name)
@@ -46,18 +56,26 @@ def _plant_ports(
                 f"port (the command), found {len(vector_inputs)}; name it with input_port_name"
             )
         input_port = vector_inputs[0]
-    names = (state_port_name,) if state_port_name is not None else STATE_OUTPUT_NAMES
-    state_port = None
-    for name in names:
-        if plant.HasOutputPort(name):
-            state_port = plant.GetOutputPort(name)
-            break
-    if state_port is None and state_port_name is not None:
+    name = STATE_PORT_NAME if state_port_name is None else state_port_name
+    if plant.HasOutputPort(name):
+        return input_port, plant.GetOutputPort(name)
+    if state_port_name is not None:
         raise ValueError(f"plant has no output port named {state_port_name!r}")
-    return input_port, state_port
+    return input_port, None
 
 
-def _as_trajectory(x, times=None, name: str = "trajectory") -> Trajectory:
+def as_trajectory(x, times=None, name: str = "trajectory") -> Trajectory:
+    """x as a Drake Trajectory: a Trajectory unchanged; samples (n, N) or (N, n) at `times` as a
+    first-order hold; a constant vector (n,) as a constant over [min(times), max(times)].
+
+    Args:
+        x: a Trajectory, samples, or a constant vector.
+        times: sample times [s] (needed unless x is a Trajectory).
+        name: the argument's name in error messages.
+
+    Raises:
+        ValueError: samples without times.
+    """
     if isinstance(x, Trajectory):
         return x
     values = np.asarray(x, dtype=float)
@@ -103,7 +121,7 @@ class TrajectoryLinearization:
                 f"{type(system_or_model).__name__}"
             )
         plant = system_or_model
-        port, _ = _plant_ports(plant, input_port_name)
+        port, _ = plant_ports(plant, input_port_name)
         # Keep the AutoDiffXd plant (and the float plant it came from) alive with this object.
         self._model = plant
         self._ad_plant = plant.ToAutoDiffXd()
@@ -207,8 +225,8 @@ def linearize_along(
         LinearizedTrajectory with A (N, n, n) and B (N, n, m); `.A_trajectory()` and
         `.B_trajectory()` give them as PiecewisePolynomials.
     """
-    x_nom = _as_trajectory(q_nom, times, "q_nom")
-    u_nom = _as_trajectory(omega_nom, times, "omega_nom")
+    x_nom = as_trajectory(q_nom, times, "q_nom")
+    u_nom = as_trajectory(omega_nom, times, "omega_nom")
     lin = TrajectoryLinearization(system_or_model, x_nom, u_nom, input_port_name=input_port_name)
     if times is None:
         if hasattr(x_nom, "get_segment_times"):

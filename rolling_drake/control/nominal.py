@@ -10,7 +10,7 @@ from pydrake.systems.framework import DiagramBuilder, System
 from pydrake.systems.primitives import TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial, Trajectory
 
-from rolling_drake.control.linearization import _plant_ports
+from rolling_drake.control.linearization import plant_ports
 
 
 @dc.dataclass
@@ -82,7 +82,7 @@ def simulate_nominal(
         command = ConstantCommandTrajectory(command, t0, t1)
     # Simulate a clone: the caller's plant stays free to be added to another diagram.
     plant = plant.Clone()
-    input_port, _ = _plant_ports(plant)
+    input_port, _ = plant_ports(plant)
     builder = DiagramBuilder()
     builder.AddNamedSystem("plant", plant)
     source = builder.AddNamedSystem("command", TrajectorySource(command))

@@ -39,7 +39,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from rolling_drake.control.linearization import TrajectoryLinearization, _plant_ports
+from rolling_drake.control.linearization import TrajectoryLinearization, plant_ports
 from rolling_drake.control.nominal import NominalTrajectory
 
 LINEARIZATIONS = ("sampled", "plant")
@@ -157,7 +157,7 @@ def ComputeTvlqr(
             f"got {options.linearization!r}"
         )
     n, m = nominal.num_states, nominal.num_inputs
-    input_port, _ = _plant_ports(plant)
+    input_port, _ = plant_ports(plant)
     fh = FiniteHorizonLinearQuadraticRegulatorOptions()
     fh.x0 = nominal.state
     fh.u0 = nominal.command

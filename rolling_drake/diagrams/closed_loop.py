@@ -10,7 +10,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 from pydrake.systems.framework import Diagram, DiagramBuilder, System
 from pydrake.systems.primitives import TrajectorySource, VectorLogSink
 
-from rolling_drake.control.linearization import _plant_ports
+from rolling_drake.control.linearization import plant_ports
 from rolling_drake.control.nominal import NominalTrajectory
 from rolling_drake.control.tvlqr import MakeTvlqrController, TvlqrOptions
 
@@ -32,10 +32,10 @@ def MakeClosedLoopDiagram(
 ) -> Diagram:
     """Wires a plant, its nominal trajectory and the TVLQR controller into one Diagram.
 
-    The plant is any (TemplateSystem) plant with one vector command input and a state output
-    (`state`, or the kinematic plant's `contact_coordinates`). The controller is its own
-    sub-Diagram `controller` (input `state`, output `command`; see MakeTvlqrController), so a
-    hardware interface can replace `plant` while the controller stays the same.
+    The plant is any (TemplateSystem) plant with one vector command input and a `state`
+    output. The controller is its own sub-Diagram `controller` (input `state`, output
+    `command`; see MakeTvlqrController), so a hardware interface can replace `plant` while the
+    controller stays the same.
 
     Subsystems: `plant`, `controller`, `nominal_state` (TrajectorySource x_nom), `nominal_command`
     (TrajectorySource u_nom), VectorLogSinks `state_log`, `nominal_state_log`, `command_log`.
@@ -61,11 +61,11 @@ def MakeClosedLoopDiagram(
     """
     del meshcat  # see the docstring
     options = controller_options or TvlqrOptions()
-    input_port, state_port = _plant_ports(plant, input_port_name, state_port_name)
+    input_port, state_port = plant_ports(plant, input_port_name, state_port_name)
     if state_port is None:
         raise ValueError(
-            "MakeClosedLoopDiagram: the plant has no state output port (`state` or "
-            "`contact_coordinates`); name it with state_port_name"
+            "MakeClosedLoopDiagram: the plant has no `state` output port; name it with "
+            "state_port_name"
         )
     if controller is None:
         controller = MakeTvlqrController(plant, nominal, options, tvlqr=tvlqr)

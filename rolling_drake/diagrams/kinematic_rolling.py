@@ -55,7 +55,7 @@ def MakeKinematicRollingDiagram(
 
     Subsystems: `plant` (KinematicRollingPlant), `omega_rel_source` (see MakeOmegaSource),
     `contact_coordinates_log` and `omega_rel_log` (VectorLogSinks sampling uniformly, at least
-    SAMPLE_RATE per second). Exported outputs: `plant.contact_coordinates` (5: u_o, v_o, u_h,
+    SAMPLE_RATE per second). Exported outputs: `plant.state` (5: u_o, v_o, u_h,
     v_h, psi) and `plant.object_pose` (RigidTransform X_HO).
 
     Args:
@@ -77,10 +77,10 @@ def MakeKinematicRollingDiagram(
     source = builder.AddNamedSystem("omega_rel_source", MakeOmegaSource(scenario))
     builder.Connect(source.get_output_port(0), plant.GetInputPort("omega_rel"))
     q_log = builder.AddNamedSystem("contact_coordinates_log", VectorLogSink(5, period))
-    builder.Connect(plant.GetOutputPort("contact_coordinates"), q_log.get_input_port())
+    builder.Connect(plant.GetOutputPort("state"), q_log.get_input_port())
     omega_log = builder.AddNamedSystem("omega_rel_log", VectorLogSink(scenario.omega_size, period))
     builder.Connect(source.get_output_port(0), omega_log.get_input_port())
-    builder.ExportOutput(plant.GetOutputPort("contact_coordinates"), "plant.contact_coordinates")
+    builder.ExportOutput(plant.GetOutputPort("state"), "plant.state")
     builder.ExportOutput(plant.GetOutputPort("object_pose"), "plant.object_pose")
     diagram = builder.Build()
     diagram.set_name("kinematic_rolling")
@@ -152,7 +152,7 @@ def SimulateKinematicScenario(scenario: Scenario, *, duration: float | None = No
     t = q_log.sample_times() - scenario.simulator.start_time
     q = q_log.data().T.copy()
     omega = omega_log.data().T.copy()
-    final_q = plant.GetOutputPort("contact_coordinates").Eval(plant.GetMyContextFromRoot(context))
+    final_q = plant.GetOutputPort("state").Eval(plant.GetMyContextFromRoot(context))
     if t.size == 0 or t[-1] < duration - 1e-9 * max(1.0, duration):
         # The last periodic sample can fall a round-off short of the end: add the end state.
         t = np.append(t, duration)

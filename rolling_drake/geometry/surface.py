@@ -69,8 +69,9 @@ def math_namespace(*values):
     return kind
 
 
-def _float_values(x) -> np.ndarray | None:
-    """Float values of x (float, array, AutoDiffXd or arrays of it); None for symbolic input."""
+def float_values(x) -> np.ndarray | None:
+    """Float values of x (float, array, AutoDiffXd or arrays of it); None for symbolic input
+    (used to check ranges and singular points without breaking scalar-generic code)."""
     if isinstance(x, (float, int, np.floating, np.integer)):
         return np.asarray(float(x))
     if isinstance(x, AutoDiffXd):
@@ -398,7 +399,7 @@ class Surface:
             ("u", u, self.u_periodic, self.u_range),
             ("v", v, self.v_periodic, self.v_range),
         ):
-            x = _float_values(value)
+            x = float_values(value)
             if x is None:
                 continue
             if not np.all(np.isfinite(x)):
@@ -527,7 +528,7 @@ class Surface:
             and cross_sq > _SINGULAR_TOLERANCE * scale
         ):
             return
-        cs, sc = _float_values(cross_sq), _float_values(scale)
+        cs, sc = float_values(cross_sq), float_values(scale)
         if cs is None:
             return
         if not (np.all(np.isfinite(cs)) and np.all(np.isfinite(sc))):
@@ -611,7 +612,7 @@ def wrap_angle(x):
 
 
 def _describe(x) -> str:
-    vals = _float_values(x)
+    vals = float_values(x)
     if vals is None:
         return str(x)
     if vals.ndim == 0:

@@ -34,7 +34,7 @@ from pydrake.math import RigidTransform_, RotationMatrix_
 from pydrake.symbolic import Expression
 
 from rolling_drake.errors import DegenerateContactError, NonFiniteError, RollingDrakeError
-from rolling_drake.geometry.surface import Surface, _float_values, math_namespace, wrap_angle
+from rolling_drake.geometry.surface import Surface, float_values, math_namespace, wrap_angle
 
 VARIANTS = ("corrected", "sarkar1996")
 # |det H_rel| below this, relative to |H_rel|^2, is a degenerate contact (no unique rolling).
@@ -87,7 +87,7 @@ class RollingPair:
         q = _as_list(q, 5, "q")
         self.object.check_point(q[0], q[1])
         self.hand.check_point(q[2], q[3])
-        psi = _float_values(q[4])
+        psi = float_values(q[4])
         if psi is not None and not np.all(np.isfinite(psi)):
             raise NonFiniteError(f"contact state: psi is {q[4]}")
 
@@ -439,10 +439,10 @@ def _check_nondegenerate(pair, det, a, b, d, q) -> None:
         scale = a * a + 2.0 * b * b + d * d
         if abs(det) > _DEGENERATE_TOLERANCE * scale:
             return
-    det_v = _float_values(det)
+    det_v = float_values(det)
     if det_v is None:
         return
-    scale = np.asarray(_float_values(a * a + 2.0 * b * b + d * d))
+    scale = np.asarray(float_values(a * a + 2.0 * b * b + d * d))
     if not np.all(np.isfinite(det_v)):
         raise NonFiniteError(
             f"{pair}: the relative curvature is not finite at q = {_describe_q(q)}"
@@ -513,7 +513,7 @@ def _omega3(omega_rel) -> list:
 
 
 def _describe_q(q) -> str:
-    vals = [_float_values(e) for e in q]
+    vals = [float_values(e) for e in q]
     if any(v is None or v.ndim > 0 for v in vals):
         return "(batch or symbolic)"
     return "(" + ", ".join(f"{float(v):.6g}" for v in vals) + ")"

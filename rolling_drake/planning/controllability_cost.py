@@ -30,7 +30,7 @@ from rolling_drake.kinematics import RollingPair
 from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
 from rolling_drake.planning.forward_mode import first_order_jacobian_batch
-from rolling_drake.planning.trapezoid import _chain
+from rolling_drake.planning.trapezoid import autodiff_result
 
 # eps of the module docstring: W's entries are O(T / rho^2) ~ 0.01-1 for the thesis's tasks.
 GRAMIAN_REGULARIZATION = 1e-6
@@ -287,6 +287,6 @@ def add_controllability_cost(prog, pair: RollingPair, q, w, h: float, weight: fl
             return weight * value
         value, grad = trace_inverse_cost(pair, *split(ExtractValue(x).ravel()), h)
         G = np.concatenate([grad[:, :5].ravel(), grad[:, 5:].ravel()])[None, :]
-        return _chain(x, np.array([weight * value]), weight * G).ravel()[0]
+        return autodiff_result(x, np.array([weight * value]), weight * G).ravel()[0]
 
     return prog.AddCost(cost, variables, description="controllability")

@@ -29,9 +29,16 @@ def _seeds_identity(x) -> bool:
     return first[0] == 1.0 == last[n - 1] and np.count_nonzero(first) == 1 == np.count_nonzero(last)
 
 
-def _chain(x, value: np.ndarray, G: np.ndarray):
-    """An AutoDiffXd result with gradient G wrt the evaluator's variables, chained through x's
-    own derivatives when the solver does not seed the identity."""
+def autodiff_result(x, value: np.ndarray, G: np.ndarray):
+    """An evaluator's AutoDiffXd result: `value` with gradient G (rows: entries of value,
+    columns: the evaluator's variables x), chained through x's own derivatives when the solver
+    does not seed the identity.
+
+    Args:
+        x: the evaluator's AutoDiffXd input (as the solver passes it).
+        value: the evaluator's float values.
+        G: d value / d x.
+    """
     if not _seeds_identity(x):
         G = G @ ExtractGradient(x)
     return InitializeAutoDiff(value, G)
@@ -102,7 +109,7 @@ def trapezoidal_defects(
             )
         G = np.zeros((n * n_seg, n_var))
         G[rows, cols] = np.concatenate([b.ravel() for b in blocks])
-        return _chain(x, d, G)
+        return autodiff_result(x, d, G)
 
     return defects, list(zip(rows.tolist(), cols.tolist(), strict=True))
 
@@ -130,6 +137,6 @@ def knot_constraints(evaluate: Callable, n: int, m: int, n_knots: int, p: int):
         g, J = evaluate(X, U, True)
         G = np.zeros((p * n_knots, nx * n_knots))
         G[rows, cols] = np.concatenate([J[:, :, :n].ravel(), J[:, :, n:].ravel()])
-        return _chain(x, g.ravel(), G)
+        return autodiff_result(x, g.ravel(), G)
 
     return constraints, list(zip(rows.tolist(), cols.tolist(), strict=True))

@@ -11,6 +11,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
+from rolling_drake.systems.documentation import document_template_system
 
 FRICTION_MODELS = ("pure_rolling", "rolling")
 OUT_OF_CHART = ("raise", "nan")
@@ -23,19 +24,28 @@ def KinematicRollingPlant_(T):
 
         State: q = (u_o, v_o, u_h, v_h, psi) (continuous, 5), q' = K1(q) omega_rel.
 
+        Args:
+            pair: the RollingPair (object and hand surfaces).
+            friction_model: "pure_rolling" (omega_rel = (w_x, w_y), no spin) or "rolling"
+                (omega_rel = (w_x, w_y, w_z)).
+            out_of_chart: "raise" (a state outside the charts or at a singular point raises
+                RollingDrakeError, naming it), or "nan" (its derivatives are NaN: for
+                optimizers such as DirectCollocation, whose collocation points are unbounded
+                and which shorten a step that meets a NaN).
+
         Input ports:
             omega_rel: the object's angular velocity relative to the hand, in {c_h} [rad/s];
                 2 values (w_x, w_y) for "pure_rolling", 3 (w_x, w_y, w_z) for "rolling".
+
         Output ports:
-            contact_coordinates: q (5) [rad or m, as the charts' coordinates].
+            state: q (5) = (u_o, v_o, u_h, v_h, psi) [chart units: rad for angles, m for
+                lengths; psi rad], the continuous state.
             object_pose: RigidTransform X_HO, the object frame in the hand frame [m].
 
         Scalar-convertible to AutoDiffXd and symbolic::Expression (the math is scalar-generic).
 
-        out_of_chart: "raise" (a state outside the charts or at a singular point raises
-        RollingDrakeError, naming it), or "nan" (its derivatives are NaN: for optimizers such
-        as DirectCollocation, whose collocation points are unbounded and which shorten a step
-        that meets a NaN).
+        Raises:
+            ValueError: friction_model or out_of_chart not one of the values above.
         """
 
         def _construct(
@@ -63,7 +73,7 @@ def KinematicRollingPlant_(T):
                 "omega_rel", 2 if friction_model == "pure_rolling" else 3
             )
             state = self.DeclareContinuousState(5)
-            self.DeclareStateOutputPort("contact_coordinates", state)
+            self.DeclareStateOutputPort("state", state)
             self.DeclareAbstractOutputPort(
                 "object_pose",
                 lambda: Value[RigidTransform_[T]](),
@@ -94,4 +104,5 @@ def KinematicRollingPlant_(T):
     return Impl
 
 
+document_template_system(KinematicRollingPlant_)
 KinematicRollingPlant = KinematicRollingPlant_[None]

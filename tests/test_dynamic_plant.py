@@ -11,6 +11,11 @@ from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from rolling_drake.dynamics import RollingDynamics
+from rolling_drake.dynamics.guards import (
+    contact_loss_witness,
+    friction_cone_witness,
+    spin_friction_witness,
+)
 from rolling_drake.dynamics.reduced import BallOnPlateView, PlanarView
 from rolling_drake.geometry import Ellipsoid, Plane, Sphere
 from rolling_drake.kinematics import RollingPair
@@ -56,12 +61,27 @@ def test_ports_outputs_and_scalar_conversion():
     np.testing.assert_allclose(
         plant.GetOutputPort("contact_wrench").Eval(context), [0, 0, 0, 4, 0, 9.81], atol=1e-12
     )
-    fz, cone, _ = plant.GetOutputPort("friction_margin").Eval(context)
+    fz, cone, spin = plant.GetOutputPort("friction_margin").Eval(context)
     assert fz == pytest.approx(9.81) and cone == pytest.approx(9.81**2 - 16)
+    # The outputs are the dynamics layer's guard witnesses of the wrench.
+    wrench = plant.GetOutputPort("contact_wrench").Eval(context)
+    assert fz == contact_loss_witness(wrench).value
+    assert cone == friction_cone_witness(wrench, model.mu_s).value
+    assert spin == spin_friction_witness(wrench, model.mu_spin).value
     X_SO = plant.GetOutputPort("object_pose").Eval(context)
     np.testing.assert_allclose(X_SO.translation(), [0, 0, 2], atol=1e-14)
     assert plant.ToAutoDiffXdMaybe() is not None
     assert plant.ToSymbolicMaybe() is None  # the per-step solve has no symbolic form
+
+
+def test_help_shows_the_constructor_arguments_and_the_ports():
+    import pydoc
+
+    text = pydoc.render_doc(DynamicRollingPlant, renderer=pydoc.plaintext)
+    assert "(model, input_indices:" in text and "detect_events: 'bool' = True)" in text
+    for words in ("Args:", "chart_margin:", "Input ports:", "hand_acceleration:",
+                  "Output ports:", "state:", "contact_wrench:", "friction_margin:"):  # fmt: skip
+        assert words in text
 
 
 def test_autodiff_plant_linearization_matches_model_jacobian():

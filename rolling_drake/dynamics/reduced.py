@@ -14,7 +14,7 @@ from rolling_drake.dynamics.rolling_dynamics import (
     INPUT_NAMES,
     STATE_NAMES,
     RollingDynamics,
-    _pack,
+    pack_values,
 )
 from rolling_drake.errors import RollingDrakeError
 
@@ -82,7 +82,7 @@ class ReducedRollingModel:
         """(x', contact wrench) of the view (one solve of the full model)."""
         s = self.full_state(x)
         sdot, wrench = self.model.derivative_and_wrench(s, self._complete(s, list(u)), check_range)
-        return _pack([sdot[i] for i in self.state_indices]), wrench
+        return pack_values([sdot[i] for i in self.state_indices]), wrench
 
     def state_derivative(self, x: Sequence, u: Sequence) -> np.ndarray:
         return self.derivative_and_wrench(x, u)[0]

@@ -30,6 +30,11 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.math import RigidTransform, RotationMatrix
 
+from rolling_drake.dynamics.guards import (
+    contact_loss_witness,
+    friction_cone_witness,
+    spin_friction_witness,
+)
 from rolling_drake.dynamics.lie import adjoint, rpy_rates, rpy_rotation
 from rolling_drake.errors import NonFiniteError, RollingDrakeError
 from rolling_drake.geometry.surface import math_namespace
@@ -227,7 +232,7 @@ class RollingDynamics:
         qdd = ev.second_order(qd, omega, alpha, None, "corrected")
         phi_dot = rpy_rates(s[0], s[1], s[11:14], m)
         r_dot = R_sh @ np.array(s[14:17])
-        return _pack([*phi_dot, *r_dot, *qd, *u, *qdd]), _pack(wrench)
+        return pack_values([*phi_dot, *r_dot, *qd, *u, *qdd]), pack_values(wrench)
 
     def state_derivative(self, s: Sequence, hand_acceleration: Sequence) -> np.ndarray:
         """s' (Eq 5.12) for the 22-state model and the hand's body acceleration (6)."""
@@ -236,24 +241,27 @@ class RollingDynamics:
     def contact_wrench(self, s: Sequence, hand_acceleration: Sequence) -> np.ndarray:
         """(tau_x, tau_y, tau_z, f_x, f_y, f_z) of the hand on the object in {c_h} (Eq 5.10)."""
         s, u = _as_vector(s, 22, "state"), _as_vector(hand_acceleration, 6, "hand_acceleration")
-        return _pack(self._solve(s, u)[1])
+        return pack_values(self._solve(s, u)[1])
 
     def relative_acceleration(self, s: Sequence, hand_acceleration: Sequence) -> np.ndarray:
         """alpha_rel (3) in {c_h} from the dynamics."""
         s, u = _as_vector(s, 22, "state"), _as_vector(hand_acceleration, 6, "hand_acceleration")
-        return _pack(self._solve(s, u)[0])
+        return pack_values(self._solve(s, u)[0])
 
     def friction_margins(self, s: Sequence, hand_acceleration: Sequence) -> FrictionMargins:
         """Normal-force, friction-cone and spin-torque margins (>= 0 while the contact holds)."""
         w = np.asarray(self.contact_wrench(s, hand_acceleration), dtype=float)
-        fz, ft2 = w[5], w[3] ** 2 + w[4] ** 2
+        fz = contact_loss_witness(w).value
         spin = (
-            self.mu_spin**2 * fz**2 - w[2] ** 2 if self.friction_model == "pure_rolling" else np.inf
+            spin_friction_witness(w, self.mu_spin).value
+            if self.friction_model == "pure_rolling"
+            else np.inf
         )
-        ratio = np.sqrt(ft2) / (self.mu_s * fz) if fz > 0 and self.mu_s > 0 else np.inf
+        ft = np.hypot(w[3], w[4])
+        ratio = ft / (self.mu_s * fz) if fz > 0 and self.mu_s > 0 else np.inf
         return FrictionMargins(
             normal_force=fz,
-            friction_cone=self.mu_s**2 * fz**2 - ft2,
+            friction_cone=friction_cone_witness(w, self.mu_s).value,
             spin_torque=spin,
             friction_ratio=ratio,
         )
@@ -294,7 +302,7 @@ class RollingDynamics:
         V = adjoint(R_oh, -(R_oh @ p_ho)) @ np.array(s[11:17]) + adjoint(R_oc, p_oc) @ np.array(
             [*omega, zero, zero, zero]
         )
-        return _pack(list(V))
+        return pack_values(list(V))
 
     def K4(self, s: Sequence) -> np.ndarray:
         """The velocity-product terms of the object's body acceleration (Eq 5.5/5.46, corrected):
@@ -305,7 +313,7 @@ class RollingDynamics:
         v_ho = _cross(-(R_oh @ p_ho), w_ho) + R_oh @ np.array(s[14:17])
         w_r = R_oc @ np.array(omega)
         v_r = _cross(p_oc, w_r)
-        return _pack([*_cross(w_ho, w_r), *(_cross(v_ho, w_r) + _cross(w_ho, v_r))])
+        return pack_values([*_cross(w_ho, w_r), *(_cross(v_ho, w_r) + _cross(w_ho, v_r))])
 
     def contact_point_space(self, s: Sequence) -> np.ndarray:
         """The contact point in the space frame (3,)."""
@@ -333,7 +341,7 @@ class RollingDynamics:
         roll = list(self.pair.rolling_constraint_residual(q, qd))
         if self.friction_model == "pure_rolling":
             roll.append(self.pair.spin_rate(q, qd))
-        return _pack(roll)
+        return pack_values(roll)
 
     def initial_state(self, Phi_sh, r_sh, q, V_sh, omega_rel) -> np.ndarray:
         """A consistent state s0: q' = K1(q) omega_rel (Eq 5.1).
@@ -416,7 +424,9 @@ def _as_vector(x, n: int, name: str) -> list:
     return [float(v) if isinstance(v, (int, np.floating, np.integer)) else v for v in values]
 
 
-def _pack(values) -> np.ndarray:
+def pack_values(values) -> np.ndarray:
+    """A list of scalars as an array: float dtype when all are floats, else object (AutoDiffXd
+    or symbolic entries keep their type)."""
     if all(isinstance(v, (float, np.floating)) for v in values):
         return np.array(values, dtype=float)
     return np.array(values, dtype=object)

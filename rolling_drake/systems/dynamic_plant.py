@@ -17,19 +17,31 @@ from pydrake.systems.framework import (
 )
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from rolling_drake.dynamics.guards import (
+    CHART_BOUNDARY,
+    CONTACT_LOST,
+    FRICTION_CONE_EXCEEDED,
+    SPIN_FRICTION_EXCEEDED,
+    chart_boundary_witness,
+    contact_loss_witness,
+    friction_cone_witness,
+    spin_friction_witness,
+)
 from rolling_drake.dynamics.lie import rpy_rotation
 from rolling_drake.geometry.surface import math_namespace
+from rolling_drake.systems.documentation import document_template_system
 
 # A bounded chart coordinate closer than this to its range's end stops the simulation.
 DEFAULT_CHART_MARGIN = 1e-3  # [coordinate units]
 
 
 def _margins(mu_s, mu_spin, wrench):
-    """(normal force, friction-cone margin, spin-torque margin), scalar-generic."""
-    fz, ft2 = wrench[5], wrench[3] * wrench[3] + wrench[4] * wrench[4]
-    cone = mu_s * mu_s * fz * fz - ft2
-    spin = mu_spin * mu_spin * fz * fz - wrench[2] * wrench[2]
-    return fz, cone, spin
+    """(normal force, friction-cone margin, spin-torque margin) witness values, scalar-generic."""
+    return (
+        contact_loss_witness(wrench).value,
+        friction_cone_witness(wrench, mu_s).value,
+        spin_friction_witness(wrench, mu_spin).value,
+    )
 
 
 # float and AutoDiffXd only: the per-step linear solve has no symbolic form (by design).
@@ -38,33 +50,52 @@ def DynamicRollingPlant_(T):
     class Impl(LeafSystem_[T]):
         """An object rolling on an acceleration-controlled hand (Eq 5.12).
 
-        `model` is a RollingDynamics (22 states) or a reduced view (BallOnPlateView: 16,
-        PlanarView: 10); its state ordering is the plant's continuous state.
+        State: the model's state (continuous; 22 for RollingDynamics, 16 for BallOnPlateView,
+        10 for PlanarView), in the model's ordering (model.state_names).
+
+        Args:
+            model: a RollingDynamics (22 states, 6 inputs), a CompiledRollingDynamics (float
+                evaluations through its evaluate_packed fast path: the state is read in place,
+                one C call per new (state, input)) or a reduced view (BallOnPlateView,
+                PlanarView, ControlSubsetView).
+            input_indices: the model inputs the `hand_acceleration` port carries (default:
+                all); the others are held at `fixed_input`.
+            fixed_input: the held values of all model.num_inputs inputs (default zeros)
+                [rad/s^2, m/s^2].
+            chart_margin: a bounded chart coordinate within this distance of its range's end
+                stops the simulation (`chart_boundary:<coordinate>`) [rad or m].
+            detect_events: declare the witness function (below); False leaves it out, for long
+                runs known to keep contact (it costs ~10 % of a simulation).
 
         Input ports:
-            hand_acceleration: the model's inputs (6: hand body acceleration (alpha, a) in {h}
-                [rad/s^2, m/s^2]), or only those in `input_indices`, the rest held at
-                `fixed_input`.
+            hand_acceleration: len(input_indices) of the model's inputs (for RollingDynamics
+                the 6 hand body accelerations (alpha, a) in {h} [rad/s^2, m/s^2]).
+
         Output ports:
-            state: the continuous state (model.num_states).
-            object_pose: RigidTransform X_SO [m]. hand_pose: RigidTransform X_SH [m].
-            contact_wrench: (tau_x, tau_y, tau_z, f_x, f_y, f_z) of the hand on the object, in
-                {c_h} [N m, N].
-            friction_margin: (f_z, mu_s^2 f_z^2 - f_x^2 - f_y^2, mu_spin^2 f_z^2 - tau_z^2) [N, N^2,
-                N^2 m^2]; all >= 0 while the contact holds (the last only binds for pure rolling).
+            state: the continuous state (model.num_states) [m, rad, m/s, rad/s as named].
+            object_pose: RigidTransform X_SO [m].
+            hand_pose: RigidTransform X_SH [m].
+            contact_wrench: (tau_x, tau_y, tau_z, f_x, f_y, f_z) (6) of the hand on the object,
+                in {c_h} [N m, N].
+            friction_margin: (f_z, mu_s^2 f_z^2 - f_x^2 - f_y^2, mu_spin^2 f_z^2 - tau_z^2) (3)
+                [N, N^2, N^2 m^2]; all >= 0 while the contact holds (the last only binds for
+                pure rolling); the witness values of rolling_drake.dynamics.guards.
 
-        Event detection (float only; detect_events=False leaves it out, for long runs known to
-        keep contact: it costs ~10 % of a simulation) stops the simulation with a named reason
-        (SimulatorStatus.FormatMessage()): `contact_lost` (f_z crossing zero),
-        `friction_cone_exceeded`, `spin_friction_exceeded` (pure rolling) and
-        `chart_boundary:<coordinate>` (a bounded coordinate within `chart_margin` of its range's
-        end, e.g. a sphere's pole; periodic and unbounded coordinates have no boundary). All are
-        one witness function, the least of these margins, whose event names each margin that
-        is <= 0 at the isolated time. AutoDiffXd conversion differentiates through the per-step
-        linear solve; symbolic conversion is not supported.
+        Events (float only): one witness function, the least of the guards' witness values
+        (rolling_drake.dynamics.guards: contact_loss_witness, friction_cone_witness,
+        spin_friction_witness for pure rolling, chart_boundary_witness per bounded chart
+        coordinate; periodic and unbounded coordinates have none), stops the simulation with a
+        named reason (SimulatorStatus.FormatMessage()): `contact_lost`,
+        `friction_cone_exceeded`, `spin_friction_exceeded`, `chart_boundary:<coordinate>`,
+        naming each guard <= 0 at the isolated time. A contact that starts broken stops at
+        initialization.
 
-        With a CompiledRollingDynamics, float evaluations go through its evaluate_packed fast
-        path (the state is read in place; one C call per new (state, input)).
+        Scalar conversion: AutoDiffXd differentiates through the per-step linear solve;
+        symbolic conversion is not supported.
+
+        Raises:
+            ValueError: input_indices outside the model's inputs, or fixed_input of the wrong
+                size.
         """
 
         def _construct(
@@ -205,11 +236,11 @@ def DynamicRollingPlant_(T):
             fz, cone, spin = (
                 float(v) for v in _margins(self._mu_s, self._mu_spin, self._solve(context)[1])
             )
-            problems = [f"contact_lost: f_z = {fz:.6g} <= 0"] if fz <= 0 else []
+            problems = [f"{CONTACT_LOST}: f_z = {fz:.6g} <= 0"] if fz <= 0 else []
             if cone < 0:
-                problems.append(f"friction_cone_exceeded: cone margin = {cone:.6g}")
+                problems.append(f"{FRICTION_CONE_EXCEEDED}: cone margin = {cone:.6g}")
             if self.model.friction_model == "pure_rolling" and spin < 0:
-                problems.append(f"spin_friction_exceeded: spin margin = {spin:.6g}")
+                problems.append(f"{SPIN_FRICTION_EXCEEDED}: spin margin = {spin:.6g}")
             if problems:
                 return EventStatus.ReachedTermination(
                     self, "at the initial state: " + "; ".join(problems)
@@ -237,9 +268,9 @@ def DynamicRollingPlant_(T):
             # names every margin that is <= 0 at the isolated time. One Python callback per
             # evaluation instead of one per margin, memoized on the (state, input) key: the
             # start of a step reuses the end of the last one.
-            margins = [(0, "contact_lost", "f_z"), (1, "friction_cone_exceeded", "cone margin")]
+            margins = [(0, CONTACT_LOST, "f_z"), (1, FRICTION_CONE_EXCEEDED, "cone margin")]
             if self.model.friction_model == "pure_rolling":
-                margins.append((2, "spin_friction_exceeded", "spin margin"))
+                margins.append((2, SPIN_FRICTION_EXCEEDED, "spin margin"))
             charts = []  # (state index or None, fixed value, lo, hi, name): bounded coordinates
             surfaces = (self.model.pair.object,) * 2 + (self.model.pair.hand,) * 2
             for k, name in enumerate(("u_o", "v_o", "u_h", "v_h")):
@@ -251,7 +282,7 @@ def DynamicRollingPlant_(T):
                 charts.append((*self._chart_coordinate(6 + k), float(lo), float(hi), name))
             indices = tuple(i for i, _, _ in margins)
             reasons = [reason for _, reason, _ in margins]
-            reasons += [f"chart_boundary:{name}" for *_, name in charts]
+            reasons += [f"{CHART_BOUNDARY}:{name}" for *_, name in charts]
 
             def coordinates(key):
                 return [
@@ -263,8 +294,8 @@ def DynamicRollingPlant_(T):
                 """The margins in the order of `reasons` (chart: distance to the margin)."""
                 m = _margins(self._mu_s, self._mu_spin, wrench.tolist())
                 out = [m[i] for i in indices]
-                for (_, _, lo, hi, _), value in zip(charts, coordinates(key), strict=True):
-                    out.append(min(value - lo, hi - value) - self.chart_margin)
+                for (_, _, lo, hi, name), value in zip(charts, coordinates(key), strict=True):
+                    out.append(chart_boundary_witness(value, lo, hi, self.chart_margin, name).value)
                 return out
 
             def least(context):
@@ -314,4 +345,5 @@ def DynamicRollingPlant_(T):
     return Impl
 
 
+document_template_system(DynamicRollingPlant_)
 DynamicRollingPlant = DynamicRollingPlant_[None]

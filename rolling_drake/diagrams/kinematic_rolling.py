@@ -17,7 +17,7 @@ from rolling_drake.errors import ScenarioError
 from rolling_drake.scenarios import Scenario
 
 # The kinematic plant's state output (q = (u_o, v_o, u_h, v_h, psi)).
-STATE_PORT = "contact_coordinates"
+STATE_PORT = "state"
 
 # Logged samples per second of simulated time (at least MIN_SAMPLES, at most MAX_SAMPLES in all):
 # enough for smooth plots and 30 fps animations, bounded in memory for very long runs.

@@ -198,15 +198,8 @@ def plan(scenario, *, progress: Progress = None) -> KinematicPlanReport | Dynami
     return _plan_kinematic(scenario, progress)
 
 
-def _planner_progress(progress: Progress, formatter):
-    if progress is None:
-        return None
-    return lambda record: progress(formatter(record))
-
-
 def _plan_kinematic(scenario, progress: Progress) -> KinematicPlanReport:
     from rolling_drake.planning import PlannerOptions, PlanResult, plan_kinematic
-    from rolling_drake.planning.kinematic_planner import format_progress
 
     if scenario.q_goal is None:
         raise ScenarioError(f"q_goal: scenario {scenario.name!r} has no goal to plan to")
@@ -219,7 +212,7 @@ def _plan_kinematic(scenario, progress: Progress) -> KinematicPlanReport:
             f"{options.solver})"
         )
     try:
-        result = plan_kinematic(scenario, progress=_planner_progress(progress, format_progress))
+        result = plan_kinematic(scenario, progress=progress)
     except KeyboardInterrupt:  # the planner keeps its own iterations; this covers its set-up
         result = PlanResult(
             status="interrupted",
@@ -232,11 +225,7 @@ def _plan_kinematic(scenario, progress: Progress) -> KinematicPlanReport:
 
 
 def _plan_dynamic(scenario, progress: Progress) -> DynamicPlanReport:
-    from rolling_drake.planning.dynamic_planner import (
-        DynamicPlanResult,
-        format_progress,
-        plan_dynamic,
-    )
+    from rolling_drake.planning.dynamic_planner import DynamicPlanResult, plan_dynamic
 
     if scenario.goal is None:
         raise ScenarioError(
@@ -246,7 +235,7 @@ def _plan_dynamic(scenario, progress: Progress) -> DynamicPlanReport:
     if progress is not None:
         progress(f"plan {scenario.name}: dynamic planning")
     try:
-        result = plan_dynamic(scenario, progress=_planner_progress(progress, format_progress))
+        result = plan_dynamic(scenario, progress=progress)
     except KeyboardInterrupt:
         result = DynamicPlanResult(status="interrupted", message="interrupted by the user")
     margins, model = dynamic_plan_margins(scenario, result)

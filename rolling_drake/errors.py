@@ -35,3 +35,7 @@ class ScenarioError(RollingDrakeError, ValueError):
 
 class DegenerateContactError(RollingDrakeError, ValueError):
     """The relative curvature at the contact is singular (H_rel = R_psi H_o R_psi + H_h)."""
+
+
+class ContactEstimationError(RollingDrakeError, ValueError):
+    """Contact coordinates cannot be recovered from the poses given (rolling_drake.estimation)."""

@@ -1,0 +1,15 @@
+"""Contact coordinates from poses (plain functions, no Drake systems)."""
+
+from rolling_drake.estimation.contact import (
+    ContactSolveError,
+    InterpenetrationError,
+    SeparatedBodiesError,
+    contact_coordinates,
+)
+
+__all__ = [
+    "ContactSolveError",
+    "InterpenetrationError",
+    "SeparatedBodiesError",
+    "contact_coordinates",
+]

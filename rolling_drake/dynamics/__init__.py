@@ -1,5 +1,15 @@
 """The dynamic rolling model (plain, scalar-generic functions; Drake systems wrap it)."""
 
+from rolling_drake.dynamics.planar_curve import (
+    PLANAR_INPUT_NAMES,
+    PLANAR_STATE_NAMES,
+    PLANAR_WRENCH_NAMES,
+    EllipseCurve,
+    PlanarModelError,
+    PlanarRollingModel,
+    object_pose_from_contact,
+    planar_to_rigid_transform,
+)
 from rolling_drake.dynamics.rolling_dynamics import (
     FRICTION_MODELS,
     INPUT_NAMES,
@@ -13,9 +23,17 @@ from rolling_drake.dynamics.rolling_dynamics import (
 __all__ = [
     "FRICTION_MODELS",
     "INPUT_NAMES",
+    "PLANAR_INPUT_NAMES",
+    "PLANAR_STATE_NAMES",
+    "PLANAR_WRENCH_NAMES",
     "STATE_NAMES",
     "WRENCH_NAMES",
+    "EllipseCurve",
     "FrictionMargins",
     "InconsistentStateError",
+    "PlanarModelError",
+    "PlanarRollingModel",
     "RollingDynamics",
+    "object_pose_from_contact",
+    "planar_to_rigid_transform",
 ]

@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
+from rolling_drake.dynamics import EllipseCurve, PlanarRollingModel, object_pose_from_contact
 from rolling_drake.errors import ContactEstimationError, NonFiniteError, RollingDrakeError
 from rolling_drake.estimation import (
     ContactSolveError,
     InterpenetrationError,
     SeparatedBodiesError,
     contact_coordinates,
+    planar_contact_coordinates,
 )
 from rolling_drake.geometry import Ellipsoid, EllipticCylinder, Plane, Sphere, Torus
 from rolling_drake.kinematics import RollingPair
@@ -147,3 +149,47 @@ def test_bad_arguments_raise_named_errors():
         contact_coordinates(pair, X, RigidTransform(), [1.0, np.nan, 0.0, 0.0, 0.0])
     with pytest.raises(ContactEstimationError, match="gap_tolerance"):
         contact_coordinates(pair, X, RigidTransform(), gap_tolerance=-1.0)
+
+
+# ---- the planar counterpart --------------------------------------------------------------------
+ELLIPSE = EllipseCurve(0.0252, 0.0377)
+
+
+def test_planar_recovers_s_o_and_u_h():
+    rng = np.random.default_rng(21)
+    for _ in range(50):
+        hand = rng.uniform(-1.0, 1.0, 3)
+        s_o, u_h = rng.uniform(-10.0, 10.0), rng.uniform(-0.2, 0.2)
+        pose = object_pose_from_contact(ELLIPSE, hand, s_o, u_h)
+        (s_est, u_est), residual = planar_contact_coordinates(ELLIPSE, pose, hand)
+        assert abs(s_est - s_o) < 1e-9 and abs(u_est - u_h) < 1e-9
+        assert residual < 1e-12
+    # Through the chart's pole s_o = pi, and from a model's state.
+    model = PlanarRollingModel(ELLIPSE, 0.0553, 0.0553 * (0.0252**2 + 0.0377**2) / 4)
+    x = model.consistent_state([0.2, 0.1, -0.3], math.pi, 0.05)
+    (s_est, u_est), _ = planar_contact_coordinates(model, model.object_pose_planar(x), x[:3])
+    assert s_est == pytest.approx(math.pi, abs=1e-12) and u_est == pytest.approx(0.05, abs=1e-12)
+
+
+def test_planar_gap_rules():
+    hand = np.array([0.3, 0.05, -0.02])
+    pose = object_pose_from_contact(ELLIPSE, hand, 1.2, 0.03)
+    normal = np.array([math.sin(hand[0]), math.cos(hand[0])])  # z_h in {s}'s (x, z)
+    for gap in (4e-4, -4e-4):  # moving along the plate's normal keeps (s_o, u_h); residual = |gap|
+        moved = [pose[0] + gap * normal[0], pose[1] + gap * normal[1], pose[2]]
+        (s_est, u_est), residual = planar_contact_coordinates(ELLIPSE, moved, hand)
+        assert s_est == pytest.approx(1.2, abs=1e-12) and u_est == pytest.approx(0.03, abs=1e-12)
+        assert residual == pytest.approx(abs(gap), rel=1e-9)
+    above = [pose[0] + 2e-3 * normal[0], pose[1] + 2e-3 * normal[1], pose[2]]
+    below = [pose[0] - 2e-3 * normal[0], pose[1] - 2e-3 * normal[1], pose[2]]
+    with pytest.raises(SeparatedBodiesError, match="0.002 m above"):
+        planar_contact_coordinates(ELLIPSE, above, hand)
+    with pytest.raises(InterpenetrationError, match="0.002 m into"):
+        planar_contact_coordinates(ELLIPSE, below, hand)
+    planar_contact_coordinates(ELLIPSE, above, hand, gap_tolerance=3e-3)
+    with pytest.raises(ContactEstimationError, match="object_pose must have 3"):
+        planar_contact_coordinates(ELLIPSE, [0.0, 0.0], hand)
+    with pytest.raises(NonFiniteError, match="hand_pose"):
+        planar_contact_coordinates(ELLIPSE, pose, [0.0, np.nan, 0.0])
+    with pytest.raises(ContactEstimationError, match="curve"):
+        planar_contact_coordinates("ellipse", pose, hand)

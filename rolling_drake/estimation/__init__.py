@@ -6,10 +6,12 @@ from rolling_drake.estimation.contact import (
     SeparatedBodiesError,
     contact_coordinates,
 )
+from rolling_drake.estimation.planar import planar_contact_coordinates
 
 __all__ = [
     "ContactSolveError",
     "InterpenetrationError",
     "SeparatedBodiesError",
     "contact_coordinates",
+    "planar_contact_coordinates",
 ]

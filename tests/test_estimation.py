@@ -6,7 +6,12 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 
-from rolling_drake.dynamics import EllipseCurve, PlanarRollingModel, object_pose_from_contact
+from rolling_drake.dynamics import (
+    EllipseCurve,
+    PlanarRollingModel,
+    object_pose_from_contact,
+    planar_to_rigid_transform,
+)
 from rolling_drake.errors import ContactEstimationError, NonFiniteError, RollingDrakeError
 from rolling_drake.estimation import (
     ContactSolveError,
@@ -62,9 +67,11 @@ def _random_case(pair, rng):
 def test_recovers_q_from_a_guess_within_0_2(name):
     pair = PAIRS[name]()
     rng = np.random.default_rng(sorted(PAIRS).index(name))
-    for _ in range(8):
+    for k in range(8):
         q, X_SH, X_SO = _random_case(pair, rng)
-        q_est, residual = contact_coordinates(pair, X_SO, X_SH, q + rng.uniform(-0.2, 0.2, 5))
+        # Half the guesses at a corner of the +-0.2 box, half inside it.
+        offset = 0.2 * rng.choice([-1.0, 1.0], 5) if k % 2 else rng.uniform(-0.2, 0.2, 5)
+        q_est, residual = contact_coordinates(pair, X_SO, X_SH, q + offset)
         assert np.max(np.abs(pair.coordinate_error(q_est, q))) < 1e-7
         assert residual < 1e-12
         np.testing.assert_array_equal(q_est, pair.wrap(q_est))
@@ -193,3 +200,18 @@ def test_planar_gap_rules():
         planar_contact_coordinates(ELLIPSE, pose, [0.0, np.nan, 0.0])
     with pytest.raises(ContactEstimationError, match="curve"):
         planar_contact_coordinates("ellipse", pose, hand)
+
+
+def test_planar_and_3d_estimates_agree_on_the_spheroid_meridian():
+    # The native model's (s_o, u_h) are the spheroid chart's (u_o, u_h) on v_o = 0 (psi = 0).
+    pair = PAIRS["ellipsoid/plane"]()
+    rng = np.random.default_rng(22)
+    for _ in range(5):
+        hand, s_o, u_h = rng.uniform(-1.0, 1.0, 3), rng.uniform(0.2, math.pi - 0.2), 0.05
+        px, pz, theta = object_pose_from_contact(ELLIPSE, hand, s_o, u_h)
+        X_SO = planar_to_rigid_transform(px, pz, theta)
+        X_SH = RigidTransform(RollPitchYaw(0.0, hand[0], 0.0), [hand[1], 0.0, hand[2]])
+        q, _ = contact_coordinates(pair, X_SO, X_SH)
+        np.testing.assert_allclose(q, [s_o, 0.0, u_h, 0.0, 0.0], atol=1e-9)
+        (s_est, u_est), _ = planar_contact_coordinates(ELLIPSE, [px, pz, theta], hand)
+        np.testing.assert_allclose([s_est, u_est], [s_o, u_h], atol=1e-12)

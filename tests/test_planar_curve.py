@@ -112,25 +112,37 @@ def _simulate(model, x0, duration=2.0):
     return sol.y.T
 
 
-def test_energy_is_conserved_rolling_over_the_top_through_s_pi():
+@pytest.mark.parametrize("tilted", [False, True])
+def test_energy_is_conserved_rolling_over_the_top_through_s_pi(tilted):
     # 25 rad/s on its side is above the 21.8 rad/s needed to roll over the major axis's end
-    # (ΔPE = m g (c - a)): the ellipse rolls over and over, through s_o = pi, 2 pi, ...
-    model = planar()
-    x0 = model.consistent_state([0.0, 0.0, 0.0], math.pi / 2, 0.0, ds_o=25.0)
+    # (ΔPE = m g (c - a)): the ellipse rolls over and over, through s_o = pi, 2 pi, ... Tilted:
+    # the plate at rest at 0.3 rad, away from {s}'s origin, under the station's inclined gravity.
+    model = planar(GRAVITIES[1] if tilted else GRAVITIES[0])
+    hand = [0.3, 0.1, 0.2] if tilted else [0.0, 0.0, 0.0]
+    x0 = model.consistent_state(hand, math.pi / 2, 0.0, ds_o=25.0)
     X = _simulate(model, x0)
     assert X[-1, 3] > 4 * math.pi
     energies = np.array([model.energy(x) for x in X])
-    assert np.max(np.abs(energies - energies[0])) < 1e-9 * abs(energies[0])
+    # Relative to the energy in play: E0 on the flat plate; on the tilted one the ellipse rolls
+    # 3 m downhill and its kinetic energy grows from 0.009 J to 0.33 J (E0 = 0.054 J).
+    scale = max(abs(energies[0]), max(model.kinetic_energy(x) for x in X))
+    assert np.max(np.abs(energies - energies[0])) < 1e-9 * scale
     # The rolling constraint holds, at the velocity and at the position (holonomic) level.
-    assert max(abs(model.rolling_constraint_residual(x)) for x in X) < 1e-10
-    assert max(abs(model.arc_length_residual(x, x0)) for x in X) < 1e-9
-    # The contact point stays on the plate: the object's lowest point is at z = 0.
+    # (relative to the contact's largest speed [m/s] and distance rolled [m]).
+    speed, rolled = np.max(np.abs(X[:, 9])), np.max(np.abs(X[:, 4] - x0[4]))
+    assert max(abs(model.rolling_constraint_residual(x)) for x in X) < 1e-9 * speed
+    assert max(abs(model.arc_length_residual(x, x0)) for x in X) < 1e-9 * rolled
+    # The contact stays on the plate: the curve just touches the line z_h = 0.
     for x in X[::20]:
         px, pz, theta = model.object_pose_planar(x)
         s = np.linspace(0.0, 2.0 * math.pi, 20001)
         ox, oz = A * np.sin(s), C * np.cos(s)  # the curve in {o}; R_SO = R_y(theta) Rot_x(pi)
-        z = pz - math.sin(theta) * ox - math.cos(theta) * oz
-        assert z.min() == pytest.approx(0.0, abs=1e-8)
+        # The curve's points in {s}, then their height above the plate along z_h.
+        wx = px + math.cos(theta) * ox - math.sin(theta) * oz
+        wz = pz - math.sin(theta) * ox - math.cos(theta) * oz
+        beta = hand[0]
+        height = math.sin(beta) * (wx - hand[1]) + math.cos(beta) * (wz - hand[2])
+        assert height.min() == pytest.approx(0.0, abs=1e-8)
 
 
 def test_rolling_resistance_dissipates():

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd, InitializeAutoDiff
+from pydrake.math import RigidTransform
 from pydrake.symbolic import Evaluate, Variable
 from scipy.integrate import solve_ivp
 
@@ -16,7 +17,7 @@ from rolling_drake.dynamics import (
     object_pose_from_contact,
 )
 from rolling_drake.dynamics.reduced import PlanarView
-from rolling_drake.geometry import Ellipsoid, Plane
+from rolling_drake.geometry import Ellipsoid, Plane, Surface
 from rolling_drake.kinematics import RollingPair
 
 # The thesis's ellipse (Ch. 5.9): full axes 0.0754 m and 0.0504 m, 0.0553 kg, a uniform disk.
@@ -29,10 +30,24 @@ def planar(gravity=GRAVITIES[0], **kwargs):
     return PlanarRollingModel(EllipseCurve(A, C), MASS, INERTIA, gravity=gravity, **kwargs)
 
 
-def planar_view(gravity):
+def planar_view(gravity, com_offset=(0.0, 0.0)):
     # The disk's in-plane inertias (about x: m c^2/4, about z: m a^2/4) do not enter planar motion.
+    # A centre of mass off the ellipse's centre: the 3D model's {o} is at the centre of mass, so
+    # its chart is the spheroid's translated by -p_OG (still orthogonal).
+    ox, oz = com_offset
+
+    def chart(u, v):
+        return np.array(
+            [A * np.sin(u) * np.cos(v) - ox, A * np.sin(u) * np.sin(v), C * np.cos(u) - oz]
+        )
+
+    spheroid = (
+        Ellipsoid(A, A, C)
+        if com_offset == (0.0, 0.0)
+        else Surface(chart, (0.0, math.pi), (-math.pi, math.pi), name="offset_spheroid")
+    )
     full = RollingDynamics(
-        RollingPair(object=Ellipsoid(A, A, C), hand=Plane()),
+        RollingPair(object=spheroid, hand=Plane()),
         MASS,
         [MASS * C * C / 4.0, INERTIA, MASS * A * A / 4.0],
         gravity=gravity,
@@ -50,10 +65,14 @@ def random_state(model, rng, s_range=(0.2, math.pi - 0.2)):
     )
 
 
-@pytest.mark.parametrize("gravity", GRAVITIES)
-def test_equals_planar_view_away_from_the_pole(gravity):
-    model = planar(gravity)
-    full, view = planar_view(gravity)
+@pytest.mark.parametrize(
+    "gravity, com_offset",
+    [(GRAVITIES[0], (0.0, 0.0)), (GRAVITIES[1], (0.0, 0.0)), (GRAVITIES[1], (4e-4, -3e-4))],
+)
+def test_equals_planar_view_away_from_the_pole(gravity, com_offset):
+    model = planar(gravity, com_offset=com_offset)
+    full, view = planar_view(gravity, com_offset)
+    X_OG = RigidTransform([com_offset[0], 0.0, com_offset[1]])
     rng = np.random.default_rng(1)
     for _ in range(20):
         x, u = random_state(model, rng), rng.uniform(-3.0, 3.0, 3)
@@ -67,7 +86,12 @@ def test_equals_planar_view_away_from_the_pole(gravity):
         s = view.full_state(x)
         assert model.energy(x) == pytest.approx(full.energy(s), rel=1e-12, abs=1e-14)
         np.testing.assert_allclose(
-            model.object_pose(x).GetAsMatrix4(), full.object_pose(s).GetAsMatrix4(), atol=1e-14
+            (model.object_pose(x) @ X_OG).GetAsMatrix4(),
+            full.object_pose(s).GetAsMatrix4(),
+            atol=1e-14,
+        )
+        np.testing.assert_allclose(
+            model.com_position_planar(x), full.object_pose(s).translation()[[0, 2]], atol=1e-15
         )
 
 
@@ -116,8 +140,12 @@ def _simulate(model, x0, duration=2.0):
 def test_energy_is_conserved_rolling_over_the_top_through_s_pi(tilted):
     # 25 rad/s on its side is above the 21.8 rad/s needed to roll over the major axis's end
     # (ΔPE = m g (c - a)): the ellipse rolls over and over, through s_o = pi, 2 pi, ... Tilted:
-    # the plate at rest at 0.3 rad, away from {s}'s origin, under the station's inclined gravity.
-    model = planar(GRAVITIES[1] if tilted else GRAVITIES[0])
+    # the plate at rest at 0.3 rad, away from {s}'s origin, under the station's inclined gravity,
+    # and the centre of mass 0.5 mm off the centre.
+    if tilted:
+        model = planar(GRAVITIES[1], com_offset=(3e-4, 4e-4))
+    else:
+        model = planar(GRAVITIES[0])
     hand = [0.3, 0.1, 0.2] if tilted else [0.0, 0.0, 0.0]
     x0 = model.consistent_state(hand, math.pi / 2, 0.0, ds_o=25.0)
     X = _simulate(model, x0)
@@ -245,5 +273,7 @@ def test_bad_parameters_raise_named_errors():
         PlanarRollingModel(EllipseCurve(A, C), MASS, INERTIA, gravity=(0.0, 1.0, -9.81))
     with pytest.raises(PlanarModelError, match="rolling_resistance"):
         PlanarRollingModel(EllipseCurve(A, C), MASS, INERTIA, rolling_resistance=-1.0)
+    with pytest.raises(PlanarModelError, match="com_offset"):
+        PlanarRollingModel(EllipseCurve(A, C), MASS, INERTIA, com_offset=(0.0, np.nan))
     with pytest.raises(PlanarModelError, match="state must have 10"):
         planar().state_derivative(np.zeros(9), np.zeros(3))

@@ -18,20 +18,23 @@ y, R_y(t) = [[cos t, 0, sin t], [0, 1, 0], [-sin t, 0, cos t]], which acts on (x
     increasing u_h) are aligned, the normals opposed, and the object's y axis is -y_s:
     R_SO = R_y(theta) Rot_x(pi), theta = beta_sh + phi(s_o) the object's angle about y_s, with
     phi(s) = s + atan((c - a) sin s cos s / (a cos^2 s + c sin^2 s)) (continuous, phi - s in
-    (-pi/2, pi/2)). The object's centre of mass (the ellipse's centre) is at
-    p_HO = (u_h, 0) + d(s_o) in {h}, d = (g_s, a c / g) the vector from the contact to the centre,
-    g = |d(curve)/ds| = sqrt(a^2 cos^2 s + c^2 sin^2 s).
+    (-pi/2, pi/2)). The ellipse's centre (the origin of {o}) is at p_HO = (u_h, 0) + d0(s_o) in
+    {h}, d0 = (g_s, a c / g) the vector from the contact to the centre,
+    g = |d(curve)/ds| = sqrt(a^2 cos^2 s + c^2 sin^2 s). The centre of mass is at p_OG in {o}
+    (com_offset, default 0), at d = d0 + (p_OG . t_o, -p_OG . n_o) from the contact (t_o, n_o the
+    curve's unit tangent and outward normal in {o}); the dynamics below use d.
   * Rolling without slip: equal arc lengths, du_h = g(s_o) ds_o. The constraint is holonomic,
     u_h - S(s_o) = const with S the ellipse's arc length, so the configuration has one degree of
     freedom relative to the hand (8 minimal states: drop u_h and du_h).
 
 Dynamics (Newton-Euler in the plane, derived here; tests compare them with PlanarView). The
 object's angle relative to the hand is phi(s_o), phi' = k s_o' with k = a c / g^2 = -(the contact
-tangent's turning rate). Rolling makes the centre's velocity relative to the hand a rotation about
-the contact, r' = phi' J d, and differentiating once more (du_h = g ds_o)
+tangent's turning rate). Rolling makes the velocity of the centre of mass r (in {h}) relative to
+the hand a rotation about the contact, r' = phi' J d, and differentiating once more
+(r = (u_h, 0) + d, du_h = g ds_o)
     r'' = phi'' J d - phi'^2 d + phi' g ds_o e_z.
-The centre's acceleration in {h} is A = a + w J v + alpha J r - w^2 r + 2 w J r' + r'' (from
-p_SO'' = R_sh (v' + w J v + ...)). With f the plate's force on the object in {h} (= {c_h}) and
+Its acceleration in {h} is A = a + w J v + alpha J r - w^2 r + 2 w J r' + r'' (from
+p_SG'' = R_sh (v' + w J v + ...)). With f the plate's force on the object in {h} (= {c_h}) and
 tau_y the contact torque, m (A - g_h) = f and I (alpha + phi'') = -(J d) . f + tau_y give
     phi'' (I + m |d|^2 - mu_r sigma m d_x) = -I alpha - m (J d) . B - mu_r sigma m B_z,
 B = A|_{phi''=0} - g_h, for the rolling-resistance torque tau_y = -mu_r f_z sigma,
@@ -78,7 +81,9 @@ class CurveTerms(NamedTuple):
     """The object curve's local geometry at s (scalars of the state's type).
 
     speed g = |dp/ds| [m/rad], dspeed dg/ds; turn k = dphi/ds (> 0), dturn dk/ds;
-    offset_x, offset_z: d, the contact-to-centre vector in the contact-aligned frame (= {h}) [m].
+    offset_x, offset_z: d, the contact-to-centre vector in the contact-aligned frame (= {h}) [m];
+    tangent_x, tangent_z and normal_x, normal_z: the unit tangent (increasing s) and the outward
+    unit normal in {o}.
     """
 
     speed: object
@@ -87,6 +92,10 @@ class CurveTerms(NamedTuple):
     dturn: object
     offset_x: object
     offset_z: object
+    tangent_x: object
+    tangent_z: object
+    normal_x: object
+    normal_z: object
 
 
 class EllipseCurve:
@@ -124,6 +133,10 @@ class EllipseCurve:
             dturn=-2.0 * k * e / g2,
             offset_x=e / g,
             offset_z=a * c / g,
+            tangent_x=a * cs / g,
+            tangent_z=-c * sn / g,
+            normal_x=c * sn / g,
+            normal_z=a * cs / g,
         )
 
     def relative_angle(self, s, m=None):
@@ -149,9 +162,11 @@ class PlanarRollingModel:
     """A convex curve rolling without slip on an acceleration-controlled planar plate (10 states).
 
     Args:
-        curve: the object's curve (EllipseCurve); {o}'s origin is the centre of mass.
+        curve: the object's curve (EllipseCurve) in {o}, whose origin is the ellipse's centre.
         mass: object mass [kg]. inertia: moment of inertia about the centre of mass and the axis
             normal to the plane [kg m^2] (a uniform elliptical disk: m (a^2 + c^2) / 4).
+        com_offset: (x, z) of the centre of mass in {o} [m] (default the centre: a model mismatch
+            to randomize; poses are {o}'s, energies the centre of mass's).
         gravity: gravity in {s} [m/s^2], (g_x, 0, g_z) (motion is in the xz-plane).
         mu_s: static friction coefficient (for friction_ratio).
         rolling_resistance: mu_r [m], the contact torque's lever: tau_y = -mu_r f_z sigma.
@@ -174,6 +189,7 @@ class PlanarRollingModel:
         mu_s: float = 1.0,
         rolling_resistance: float = 0.0,
         rolling_resistance_rate: float = 1e-2,
+        com_offset: Sequence[float] = (0.0, 0.0),
     ):
         if not isinstance(curve, EllipseCurve):
             raise PlanarModelError(
@@ -196,7 +212,14 @@ class PlanarRollingModel:
             raise PlanarModelError(
                 f"PlanarRollingModel: gravity must be a finite (g_x, 0, g_z), got {list(gravity)}"
             )
+        offset = np.asarray(com_offset, dtype=float)
+        if offset.shape != (2,) or not np.all(np.isfinite(offset)):
+            raise PlanarModelError(
+                f"PlanarRollingModel: com_offset must be a finite (x, z) in {{o}}, got {com_offset}"
+            )
         self.curve = curve
+        self.com_offset = offset
+        self._ox, self._oz = float(offset[0]), float(offset[1])
         self.mass, self.inertia = float(mass), float(inertia)
         self.gravity = g
         self._gx, self._gz = float(g[0]), float(g[2])  # Python floats: safe with any scalar
@@ -223,7 +246,7 @@ class PlanarRollingModel:
         t = self.curve.terms(s, m)
         mass, inertia = self.mass, self.inertia
         cb, sb = m.cos(beta), m.sin(beta)
-        dx, dz = t.offset_x, t.offset_z
+        dx, dz = self._contact_to_com(t)
         rx, rz = uh + dx, dz  # centre of mass in {h}
         dphi = t.turn * ds
         rdx, rdz = dphi * dz, -dphi * dx  # r' = phi' J d
@@ -328,17 +351,37 @@ class PlanarRollingModel:
         R = np.array([[c, zero, s], [zero, zero + 1.0, zero], [-s, zero, c]])
         return _rigid(R, np.array([x[1], zero, x[2]]))
 
+    def _contact_to_com(self, t: CurveTerms):
+        """d: the contact-to-centre-of-mass vector in {h}. {o} maps onto {h} taking the tangent
+        to x_h and the outward normal to -z_h, so the offset p_OG adds (p_OG . t, -p_OG . n)."""
+        if self._ox == 0.0 and self._oz == 0.0:
+            return t.offset_x, t.offset_z
+        return (
+            t.offset_x + self._ox * t.tangent_x + self._oz * t.tangent_z,
+            t.offset_z - (self._ox * t.normal_x + self._oz * t.normal_z),
+        )
+
+    def com_position_planar(self, x: Sequence) -> np.ndarray:
+        """(x, z) of the object's centre of mass in {s} (scalar-generic)."""
+        x = _as_list(x, 10, "state")
+        beta, xh, zh, s, uh = x[0:5]
+        m = math_namespace(*x[0:5])
+        dx, dz = self._contact_to_com(self.curve.terms(s, m))
+        cb, sb = m.cos(beta), m.sin(beta)
+        return _pack([xh + cb * (uh + dx) + sb * dz, zh - sb * (uh + dx) + cb * dz])
+
     def object_velocity(self, x: Sequence) -> tuple:
-        """(v_x, v_z, theta'): the object centre's velocity in {s} and its angular rate about y_s
-        (from ds_o: the object rotates about the contact relative to the plate)."""
+        """(v_x, v_z, theta'): the centre of mass's velocity in {s} and the object's angular rate
+        about y_s (from ds_o: the object rotates about the contact relative to the plate)."""
         x = _as_list(x, 10, "state")
         beta, _, _, s, uh, w, vx, vz, ds, _ = x
         m = math_namespace(*x)
         t = self.curve.terms(s, m)
         dphi = t.turn * ds
-        rx, rz = uh + t.offset_x, t.offset_z
-        hx = vx + w * rz + dphi * t.offset_z  # v + w J r + phi' J d, in {h}
-        hz = vz - w * rx - dphi * t.offset_x
+        dx, dz = self._contact_to_com(t)
+        rx, rz = uh + dx, dz
+        hx = vx + w * rz + dphi * dz  # v + w J r + phi' J d, in {h}
+        hz = vz - w * rx - dphi * dx
         cb, sb = m.cos(beta), m.sin(beta)
         return cb * hx + sb * hz, -sb * hx + cb * hz, w + dphi
 
@@ -347,7 +390,7 @@ class PlanarRollingModel:
         return 0.5 * self.mass * (vx * vx + vz * vz) + 0.5 * self.inertia * dtheta * dtheta
 
     def potential_energy(self, x: Sequence):
-        px, pz, _ = self.object_pose_planar(x)
+        px, pz = self.com_position_planar(x)
         return -self.mass * (self._gx * px + self._gz * pz)
 
     def energy(self, x: Sequence):

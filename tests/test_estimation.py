@@ -29,6 +29,10 @@ PAIRS = {
         object=Ellipsoid(0.03, 0.03, 0.06), hand=Ellipsoid(0.1, 0.1, 0.05)
     ),
     "ellipsoid/plane": lambda: RollingPair(object=Ellipsoid(0.0252, 0.0252, 0.0377), hand=Plane()),
+    "turned_ellipsoid/plane": lambda: RollingPair(
+        object=Ellipsoid(0.0252, 0.0252, 0.0377, rotation_rpy=(math.pi / 2, 0.0, 0.0)),
+        hand=Plane(rotation_rpy=(0.1, -0.2, 0.3)),
+    ),
     "sphere/plane": lambda: RollingPair(object=Sphere(0.05), hand=Plane()),
     "sphere/torus": lambda: RollingPair(object=Sphere(0.03), hand=Torus(0.2, 0.05)),
     "sphere/elliptic_cylinder": lambda: RollingPair(

@@ -228,13 +228,34 @@ def test_symbolic_evaluation_matches_float():
     )
 
 
-def test_control_affine_matches_the_derivative():
-    model = planar()
+@pytest.mark.parametrize("rolling_resistance", [0.0, 2e-4])
+def test_derivative_and_wrench_are_affine_in_the_hand_acceleration(rolling_resistance):
+    model = planar(GRAVITIES[1], rolling_resistance=rolling_resistance)
     rng = np.random.default_rng(6)
     x, u = random_state(model, rng), rng.uniform(-3.0, 3.0, 3)
     f0, B = model.control_affine(x)
-    np.testing.assert_allclose(f0 + B @ u, model.state_derivative(x, u), atol=1e-12)
+    np.testing.assert_allclose(f0 + B @ u, model.state_derivative(x, u), rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(B[5:8], np.eye(3))
+    w0, W = model.wrench_affine(x)
+    np.testing.assert_allclose(w0 + W @ u, model.contact_wrench(x, u), rtol=1e-12, atol=1e-14)
+
+
+def test_wrench_on_hand_is_the_reaction_about_the_hand_origin():
+    model = planar()
+    # At rest on the horizontal plate at u_h: the weight pushes down at x_h = u_h, a torque
+    # u_h m g about +y on the plate.
+    x = model.consistent_state([0.0, 0.0, 0.0], math.pi / 2, 0.03)
+    np.testing.assert_allclose(
+        model.wrench_on_hand(x, [0.0, 0.0, 0.0]), [0.03 * MASS * 9.81, 0.0, -MASS * 9.81],
+        rtol=1e-13, atol=1e-16,
+    )  # fmt: skip
+    # In general: the plate's momentum balance about its origin with the contact at (u_h, 0).
+    rng = np.random.default_rng(9)
+    x, u = random_state(model, rng), rng.uniform(-3.0, 3.0, 3)
+    tau, fx, fz = model.contact_wrench(x, u)
+    r = np.array([x[4], 0.0, 0.0])
+    torque = -tau - np.cross(r, [fx, 0.0, fz])[1]
+    np.testing.assert_allclose(model.wrench_on_hand(x, u), [torque, -fx, -fz], rtol=1e-14)
 
 
 def test_pose_map_places_the_contact_on_the_plate():

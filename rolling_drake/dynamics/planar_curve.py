@@ -295,13 +295,27 @@ class PlanarRollingModel:
         return _pack([zero, tau, zero, fx, zero, fz])
 
     def control_affine(self, x: Sequence) -> tuple[np.ndarray, np.ndarray]:
-        """(f0(x), B(x)) with x' = f0 + B u (floats): x' is affine in u when mu_r = 0 (and, since
-        sigma does not depend on u, also with rolling resistance)."""
-        f0 = np.asarray(self.state_derivative(x, np.zeros(3)), dtype=float)
-        B = np.column_stack(
-            [np.asarray(self.state_derivative(x, e), dtype=float) - f0 for e in np.eye(3)]
-        )
-        return f0, B
+        """(f0(x), B(x)) with x' = f0 + B u (floats). x' is affine in u: B, A and phi'' are, and
+        the denominator of phi'' and sigma do not depend on u (so B's columns are exact
+        differences x'(x, e_i) - f0)."""
+        return self._affine(x, self.state_derivative)
+
+    def wrench_affine(self, x: Sequence) -> tuple[np.ndarray, np.ndarray]:
+        """(w0(x), W(x)) with (tau_y, f_x, f_z) = w0 + W u (floats): the contact wrench is affine
+        in the hand acceleration, as x' is (for coupling the object to an arm without a lag)."""
+        return self._affine(x, self.contact_wrench)
+
+    def _affine(self, x, fn):
+        f0 = np.asarray(fn(x, np.zeros(3)), dtype=float)
+        return f0, np.column_stack([np.asarray(fn(x, e), dtype=float) - f0 for e in np.eye(3)])
+
+    def wrench_on_hand(self, x: Sequence, u: Sequence) -> np.ndarray:
+        """(tau_y, f_x, f_z): the object's wrench on the plate in {h}, torque about {h}'s origin
+        [N m, N] (scalar-generic): minus the contact wrench, carried from the contact point
+        (u_h, 0) to the origin, tau = -tau_c - (p_HC x f)_y = -tau_c - (J p_HC) . f."""
+        x = _as_list(x, 10, "state")
+        tau, fx, fz = self.contact_wrench(x, u)
+        return _pack([-tau + x[4] * fz, -fx, -fz])
 
     def friction_ratio(self, x: Sequence, u: Sequence) -> float:
         """|f_x| / (mu_s f_z) (floats): < 1 while static friction holds; inf when f_z <= 0."""

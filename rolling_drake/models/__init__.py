@@ -1,0 +1,1 @@
+"""Robot models shipped with rolling_drake (SDFormat), read with importlib.resources."""

@@ -48,10 +48,8 @@ from rolling_drake.dynamics.planar_arm import (
 
 # Discrete state layout: [initialized, X_ref (phi, x, y) in T, V_ref (omega_y, v_x, v_z) in {h},
 # torque (3), saturation flags (3)].
-_INITIALIZED, _POSE, _TWIST, _TORQUE, _SATURATION = 0, slice(1, 4), slice(4, 7), slice(7, 10), slice(
-    10, 13
-)
-_NUM_STATES = 13
+_INITIALIZED, _POSE, _TWIST, _REFERENCE = 0, slice(1, 4), slice(4, 7), slice(1, 7)
+_TORQUE, _SATURATION, _NUM_STATES = slice(7, 10), slice(10, 13), 13
 
 
 @dc.dataclass
@@ -130,7 +128,7 @@ class HandAccelerationController(LeafSystem):
         self.DeclareVectorOutputPort(
             "hand_reference",
             6,
-            self._output(slice(1, 7)),
+            self._output(_REFERENCE),
             prerequisites_of_calc=ticket,
         )
 

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from pydrake.common.value import AbstractValue
+from pydrake.common.yaml import yaml_load_typed
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
@@ -222,6 +223,14 @@ def test_non_finite_inputs_raise_a_named_error():
     controller.GetInputPort("arm_state").FixValue(context, [float("nan")] * 6)
     with pytest.raises(ArmInputError, match="^arm_state:"):
         controller.EvalUniquePeriodicDiscreteUpdate(context)
+
+
+def test_controller_parameters_load_from_yaml():
+    params = yaml_load_typed(
+        schema=HandControllerParams, data="tracking_frequency: 20.0\ndamping: {threshold: 0.02}\n"
+    )
+    assert params.tracking_frequency == 20.0 and params.damping.threshold == 0.02
+    assert params.damping.max_damping == 0.03 and params.period == 1e-3
 
 
 @pytest.mark.parametrize(

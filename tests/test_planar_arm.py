@@ -5,11 +5,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 
 from rolling_drake.dynamics.planar_arm import (
+    JOINT_NAMES,
     ArmInputError,
     DampingRule,
     PlanarArmParams,
@@ -68,6 +70,11 @@ def test_shipped_model_matches_the_parameters(arm):
     assert plant.num_positions() == plant.num_velocities() == plant.num_actuators() == 3
     np.testing.assert_array_equal(arm.torque_limits, [20.0, 20.0, 20.0])
     np.testing.assert_array_equal(arm.velocity_limits, [6.0, 6.0, 6.0])
+    for i, name in enumerate(JOINT_NAMES):  # q, v and tau share one order
+        joint = plant.GetJointByName(name)
+        assert joint.position_start() == joint.velocity_start() == i
+        actuator = plant.get_joint_actuator(plant.GetJointActuatorIndices()[i])
+        assert actuator.joint().name() == name and actuator.input_start() == i
     g = plant.gravity_field().gravity_vector()
     np.testing.assert_allclose(g, [0.0, -9.81 * math.sin(math.radians(24.0)), 0.0], rtol=1e-15)
     assert g[1] == pytest.approx(-3.99, abs=5e-3)
@@ -117,6 +124,13 @@ def test_overridden_parameters_reach_the_plant():
     assert arm.plant.GetBodyByName("link2").default_mass() == 1.0
     g = arm.plant.gravity_field().gravity_vector()
     assert g[1] == pytest.approx(-9.81 * math.sin(math.radians(10.0)), rel=1e-15)
+
+
+def test_parameters_round_trip_through_yaml():
+    data = "link_lengths: [0.5, 0.3, 0.2]\ntable_incline_deg: 10.0\n"
+    params = yaml_load_typed(schema=PlanarArmParams, data=data)
+    assert params.link_lengths == [0.5, 0.3, 0.2] and params.link_masses == [2.0, 1.5, 0.5]
+    assert yaml_load_typed(schema=PlanarArmParams, data=yaml_dump_typed(params)) == params
 
 
 def test_jacobian_matches_finite_differences_of_forward_kinematics(arm):

@@ -238,7 +238,9 @@ def shipped_sdf_path() -> str:
 
 @dc.dataclass(frozen=True)
 class PlanarArm:
-    """The finalized arm plant with its frames and joint indices looked up once.
+    """The finalized arm plant with its frames looked up once.
+
+    State and actuation are ordered (shoulder, elbow, wrist): q, v and tau alike.
 
     Attributes:
         plant: the continuous (time_step 0), torque-actuated, finalized MultibodyPlant.
@@ -288,8 +290,6 @@ def build_planar_arm(params: PlanarArmParams | None = None, builder=None) -> Pla
         (model_instance,) = parser.AddModels(file_contents=planar_arm_sdf(p), file_type="sdf")
     plant.mutable_gravity_field().set_gravity_vector(p.gravity_vector())
     plant.Finalize()
-    if plant.num_actuators() != 3 or plant.num_velocities() != 3:
-        raise ArmInputError("arm: the SDFormat model must have three actuated revolute joints")
     torque_limits = np.array(
         [plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices()]
     )
@@ -389,7 +389,7 @@ def arm_terms(arm: PlanarArm, context) -> ArmTerms:
     )
 
 
-@dc.dataclass(frozen=True)
+@dc.dataclass
 class DampingRule:
     """Damped least squares for J^-1: lambda^2 = (1 - (s_min/threshold)^2) max_damping^2 when
     the smallest singular value s_min < threshold, else 0.

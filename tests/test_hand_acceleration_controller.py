@@ -136,6 +136,19 @@ def test_zero_command_holds_the_arm_still_against_gravity():
         assert abs(pose[0] - pose0[0]) < 1e-4
 
 
+def test_initialization_restarts_the_reference_at_the_measured_hand():
+    home = build_planar_arm().home_positions
+    simulator, arm, controller = make_loop([0.0, 0.4, 0.0], home)
+    simulator.AdvanceTo(0.1)
+    q1 = np.array([0.9, -1.2, 0.4])
+    plant_context = arm.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    set_arm_state(arm, plant_context, q1, np.zeros(3))
+    simulator.Initialize()
+    pose, twist, _ = measured_hand(simulator, arm)
+    reference = output(simulator, controller, "hand_reference")
+    np.testing.assert_allclose(reference, [*pose, *twist], atol=1e-15)
+
+
 def test_contact_wrench_feed_forward_cancels_a_load_on_the_plate():
     q0 = build_planar_arm().home_positions
     load = np.array([0.1, 0.5, -3.0])  # (tau_z, f_x, f_y) in T at H: a push down on the plate

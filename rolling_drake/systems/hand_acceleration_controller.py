@@ -19,7 +19,8 @@ Each update (every `period`, and once at initialization) it
    (`planar_arm.integrate_hand_reference`).
 
 The reference is the hand pose and twist obtained by integrating the controller's own
-commands from the measured hand at the first update: the PD terms cancel drift (discretization,
+commands from the measured hand at initialization (Simulator.Initialize(); or the first update
+of a context that was never initialized): the PD terms cancel drift (discretization,
 model error, unmodelled loads) relative to what was commanded, not relative to any plan (that
 feedback is the rolling controller's job).
 """
@@ -146,15 +147,17 @@ class HandAccelerationController(LeafSystem):
         return calc
 
     def _initialize(self, context, discrete_state):
-        self._update(context, discrete_state, advance=False)
+        self._update(context, discrete_state, seed=True, advance=False)
 
     def _periodic_update(self, context, discrete_state):
-        self._update(context, discrete_state, advance=True)
+        self._update(context, discrete_state, seed=False, advance=True)
 
-    def _update(self, context, discrete_state, advance: bool):
+    def _update(self, context, discrete_state, seed: bool, advance: bool):
+        """One tick; `seed` (or a context never initialized) restarts the reference at the
+        measured hand, `advance` moves the reference on by one period."""
         terms = arm_terms(self.arm, self._plant_context.Eval(context))
         x = context.get_discrete_state(self._xd).value().copy()
-        if x[_INITIALIZED] == 0.0:
+        if seed or x[_INITIALIZED] == 0.0:
             x[_INITIALIZED] = 1.0
             x[_POSE] = terms.pose
             x[_TWIST] = body_twist_from_table_velocity(terms.pose[0], terms.velocity)

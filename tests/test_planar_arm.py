@@ -26,6 +26,7 @@ from rolling_drake.dynamics.planar_arm import (
     hand_pose,
     integrate_hand_reference,
     inverse_dynamics_torque,
+    joint_positions_from_hand_pose,
     joint_velocities_from_body_twist,
     kinetic_energy,
     planar_arm_sdf,
@@ -40,7 +41,11 @@ from rolling_drake.dynamics.planar_arm import (
     table_wrench_from_body,
 )
 
-RNG = np.random.default_rng(20261217)
+
+@pytest.fixture
+def rng():
+    """A fresh generator per test: draws do not depend on which tests ran before."""
+    return np.random.default_rng(20261217)
 
 
 @pytest.fixture(scope="module")
@@ -102,12 +107,12 @@ def test_home_pose_puts_the_plate_horizontal_at_the_documented_point(arm):
     np.testing.assert_array_equal(arm.home_hand_position, [x, y])
 
 
-def test_forward_kinematics_matches_the_link_sum_with_overridden_lengths():
+def test_forward_kinematics_matches_the_link_sum_with_overridden_lengths(rng):
     lengths = [0.5, 0.3, 0.2]
     arm = build_planar_arm(PlanarArmParams(link_lengths=lengths, plate_thickness=0.02))
     context = arm.plant.CreateDefaultContext()
     for _ in range(5):
-        q = RNG.uniform(-2.5, 2.5, 3)
+        q = rng.uniform(-2.5, 2.5, 3)
         set_arm_state(arm, context, q)
         expected = analytic_pose(q, lengths)
         got = hand_pose(arm, context)
@@ -133,10 +138,29 @@ def test_parameters_round_trip_through_yaml():
     assert yaml_load_typed(schema=PlanarArmParams, data=yaml_dump_typed(params)) == params
 
 
-def test_jacobian_matches_finite_differences_of_forward_kinematics(arm):
+def test_inverse_kinematics_inverts_forward_kinematics(arm, rng):
+    context = arm.plant.CreateDefaultContext()
+    home_pose = np.array([0.0, *arm.home_hand_position])
+    np.testing.assert_allclose(
+        joint_positions_from_hand_pose(arm, home_pose), arm.home_positions, atol=1e-14
+    )
+    for elbow in (-1.0, 1.0):
+        for _ in range(4):
+            pose = home_pose + rng.uniform([-0.5, -0.1, -0.1], [0.5, 0.1, 0.1])
+            set_arm_state(arm, context, joint_positions_from_hand_pose(arm, pose, elbow))
+            got = hand_pose(arm, context)
+            np.testing.assert_allclose(
+                [wrapped(got[0] - pose[0]), *(got[1:] - pose[1:])], 0.0, atol=1e-14
+            )
+            assert np.sign(arm.plant.GetPositions(context)[1]) == elbow
+    with pytest.raises(ArmInputError, match="^pose_T: .*out of reach"):
+        joint_positions_from_hand_pose(arm, [0.0, 1.5, 0.0])
+
+
+def test_jacobian_matches_finite_differences_of_forward_kinematics(arm, rng):
     context = arm.plant.CreateDefaultContext()
     h = 1e-6
-    for q in [arm.home_positions, RNG.uniform(-2, 2, 3), RNG.uniform(-2, 2, 3)]:
+    for q in [arm.home_positions, rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)]:
         set_arm_state(arm, context, q)
         J = hand_jacobian(arm, context)
         J_fd = np.zeros((3, 3))
@@ -153,9 +177,9 @@ def test_jacobian_matches_finite_differences_of_forward_kinematics(arm):
         np.testing.assert_allclose(J, J_fd, atol=1e-9)
 
 
-def test_bias_acceleration_is_the_jacobian_rate_times_v(arm):
+def test_bias_acceleration_is_the_jacobian_rate_times_v(arm, rng):
     context = arm.plant.CreateDefaultContext()
-    q, v, h = RNG.uniform(-2, 2, 3), RNG.uniform(-3, 3, 3), 1e-6
+    q, v, h = rng.uniform(-2, 2, 3), rng.uniform(-3, 3, 3), 1e-6
     set_arm_state(arm, context, q, v)
     Jdot_v = hand_bias_acceleration(arm, context)
     set_arm_state(arm, context, q + h * v)
@@ -165,12 +189,12 @@ def test_bias_acceleration_is_the_jacobian_rate_times_v(arm):
     np.testing.assert_allclose(Jdot_v, (J_plus - J_minus) / (2 * h) @ v, atol=1e-7)
 
 
-def test_terms_reproduce_the_plants_forward_dynamics(arm):
+def test_terms_reproduce_the_plants_forward_dynamics(arm, rng):
     """M vdot + (C - tau_g) = tau + J^T w for the plant's own vdot under torque and wrench."""
     plant = arm.plant
     context = plant.CreateDefaultContext()
-    q, v = RNG.uniform(-2, 2, 3), RNG.uniform(-3, 3, 3)
-    tau, w = RNG.uniform(-5, 5, 3), np.array([0.3, -1.0, 2.0])  # (tau_z, f_x, f_y) at H in T
+    q, v = np.array([0.7, -1.1, 0.9]), rng.uniform(-3, 3, 3)  # s_min(J) = 0.16: no damping
+    tau, w = rng.uniform(-5, 5, 3), np.array([0.3, -1.0, 2.0])  # (tau_z, f_x, f_y) at H in T
     set_arm_state(arm, context, q, v)
     plant.get_actuation_input_port().FixValue(context, tau)
     force = _external_force(plant, arm, w)
@@ -194,10 +218,10 @@ def _external_force(plant, arm, w):
     return force
 
 
-def test_gravity_forces_are_minus_the_potential_gradient(arm):
+def test_gravity_forces_are_minus_the_potential_gradient(arm, rng):
     plant = arm.plant
     context = plant.CreateDefaultContext()
-    q, h = RNG.uniform(-2, 2, 3), 1e-6
+    q, h = rng.uniform(-2, 2, 3), 1e-6
     set_arm_state(arm, context, q)
     tau_g = plant.CalcGravityGeneralizedForces(context)
     grad = np.zeros(3)
@@ -250,9 +274,9 @@ def test_s_frame_and_table_poses_round_trip(arm):
     np.testing.assert_allclose(s_pose_from_table(pose_T, home), pose_s, atol=1e-16)
 
 
-def test_body_twist_and_joint_velocities_round_trip(arm):
+def test_body_twist_and_joint_velocities_round_trip(arm, rng):
     context = arm.plant.CreateDefaultContext()
-    q = arm.home_positions + RNG.uniform(-0.3, 0.3, 3)
+    q = arm.home_positions + rng.uniform(-0.3, 0.3, 3)
     twist = np.array([0.4, -0.2, 0.1])
     set_arm_state(arm, context, q)
     v = joint_velocities_from_body_twist(arm, context, twist)

@@ -328,6 +328,30 @@ def hand_pose(arm: PlanarArm, context) -> np.ndarray:
     return np.array([math.atan2(R[1, 0], R[0, 0]), p[0], p[1]])
 
 
+def joint_positions_from_hand_pose(arm: PlanarArm, pose_T, elbow_sign: float = -1.0):
+    """Inverse kinematics: joint angles [rad] putting H at the planar pose (phi, x, y) in T.
+
+    The wrist joint sits L3 behind H along -y_H; the shoulder-elbow-wrist triangle then gives
+    q2 = elbow_sign * acos((|p_W|^2 - L1^2 - L2^2) / (2 L1 L2)) (home has elbow_sign = -1),
+    q1 from the wrist's direction, and q3 = phi + pi/2 - q1 - q2 (wrapped).
+
+    Raises:
+        ArmInputError: the pose is out of reach (or elbow_sign is not +-1).
+    """
+    phi, x, y = _vector(pose_T, 3, "pose_T")
+    if elbow_sign not in (-1.0, 1.0):
+        raise ArmInputError(f"elbow_sign: must be +1 or -1, got {elbow_sign!r}")
+    L1, L2, L3 = arm.params.link_lengths
+    w_x, w_y = x + L3 * math.sin(phi), y - L3 * math.cos(phi)
+    c2 = (w_x * w_x + w_y * w_y - L1 * L1 - L2 * L2) / (2.0 * L1 * L2)
+    if not -1.0 <= c2 <= 1.0:
+        raise ArmInputError(f"pose_T: the wrist point ({w_x:.4g}, {w_y:.4g}) m is out of reach")
+    q2 = elbow_sign * math.acos(c2)
+    q1 = math.atan2(w_y, w_x) - math.atan2(L2 * math.sin(q2), L1 + L2 * math.cos(q2))
+    q3 = wrap_angle(phi + math.pi / 2 - q1 - q2)
+    return np.array([wrap_angle(q1), q2, q3])
+
+
 def hand_jacobian(arm: PlanarArm, context) -> np.ndarray:
     """J (3x3): rows (w_z, v_x, v_y) of H's spatial velocity Jacobian in T, w.r.t. v."""
     J = arm.plant.CalcJacobianSpatialVelocity(

@@ -146,13 +146,11 @@ def test_inverse_kinematics_inverts_forward_kinematics(arm, rng):
     )
     for elbow in (-1.0, 1.0):
         for _ in range(4):
-            pose = home_pose + rng.uniform([-0.5, -0.1, -0.1], [0.5, 0.1, 0.1])
-            set_arm_state(arm, context, joint_positions_from_hand_pose(arm, pose, elbow))
-            got = hand_pose(arm, context)
-            np.testing.assert_allclose(
-                [wrapped(got[0] - pose[0]), *(got[1:] - pose[1:])], 0.0, atol=1e-14
-            )
-            assert np.sign(arm.plant.GetPositions(context)[1]) == elbow
+            q = rng.uniform(-2.5, 2.5, 3)
+            q[1] = elbow * rng.uniform(0.1, 2.8)  # the elbow's branch, away from straight
+            set_arm_state(arm, context, q)
+            q_ik = joint_positions_from_hand_pose(arm, hand_pose(arm, context), elbow)
+            np.testing.assert_allclose([wrapped(a) for a in q_ik - q], 0.0, atol=1e-12)
     with pytest.raises(ArmInputError, match="^pose_T: .*out of reach"):
         joint_positions_from_hand_pose(arm, [0.0, 1.5, 0.0])
 

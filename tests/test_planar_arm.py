@@ -367,23 +367,30 @@ def _arc_end(pose, twist, t):
     return pose[1:] + _rot(pose[0]) @ local
 
 
-def test_damped_solve_is_exact_when_well_conditioned_and_bounded_when_singular():
-    J = np.array([[1.0, 1.0, 1.0], [-0.5, -0.2, 0.1], [0.4, 0.3, 0.1]])
+def test_damped_solve_is_exact_when_well_conditioned_and_bounded_when_singular(rng):
+    rule = DampingRule()
     r = np.array([0.3, -0.2, 0.5])
-    x, s_min, lam2 = damped_solve(J, r)
-    assert lam2 == 0.0 and s_min > 0.03
-    np.testing.assert_allclose(J @ x, r, atol=1e-14)
     # Singular: the arm straight along x_T (q = 0): rows (w_z, v_x, v_y) of a 0.4/0.35/0.15 arm.
     J_straight = np.array([[1.0, 1.0, 1.0], [0.0, 0.0, 0.0], [0.9, 0.5, 0.15]])
-    rule = DampingRule()
-    x, s_min, lam2 = damped_solve(J_straight, np.array([0.0, 1.0, 0.0]), rule)
+    x, s_min, lam2 = damped_solve(J_straight, [0.0, 1.0, 0.0], rule)
     assert s_min < 1e-15 and lam2 == pytest.approx(rule.max_damping**2)
-    assert np.all(np.isfinite(x)) and np.linalg.norm(x) <= 1.0 / (2 * rule.max_damping)
-    # Continuous at the threshold: damping starts from zero.
-    U, _, Vt = np.linalg.svd(J)
-    J_edge = U @ np.diag([1.5, 0.5, rule.threshold * (1 - 1e-9)]) @ Vt
+    np.testing.assert_array_equal(x, np.zeros(3))  # no motion along the unreachable direction
+    for _ in range(50):
+        U, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+        V, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+        s_small = rng.uniform(0.0, 2.0 * rule.threshold)
+        J = U @ np.diag([1.8, rng.uniform(0.3, 0.6), s_small]) @ V.T
+        x, _, lam2 = damped_solve(J, r, rule)
+        assert np.linalg.norm(x) <= np.linalg.norm(r) / rule.threshold * (1 + 1e-12)
+        if s_small >= rule.threshold:
+            assert lam2 == 0.0
+            np.testing.assert_allclose(J @ x, r, atol=1e-12)
+        else:
+            assert 0.0 < lam2 <= rule.max_damping**2
+    # Continuous at the threshold: the damping starts from zero.
+    J_edge = U @ np.diag([1.5, 0.5, rule.threshold * (1 - 1e-9)]) @ V.T
     _, _, lam2 = damped_solve(J_edge, r, rule)
-    assert 0.0 < lam2 < 1e-10
+    assert 0.0 < lam2 < 1e-11  # (1 - (1 - 1e-9)^2) max_damping^2 = 1.8e-12
 
 
 def test_saturate_clips_and_flags():

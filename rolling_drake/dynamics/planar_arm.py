@@ -44,7 +44,9 @@ Conventions (the station's, RD-6):
 Damped least squares: J^-1 r is computed as V diag(s_i / (s_i^2 + lambda^2)) U^T r from the SVD
 J = U diag(s) V^T, with lambda^2 = (1 - (s_min / threshold)^2) max_damping^2 when the smallest
 singular value s_min falls below `threshold` and 0 above it (Nakamura-Hanafusa / Maciejewski).
-The solution is exact away from singularities and bounded by |r| / (2 max_damping) at one.
+The solution is exact where s_min >= threshold. Along a singular direction the gain is
+s / (s^2 + lambda^2); with max_damping >= threshold / sqrt(2) (the defaults are equal) it never
+exceeds 1 / threshold, so |J^-1 r| <= |r| / threshold for every J, singular or not: never NaN.
 """
 
 import dataclasses as dc
@@ -416,14 +418,16 @@ def arm_terms(arm: PlanarArm, context) -> ArmTerms:
 @dc.dataclass
 class DampingRule:
     """Damped least squares for J^-1: lambda^2 = (1 - (s_min/threshold)^2) max_damping^2 when
-    the smallest singular value s_min < threshold, else 0.
+    the smallest singular value s_min < threshold, else 0. With max_damping = threshold the
+    gain along the weakest direction rises linearly from 0 (s_min = 0) to 1/threshold.
 
     Attributes:
         threshold: s_min below which damping starts (J's mixed units: the w_z row is
             dimensionless, the v rows are in m). For the default links s_min is 0.152 at home
             and about 0.15 |sin q2| near the straight elbow (q2 = 0), so the default 0.03
             damps only within ~0.2 rad of it.
-        max_damping: lambda at s_min = 0; the damped inverse's gain is at most 1/(2 lambda).
+        max_damping: lambda at s_min = 0 (keep it >= threshold / sqrt(2) for the gain bound
+            1 / threshold).
     """
 
     threshold: float = 0.03
@@ -443,6 +447,7 @@ def damped_solve(J: np.ndarray, r: np.ndarray, rule: DampingRule | None = None):
         (x, s_min or a lower bound of it when that clears the threshold, lambda^2).
     """
     rule = DampingRule() if rule is None else rule
+    r = np.asarray(r, dtype=float)
     # Cheap certificate s_min >= 2 |det J| / |J|_F^2 (from s1 s2 <= |J|_F^2 / 2): when it
     # clears the threshold the undamped solve is exact and the SVD is skipped.
     (a, b, c), (d, e, f), (g, h, i) = J.tolist()

@@ -270,3 +270,11 @@ def test_the_cli_prints_no_traceback_for_an_unexpected_error(monkeypatch, capsys
     monkeypatch.delenv("ROLLING_DRAKE_DEBUG", raising=False)
     assert main(["simulate", "sphere_equator_roll", "--output-dir", str(tmp_path)]) == 3
     assert "internal error: ZeroDivisionError: boom" in _error_line(capsys)
+
+
+def test_a_perturbation_outside_the_chart_is_named(tmp_path, capsys):
+    argv = ["stabilize", "sphere_equator_roll", "--output-dir", str(tmp_path / "p")]
+    assert main([*argv, "--perturbation", "2.0", "0", "0", "0", "0"]) == 2
+    line = _error_line(capsys)
+    assert line.startswith("rolling-drake: error: --perturbation: q_nom(0) + perturbation")
+    assert "outside the charts" in line

@@ -33,5 +33,28 @@ class ScenarioError(RollingDrakeError, ValueError):
     """A scenario file or dictionary is malformed: unknown field, wrong type, bad value."""
 
 
+class ScenarioNotFoundError(ScenarioError, FileNotFoundError):
+    """A scenario file does not exist and no built-in scenario has that name."""
+
+
+class InconsistentStateError(RollingDrakeError, ValueError):
+    """Initial velocities that violate the rolling constraints (Eq 5.32/5.33)."""
+
+
+class InconsistentInitialStateError(ScenarioError, InconsistentStateError):
+    """The scenario's initial velocities violate the rolling constraints (Eq 5.32/5.33); both a
+    ScenarioError (naming the field) and the dynamics' InconsistentStateError."""
+
+
 class DegenerateContactError(RollingDrakeError, ValueError):
     """The relative curvature at the contact is singular (H_rel = R_psi H_o R_psi + H_h)."""
+
+
+class OptionsError(RollingDrakeError, ValueError):
+    """An options dataclass (PlannerOptions, DynamicPlannerOptions, TvlqrOptions) holds a bad
+    value. `field` is the dotted field path (e.g. "planner.segments"); the message starts
+    with it."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(f"{field}: {message}")
+        self.field = field

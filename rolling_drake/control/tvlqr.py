@@ -19,8 +19,6 @@ an affine term k0(t), which corrects for x_nom' != f(x_nom, u_nom); our nominals
 to their interpolation error, so |k0| is ~1e-6 of |u_nom| (tested) and is left out.
 """
 
-import dataclasses as dc
-
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 from pydrake.systems.controllers import (
@@ -39,61 +37,20 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
+from rolling_drake.config.tvlqr import LINEARIZATIONS, TvlqrOptions  # noqa: F401 (re-exported)
 from rolling_drake.control.linearization import TrajectoryLinearization, _plant_ports
 from rolling_drake.control.nominal import NominalTrajectory
 
-LINEARIZATIONS = ("sampled", "plant")
 
-
-@dc.dataclass
-class TvlqrOptions:
-    """Weights, limits and numerics of the TVLQR stabilizer (defaults: thesis Table 3.2/3.1).
-
-    Attributes:
-        Q: diagonal of the tracking weight Q_LQR (one value broadcasts to every state).
-        R: diagonal of the control weight R_LQR (one value broadcasts to every input).
-        Qf: diagonal of the terminal weight P1_LQR (one value broadcasts).
-        command_limits: |u_i| <= limit_i [rad/s for the kinematic plant] (one value broadcasts);
-            None: no saturation.
-        wrap_angles: measure the error of the plant's periodic coordinates wrapped to [-pi, pi).
-        feedback: False builds the open-loop controller u = u_nom(t) (same ports, K = 0).
-        linearization: "sampled" or "plant" (see the module docstring).
-        linearization_samples: number of uniform samples of A~, B~ for "sampled".
-        riccati_accuracy: accuracy of the Riccati integration (Dormand-Prince RK5).
-        use_square_root_method: integrate the Riccati equation in square-root form (S = P P^T),
-            which stays positive definite and takes far fewer steps with a large Qf.
-    """
-
-    Q: list[float] = dc.field(default_factory=lambda: [100.0])
-    R: list[float] = dc.field(default_factory=lambda: [0.1])
-    Qf: list[float] = dc.field(default_factory=lambda: [1e5])
-    command_limits: list[float] | None = dc.field(default_factory=lambda: [30.0])
-    wrap_angles: bool = True
-    feedback: bool = True
-    linearization: str = "sampled"
-    linearization_samples: int = 201
-    riccati_accuracy: float = 1e-6
-    use_square_root_method: bool = True
-
-
-def _diagonal(values, n: int, name: str) -> np.ndarray:
-    v = np.asarray(values, dtype=float).ravel()
-    if v.size == 1:
-        v = np.full(n, v[0])
-    if v.size != n:
-        raise ValueError(f"TvlqrOptions.{name}: needs 1 or {n} values, got {v.size}")
-    if np.any(v < 0) or not np.all(np.isfinite(v)):
-        raise ValueError(f"TvlqrOptions.{name}: values must be finite and >= 0, got {v}")
-    return np.diag(v)
+def _diagonal(values, n: int) -> np.ndarray:
+    # 1 value broadcasts to all n (TvlqrOptions.validate checked the lengths and signs).
+    return np.diag(np.broadcast_to(np.asarray(values, dtype=float).ravel(), (n,)))
 
 
 def _limits(options: TvlqrOptions, m: int) -> np.ndarray | None:
     if options.command_limits is None:
         return None
-    limits = np.diag(_diagonal(options.command_limits, m, "command_limits")).copy()
-    if np.any(limits <= 0):
-        raise ValueError(f"TvlqrOptions.command_limits: must be > 0, got {limits}")
-    return limits
+    return np.diag(_diagonal(options.command_limits, m)).copy()
 
 
 def periodic_state_indices(plant: System) -> list[int]:
@@ -151,17 +108,13 @@ def ComputeTvlqr(
         Drake's result: K (m x n), S (n x n), k0, x0, u0 as trajectories on [t0, tf].
     """
     options = options or TvlqrOptions()
-    if options.linearization not in LINEARIZATIONS:
-        raise ValueError(
-            f"TvlqrOptions.linearization: must be one of {LINEARIZATIONS}, "
-            f"got {options.linearization!r}"
-        )
     n, m = nominal.num_states, nominal.num_inputs
+    options.validate(n, m)
     input_port, _ = _plant_ports(plant)
     fh = FiniteHorizonLinearQuadraticRegulatorOptions()
     fh.x0 = nominal.state
     fh.u0 = nominal.command
-    fh.Qf = _diagonal(options.Qf, n, "Qf")
+    fh.Qf = _diagonal(options.Qf, n)
     fh.use_square_root_method = options.use_square_root_method
     fh.simulator_config = SimulatorConfig(
         integration_scheme="runge_kutta5", accuracy=options.riccati_accuracy
@@ -176,8 +129,8 @@ def ComputeTvlqr(
         model.CreateDefaultContext(),
         nominal.start_time,
         nominal.end_time,
-        _diagonal(options.Q, n, "Q"),
-        _diagonal(options.R, m, "R"),
+        _diagonal(options.Q, n),
+        _diagonal(options.R, m),
         fh,
     )
 
@@ -214,6 +167,7 @@ def MakeTvlqrController(
     """
     options = options or TvlqrOptions()
     n, m = nominal.num_states, nominal.num_inputs
+    options.validate(n, m)
     if options.feedback:
         if tvlqr is None:
             tvlqr = ComputeTvlqr(plant, nominal, options)

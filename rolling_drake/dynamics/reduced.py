@@ -18,6 +18,17 @@ from rolling_drake.dynamics.rolling_dynamics import (
 )
 from rolling_drake.errors import RollingDrakeError
 
+# The free states (indices into STATE_NAMES) and the inputs of the two fixed-size views, and
+# their sizes (n states, m inputs), which the scenario schema reads without building a model.
+BALL_ON_PLATE_STATE_INDICES = (0, 1, 2, 6, 7, 8, 9, 10, 11, 12, 13, 17, 18, 19, 20, 21)
+BALL_ON_PLATE_INPUTS = INPUT_NAMES[:2]
+PLANAR_STATE_INDICES = (1, 3, 5, 6, 8, 12, 14, 16, 17, 19)
+PLANAR_INPUTS = ("alpha_y", "a_x", "a_z")
+VIEW_SIZES = {
+    "ball_on_plate": (len(BALL_ON_PLATE_STATE_INDICES), len(BALL_ON_PLATE_INPUTS)),
+    "planar": (len(PLANAR_STATE_INDICES), len(PLANAR_INPUTS)),
+}
+
 
 class ReducedRollingModel:
     """A thin view of a RollingDynamics model with a subset of its states and inputs.
@@ -143,13 +154,12 @@ def BallOnPlateView(model: RollingDynamics) -> ReducedRollingModel:
         dU[:, 2, 0], dU[:, 2, 1] = tb / ct, -tt
         return U6, dX, dU
 
-    indices = [0, 1, 2, 6, 7, 8, 9, 10, 11, 12, 13, 17, 18, 19, 20, 21]
     return ReducedRollingModel(
         model,
-        indices,
+        BALL_ON_PLATE_STATE_INDICES,
         np.zeros(22),
         complete,
-        INPUT_NAMES[:2],
+        BALL_ON_PLATE_INPUTS,
         "ball_on_plate_16",
         input_map_batch,
     )
@@ -170,13 +180,12 @@ def PlanarView(model: RollingDynamics, v_o: float = 0.0, v_h: float = 0.0, psi: 
         zero = 0.0 * u[0]
         return [zero, u[0], zero, u[1], zero, u[2]]
 
-    indices = [1, 3, 5, 6, 8, 12, 14, 16, 17, 19]
     return ReducedRollingModel(
         model,
-        indices,
+        PLANAR_STATE_INDICES,
         fixed,
         complete,
-        ("alpha_y", "a_x", "a_z"),
+        PLANAR_INPUTS,
         "planar_10",
         _constant_input_map([1, 3, 5], 10),
     )

@@ -31,7 +31,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.math import RigidTransform, RotationMatrix
 
 from rolling_drake.dynamics.lie import adjoint, rpy_rates, rpy_rotation
-from rolling_drake.errors import NonFiniteError, RollingDrakeError
+from rolling_drake.errors import InconsistentStateError, NonFiniteError
 from rolling_drake.geometry.surface import math_namespace
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
@@ -63,10 +63,6 @@ STATE_NAMES = (
 )
 INPUT_NAMES = ("alpha_x", "alpha_y", "alpha_z", "a_x", "a_y", "a_z")
 WRENCH_NAMES = ("tau_x", "tau_y", "tau_z", "f_x", "f_y", "f_z")
-
-
-class InconsistentStateError(RollingDrakeError, ValueError):
-    """Initial velocities that violate the rolling constraints (Eq 5.32/5.33)."""
 
 
 @dataclasses.dataclass(frozen=True)

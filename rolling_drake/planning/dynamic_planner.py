@@ -10,8 +10,8 @@ solved piecewise-linear controls are then re-simulated with DOP853 at tight tole
 segments double until the fine final error meets the tolerance. App. C's aids are options: no
 friction constraints in the first iteration(s), zero Q after the first iteration.
 
-This module must not use `from __future__ import annotations`: DynamicPlannerOptions is part of
-the scenario schema read by yaml_load_typed.
+DynamicPlannerOptions (the scenario's `dynamic_planner:` block) is defined in
+rolling_drake.config and re-exported here.
 """
 
 import dataclasses as dc
@@ -26,8 +26,15 @@ from pydrake.solvers import MathematicalProgram
 from pydrake.trajectories import PiecewisePolynomial
 from scipy.integrate import solve_ivp
 
+from rolling_drake.config.dynamic_planner import (  # noqa: F401 (re-exported)
+    CONTROL_SETS,
+    DYNAMIC_GUESSES,
+    GOAL_TYPES,
+    MODEL_VIEWS,
+    DynamicPlannerOptions,
+)
 from rolling_drake.dynamics.batch import BatchDynamics
-from rolling_drake.errors import RollingDrakeError
+from rolling_drake.errors import OptionsError, RollingDrakeError
 from rolling_drake.geometry.surface import wrap_angle
 from rolling_drake.planning.collocation import (
     make_solver,
@@ -38,11 +45,6 @@ from rolling_drake.planning.collocation import (
 from rolling_drake.planning.options import json_number, plan_summary_json
 from rolling_drake.planning.trapezoid import knot_constraints, trapezoidal_defects
 
-GOAL_TYPES = ("stationary", "rolling", "free_flight")
-MODEL_VIEWS = ("full", "ball_on_plate", "planar")
-CONTROL_SETS = {"full": (0, 1, 2, 3, 4, 5), "rotational": (0, 1, 2), "linear": (3, 4, 5),
-                "subset": None}  # fmt: skip
-DYNAMIC_GUESSES = ("stationary", "linear")
 DYNAMIC_STATUSES = (
     "converged",
     "tolerance_not_met",
@@ -57,103 +59,6 @@ DYNAMIC_STATUSES = (
 BLOCK_KNOTS = 26
 # Names of periodic angle states, whose errors are wrapped to (-pi, pi].
 _ANGLE_STATES = ("theta_sh", "beta_sh", "gamma_sh", "psi")
-
-
-@dc.dataclass
-class DynamicPlannerOptions:
-    """Dynamic iDC settings (the scenario's `dynamic_planner:` block); defaults are Table 5.2's
-    where it gives them.
-
-    Attributes:
-        model: full (22 states) | ball_on_plate (BallOnPlateView, 16 states, controls
-            (alpha_hx, alpha_hy)) | planar (PlanarView, 10 states, (alpha_y, a_x, a_z)).
-        collocation: trapezoidal (Eq 5.48, the thesis's) | hermite_simpson (compressed:
-            cubic states, first-order-hold controls, midpoint defects).
-        controls: for model full: full (6) | rotational (alpha) | linear (a) | subset
-            (control_indices).
-        control_indices: the hand-acceleration indices 0..5 for controls: subset.
-        segments: N of the first iDC iteration; doubled at every iteration.
-        max_iterations: iDC iterations at most.
-        goal_tolerance: eta, on the fine re-simulated Euclidean state error (wrapped angles).
-        control_limit: |u_i| <= limit, one value for all controls or one per control.
-        P1, Q, R: diagonals of the terminal, tracking and control weights of Eq 5.47 (one per
-            state / control); empty means 1000 I, 10 I and 0.001 I.
-        goal_constraint: soft (the goal only through P1, as the thesis's 5.7.1) | hard
-            (x(t_f) = x_goal, App. C's option).
-        goal_type: stationary (the goal state as given) | rolling (the same) | free_flight
-            (additionally f_z = 0 at t_f: the object is released at the end).
-        initial_guess: stationary (Table 5.2) | linear (straight line in the state, zero input).
-        friction_constraints: enforce the contact-wrench limits (Eq 5.10).
-        friction_free_iterations: iterations without them first (App. C's aid).
-        zero_Q_after_first: set Q = 0 after the first iteration (as in 5.7.1).
-        chart_margin: bounded chart coordinates stay this far inside their range.
-        solver: snopt (default: its SQP converges in a few hundred major iterations here,
-            where IPOPT with a limited-memory Hessian takes thousands) | ipopt.
-            solver_options: passed to the solver unchanged.
-        fine_rtol: relative tolerance of the DOP853 re-simulation.
-    """
-
-    model: str = "full"
-    collocation: str = "trapezoidal"
-    controls: str = "full"
-    control_indices: list[int] | None = None
-    segments: int = 50
-    max_iterations: int = 4
-    goal_tolerance: float = 0.1
-    control_limit: list[float] = dc.field(default_factory=lambda: [50.0])
-    P1: list[float] = dc.field(default_factory=list)
-    Q: list[float] = dc.field(default_factory=list)
-    R: list[float] = dc.field(default_factory=list)
-    goal_constraint: str = "soft"
-    goal_type: str = "stationary"
-    initial_guess: str = "stationary"
-    friction_constraints: bool = True
-    friction_free_iterations: int = 0
-    zero_Q_after_first: bool = True
-    chart_margin: float = 0.05
-    solver: str = "snopt"
-    solver_options: dict[str, float | int | str] = dc.field(default_factory=dict)
-    fine_rtol: float = 1e-9
-
-    def validate(self, n: int, m: int) -> list[str]:
-        """Problems with the options for n states and m controls (messages name the field)."""
-        errors = []
-        for name, allowed in (
-            ("model", MODEL_VIEWS),
-            ("collocation", ("trapezoidal", "hermite_simpson")),
-            ("controls", CONTROL_SETS),
-            ("goal_constraint", ("hard", "soft")),
-            ("goal_type", GOAL_TYPES),
-            ("initial_guess", DYNAMIC_GUESSES),
-            ("solver", ("ipopt", "snopt")),
-        ):
-            if getattr(self, name) not in allowed:
-                errors.append(
-                    f"dynamic_planner.{name}: {getattr(self, name)!r} is not one of "
-                    f"{', '.join(allowed)}"
-                )
-        for name in ("segments", "max_iterations"):
-            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 1):
-                errors.append(f"dynamic_planner.{name}: must be a positive integer")
-        if not (math.isfinite(self.goal_tolerance) and self.goal_tolerance > 0):
-            errors.append("dynamic_planner.goal_tolerance: must be positive")
-        for name, size in (("P1", n), ("Q", n), ("R", m)):
-            value = getattr(self, name)
-            if value and (len(value) != size or any(not (v >= 0) for v in value)):
-                errors.append(f"dynamic_planner.{name}: needs {size} non-negative weights")
-        if self.R and any(v <= 0 for v in self.R):
-            errors.append("dynamic_planner.R: control weights must be positive")
-        limit = self.control_limit
-        if len(limit) not in (1, m) or any(not (v > 0) for v in limit):
-            errors.append(f"dynamic_planner.control_limit: 1 or {m} positive values")
-        return errors
-
-    def weights(self, n: int, m: int):
-        P1 = np.asarray(self.P1 or [1000.0] * n, dtype=float)
-        Q = np.asarray(self.Q or [10.0] * n, dtype=float)
-        R = np.asarray(self.R or [1e-3] * m, dtype=float)
-        limit = np.broadcast_to(np.asarray(self.control_limit, dtype=float), (m,)).copy()
-        return P1, Q, R, limit
 
 
 @dc.dataclass
@@ -498,7 +403,11 @@ def plan_dynamic_problem(
         return result
     result.state_names, result.input_names = problem.names, problem.input_names
     result.s_start, result.s_goal = problem.x_start.tolist(), np.asarray(x_goal, float).tolist()
-    errors = options.validate(problem.n, problem.m)
+    try:
+        options.validate(problem.n, problem.m)
+        errors = []
+    except OptionsError as err:
+        errors = [str(err)]
     if not (np.all(np.isfinite(problem.x_start)) and np.all(np.isfinite(problem.x_goal))):
         errors.append("start or goal is not finite")
     if not (math.isfinite(problem.duration) and problem.duration > 0):

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial
 
-from rolling_drake.errors import RollingDrakeError
+from rolling_drake.errors import OptionsError, RollingDrakeError
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning.collocation import (
     CollocationProblem,
@@ -112,9 +112,10 @@ def _validate(pair, q_start, q_goal, duration, options) -> tuple[str, str] | Non
         return "invalid_problem", f"pair must be a RollingPair, got {type(pair).__name__}"
     if not isinstance(options, PlannerOptions):
         return "invalid_problem", f"options must be PlannerOptions, got {type(options).__name__}"
-    errors = options.validate()
-    if errors:
-        return "invalid_problem", "; ".join(errors)
+    try:
+        options.validate()
+    except OptionsError as err:
+        return "invalid_problem", str(err)
     for name, q in (("q_start", q_start), ("q_goal", q_goal)):
         if q.shape != (5,):
             return "invalid_problem", f"{name} must have 5 entries, got shape {q.shape}"

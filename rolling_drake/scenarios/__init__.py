@@ -2,15 +2,18 @@
 
 A scenario is one YAML file (see `schema.py` and the README for the fields). Built-in scenarios
 are the `*.yaml` files of this package, loaded by name: `LoadScenario("sphere_equator_roll")`.
+The package is data: `schema.py` (the dataclasses), `loader.py` + `validation.py` (LoadScenario,
+DumpScenario) and `builders.py` (the models a scenario describes, built on demand); importing
+it loads none of planning, control, systems or diagrams.
 """
 
-from rolling_drake.scenarios.schema import (
+from rolling_drake.scenarios.constants import (
     COMMON_SURFACE_FIELDS,
     FRICTION_MODELS,
     SHAPE_PARAMETERS,
-    BuiltinScenarioNames,
-    DumpScenario,
-    LoadScenario,
+)
+from rolling_drake.scenarios.loader import BuiltinScenarioNames, DumpScenario, LoadScenario
+from rolling_drake.scenarios.schema import (
     OmegaTable,
     PairSpec,
     Scenario,

@@ -75,4 +75,4 @@ def test_direct_collocation_keeps_the_hermite_simpson_optimum(hermite_simpson):
     assert drake.q == pytest.approx(solution.q, abs=1e-4)
     assert drake.omega == pytest.approx(solution.omega, abs=1e-3)
     assert drake.cost == pytest.approx(solution.cost, rel=1e-5)
-    assert PlannerOptions(collocation="direct_collocation").validate() == []
+    PlannerOptions(collocation="direct_collocation").validate()  # raises OptionsError if not

@@ -170,8 +170,10 @@ def test_non_orthogonal_charts_are_rejected_by_an_identity_check():
 
 def test_singular_and_out_of_range_points_raise():
     sphere = Sphere(1.0)
-    with pytest.raises(OutOfChartError, match="Sphere.*coordinate u = 0 "):
-        sphere.local_geometry(0.0, 0.2)
+    with pytest.raises(SingularPointError, match=r"Sphere.*u = 0 is the chart's singular point"):
+        sphere.local_geometry(0.0, 0.2)  # the pole itself: singular, not "out of range"
+    with pytest.raises(SingularPointError, match=r"u = 3.14159 is the chart's singular point"):
+        sphere.local_geometry(np.pi, 0.2)
     with pytest.raises(OutOfChartError, match="outside"):
         sphere.local_geometry(3.5, 0.2)
     with pytest.raises(SingularPointError, match="pole"):

@@ -11,6 +11,7 @@ import pytest
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from scipy.integrate import solve_ivp
 
+from rolling_drake.errors import OptionsError
 from rolling_drake.geometry import Ellipsoid, Sphere
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning import (
@@ -267,7 +268,8 @@ def test_retry_rescues_a_goal_the_first_attempt_misses():
     assert result.attempts == ["trapezoidal/tsc_hand", "hermite_simpson/tsc_hand"]
     assert "retry hermite_simpson/tsc_hand" in result.message
     assert result.final_error <= 0.1
-    assert "planner.retry" in PlannerOptions(retry=["cubic/tsc_hand"]).validate()[0]
+    with pytest.raises(OptionsError, match=r"^planner\.retry: 'cubic/tsc_hand'"):
+        PlannerOptions(retry=["cubic/tsc_hand"]).validate()
 
 
 def test_a_goal_half_a_turn_away_is_reached_the_way_it_is_given():

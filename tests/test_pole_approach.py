@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from rolling_drake.errors import OptionsError
 from rolling_drake.geometry import Ellipsoid
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning import PlannerOptions, plan_kinematic_problem
@@ -93,5 +94,5 @@ def test_near_pole_start_leaves_along_its_meridian():
 
 
 def test_pole_approach_must_be_a_boolean():
-    errors = PlannerOptions(pole_approach="yes").validate()
-    assert any("planner.pole_approach" in e for e in errors)
+    with pytest.raises(OptionsError, match=r"^planner\.pole_approach: must be true or false"):
+        PlannerOptions(pole_approach="yes").validate()

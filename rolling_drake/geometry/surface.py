@@ -382,8 +382,19 @@ class Surface:
             v = _wrap_into(v, self.v_range[0])
         return u, v
 
-    def check_point(self, u, v) -> None:
-        """Raises if (u, v) is outside a bounded coordinate's range or not finite."""
+    def check_point(self, u, v, labels: tuple[str, str] = ("u", "v")) -> None:
+        """Raises if (u, v) is outside a bounded coordinate's range or not finite.
+
+        Args:
+            u, v: the coordinates (floats, arrays, AutoDiffXd or symbolic).
+            labels: the coordinates' names in messages (e.g. ("u_o", "v_o")).
+
+        Raises:
+            NonFiniteError: a coordinate is NaN or infinite.
+            SingularPointError: a coordinate is at a bound where the chart degenerates (a
+                sphere's or ellipsoid's pole u = 0 or pi).
+            OutOfChartError: a bounded coordinate is outside its open range.
+        """
         if type(u) is float and type(v) is float:  # fast path for the common scalar case
             lo_u, hi_u = self.u_range
             lo_v, hi_v = self.v_range
@@ -394,9 +405,9 @@ class Surface:
                 and math.isfinite(v)
             ):
                 return
-        for label, value, periodic, (lo, hi) in (
-            ("u", u, self.u_periodic, self.u_range),
-            ("v", v, self.v_periodic, self.v_range),
+        for is_u, label, value, periodic, (lo, hi) in (
+            (True, labels[0], u, self.u_periodic, self.u_range),
+            (False, labels[1], v, self.v_periodic, self.v_range),
         ):
             x = _float_values(value)
             if x is None:
@@ -408,10 +419,27 @@ class Surface:
             bad = (x <= lo) | (x >= hi)
             if np.any(bad):
                 first = float(np.ravel(x)[np.argmax(np.ravel(bad))])
+                if first in (lo, hi) and self._collapses_at(is_u, first):
+                    raise SingularPointError(
+                        f"surface '{self.name}': {label} = {first:.6g} is the chart's singular "
+                        "point (a pole: f_u x f_v = 0 there); turn the chart (rotation_rpy) so "
+                        "the motion stays away from it"
+                    )
                 raise OutOfChartError(
                     f"surface '{self.name}': coordinate {label} = {first:.6g} is outside the "
                     f"chart's open range ({lo:.6g}, {hi:.6g})"
                 )
+
+    def _collapses_at(self, is_u: bool, bound: float) -> bool:
+        """True when the coordinate line at a finite bound of u (is_u) or v is singular,
+        f_u x f_v = 0 along it (a pole), judged at the other coordinate's mid-range."""
+        other = self.v_range if is_u else self.u_range
+        mid = 0.5 * (other[0] + other[1]) if all(map(math.isfinite, other)) else 0.0
+        u, v = (bound, mid) if is_u else (mid, bound)
+        vals = self._vectors(u, v, math_namespace(u, v))
+        fu, fv, c = vals[3:6], vals[6:9], vals[9:12]
+        scale = (_dot(fu, fu) + _dot(fv, fv)) ** 2
+        return not _dot(c, c) > _SINGULAR_TOLERANCE * scale
 
     def position(self, u, v):
         """f(u, v) in the body frame: (3,), or (..., 3) for arrays of coordinates."""

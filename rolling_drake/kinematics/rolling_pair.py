@@ -85,8 +85,8 @@ class RollingPair:
     def check_state(self, q) -> None:
         """Raises a named error if q is not a valid contact state (range, pole, NaN)."""
         q = _as_list(q, 5, "q")
-        self.object.check_point(q[0], q[1])
-        self.hand.check_point(q[2], q[3])
+        self.object.check_point(q[0], q[1], ("u_o", "v_o"))
+        self.hand.check_point(q[2], q[3], ("u_h", "v_h"))
         psi = _float_values(q[4])
         if psi is not None and not np.all(np.isfinite(psi)):
             raise NonFiniteError(f"contact state: psi is {q[4]}")

@@ -251,3 +251,9 @@ def test_bad_dynamic_planner_options_name_the_field_and_line():
 def test_huge_integers_for_number_fields_are_named():
     message = one_line_error(EQUATOR_YAML.replace("duration: 1.0", "duration: " + "9" * 400))
     assert message.startswith("duration: expected a number")
+    nested = DYNAMIC_YAML.replace(
+        "[1.6, 1.6, 1.6]", "[[1, 0, 0], [0, 1, 0], [0, 0, 1" + "0" * 400 + "]]"
+    )
+    message = one_line_error(nested)
+    assert message.startswith("object_inertia.inertia[2][2]: expected a number, got 1000")
+    assert len(message) < 200  # the junk value is cut short

@@ -56,8 +56,10 @@ def _mapping_child(node, key: str):
 
 
 def _is_number(x) -> bool:
-    return (isinstance(x, int | float) and not isinstance(x, bool)) or (
-        isinstance(x, str) and _parses(float, x)
+    return (
+        isinstance(x, float)
+        or (isinstance(x, int) and not isinstance(x, bool) and _fits_float(x))
+        or (isinstance(x, str) and _parses(float, x))
     )
 
 
@@ -74,11 +76,13 @@ def flatten_inertia_matrix(text: str, root, raw, ctx: FieldContext) -> str:
     for i, row in enumerate(matrix):
         if not isinstance(row, list) or len(row) != 3:
             raise ctx.error(
-                f"{path}[{i}]", f"{path}[{i}]: expected a row of 3 numbers, got {row!r}"
+                f"{path}[{i}]", f"{path}[{i}]: expected a row of 3 numbers, got {_shown(row)}"
             )
         for j, x in enumerate(row):
             if not _is_number(x):
-                raise ctx.error(f"{path}[{i}]", f"{path}[{i}][{j}]: expected a number, got {x!r}")
+                raise ctx.error(
+                    f"{path}[{i}]", f"{path}[{i}][{j}]: expected a number, got {_shown(x)}"
+                )
     flat = [float(x) for row in matrix for x in row]
     block["inertia"] = flat
     node = _mapping_child(_mapping_child(root, "object_inertia"), "inertia")
@@ -163,6 +167,12 @@ def _parses(kind, text: str) -> bool:
         return False
 
 
+def _shown(x) -> str:
+    """repr(x), cut short for messages (a junk value may be a 400-digit number)."""
+    text = repr(x)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _fits_float(x: int) -> bool:
     try:
         float(x)
@@ -174,6 +184,7 @@ def _fits_float(x: int) -> bool:
 def check_schema(schema, raw, path: str, ctx: FieldContext) -> None:
     """Checks raw YAML data against a schema type; raises ScenarioError naming the field."""
     label = path or "scenario"
+    got = f"{type(raw).__name__} {_shown(raw)}"
     optional = [a for a in typing.get_args(schema) if a is not type(None)]
     if typing.get_origin(schema) in (typing.Union, types.UnionType):
         if raw is None:
@@ -191,30 +202,29 @@ def check_schema(schema, raw, path: str, ctx: FieldContext) -> None:
             bool: isinstance(raw, bool),
         }[schema]
         if not ok:
-            raise ctx.error(
-                path, f"{label}: expected {_type_name(schema)}, got {type(raw).__name__} {raw!r}"
-            )
+            raise ctx.error(path, f"{label}: expected {_type_name(schema)}, got {got}")
         return
     if typing.get_origin(schema) is dict:
         if not isinstance(raw, dict):
-            raise ctx.error(path, f"{label}: expected a mapping, got {type(raw).__name__} {raw!r}")
+            raise ctx.error(path, f"{label}: expected a mapping, got {got}")
         for key, value in raw.items():
             if not isinstance(value, int | float | str):
                 raise ctx.error(
                     _join(path, str(key)),
-                    f"{_join(path, str(key))}: expected a number, string or bool, got {value!r}",
+                    f"{_join(path, str(key))}: expected a number, string or bool, "
+                    f"got {_shown(value)}",
                 )
         return
     if typing.get_origin(schema) is list:
         if not isinstance(raw, list):
-            raise ctx.error(path, f"{label}: expected a list, got {type(raw).__name__} {raw!r}")
+            raise ctx.error(path, f"{label}: expected a list, got {got}")
         (item,) = typing.get_args(schema)
         for i, value in enumerate(raw):
             check_schema(item, value, f"{path}[{i}]", ctx)
         return
     # A structure: a dataclass of ours or one of Drake's config structs.
     if not isinstance(raw, dict):
-        raise ctx.error(path, f"{label}: expected a mapping, got {type(raw).__name__} {raw!r}")
+        raise ctx.error(path, f"{label}: expected a mapping, got {got}")
     fields = _fields(schema)
     allowed = list(fields)
     if schema is SurfaceSpec:
@@ -224,7 +234,8 @@ def check_schema(schema, raw, path: str, ctx: FieldContext) -> None:
         if not isinstance(shape, str) or shape not in SHAPE_PARAMETERS:
             raise ctx.error(
                 _join(path, "shape"),
-                f"{label}.shape: unknown shape {shape!r} (one of {', '.join(SHAPE_PARAMETERS)})",
+                f"{label}.shape: unknown shape {_shown(shape)} "
+                f"(one of {', '.join(SHAPE_PARAMETERS)})",
             )
         allowed = list(SHAPE_PARAMETERS[shape]) + list(COMMON_SURFACE_FIELDS)
         for name in raw:
@@ -232,7 +243,7 @@ def check_schema(schema, raw, path: str, ctx: FieldContext) -> None:
                 raise ctx.error(
                     _join(path, str(name)),
                     f"{_join(path, str(name))}: field {name!r} does not belong to shape "
-                    f"{shape!r} (allowed: {', '.join(allowed)})",
+                    f"{_shown(shape)} (allowed: {', '.join(allowed)})",
                 )
         for name in SHAPE_PARAMETERS[shape]:
             if name not in raw:

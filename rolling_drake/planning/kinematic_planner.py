@@ -10,7 +10,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from rolling_drake.errors import RollingDrakeError
+from rolling_drake.errors import OptionsError, RollingDrakeError
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning.charts import needs_second_chart, plan_in_second_chart, sphere_radius
 from rolling_drake.planning.collocation import make_solver, rejected_solver_options
@@ -135,9 +135,10 @@ def _validate(pair, q_start, q_goal, duration, options) -> tuple[str, str] | Non
         return "invalid_problem", f"pair must be a RollingPair, got {type(pair).__name__}"
     if not isinstance(options, PlannerOptions):
         return "invalid_problem", f"options must be PlannerOptions, got {type(options).__name__}"
-    errors = options.validate()
-    if errors:
-        return "invalid_problem", "; ".join(errors)
+    try:
+        options.validate()
+    except OptionsError as err:
+        return "invalid_problem", str(err)
     for name, q in (("q_start", q_start), ("q_goal", q_goal)):
         if q.shape != (5,):
             return "invalid_problem", f"{name} must have 5 entries, got shape {q.shape}"

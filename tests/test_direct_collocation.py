@@ -9,7 +9,7 @@ from worked_example_3_8_1 import GOAL, PAIR, START, collocation_problem
 
 from rolling_drake.planning import PlannerOptions
 from rolling_drake.planning.collocation import (
-    _direct_collocation_program,
+    direct_collocation_program,
     make_solver,
     solve_collocation,
     solver_options,
@@ -35,7 +35,7 @@ def test_drakes_direct_collocation_constraints_hold_at_our_hermite_simpson_solut
     hermite_simpson,
 ):
     problem, solution = hermite_simpson
-    prog, q, w, _keep = _direct_collocation_program(problem)
+    prog, q, w, _keep = direct_collocation_program(problem)
     x = np.zeros(prog.num_vars())
     x[prog.FindDecisionVariableIndices(q.ravel())] = solution.q.ravel()
     x[prog.FindDecisionVariableIndices(w.ravel())] = solution.omega.ravel()

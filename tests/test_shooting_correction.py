@@ -17,7 +17,7 @@ from rolling_drake.planning.idc import format_progress
 from rolling_drake.planning.initial_guess import initial_guess
 from rolling_drake.planning.resimulation import resimulate
 from rolling_drake.planning.shooting_correction import (
-    _bounded_step,
+    bounded_step,
     correct_controls,
     knot_sensitivities,
 )
@@ -107,16 +107,16 @@ def test_bounded_step_holds_saturated_and_fixed_controls_and_meets_the_linear_go
     Z_T = rng.normal(size=(5, n))
     e = rng.normal(size=5)
     none_fixed = np.zeros(n, dtype=bool)
-    free = _bounded_step(hessian, gradient, Z_T, e, np.zeros(n), 30.0, none_fixed)[0]
+    free = bounded_step(hessian, gradient, Z_T, e, np.zeros(n), 30.0, none_fixed)[0]
     omega = np.zeros(n)
     omega[0] = 30.0 * np.sign(free[0])  # saturated where the free step pushes outward
-    d, _ = _bounded_step(hessian, gradient, Z_T, e, omega, 30.0, none_fixed)
+    d, _ = bounded_step(hessian, gradient, Z_T, e, omega, 30.0, none_fixed)
     assert d[0] == 0.0
     assert Z_T @ d == pytest.approx(-e, abs=1e-10)
     assert Z_T @ free == pytest.approx(-e, abs=1e-10)
     fixed = none_fixed.copy()
     fixed[[1, n - 1]] = True  # e.g. the junction controls of a pole approach
-    d_fixed, _ = _bounded_step(hessian, gradient, Z_T, e, np.zeros(n), 30.0, fixed)
+    d_fixed, _ = bounded_step(hessian, gradient, Z_T, e, np.zeros(n), 30.0, fixed)
     assert d_fixed[1] == 0.0 == d_fixed[n - 1] and free[1] != 0.0
     assert Z_T @ d_fixed == pytest.approx(-e, abs=1e-10)
 

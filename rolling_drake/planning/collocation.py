@@ -203,7 +203,7 @@ def _add_defects(prog, p: CollocationProblem, q, w, hermite: bool) -> None:
         binding.evaluator().SetGradientSparsityPattern(pattern)
 
 
-def _direct_collocation_program(p: CollocationProblem):
+def direct_collocation_program(p: CollocationProblem):
     """(prog, q (N + 1, 5), w (N + 1, 2), the DirectCollocation owning prog) for Drake's
     transcription on the KinematicRollingPlant, with equal fixed time steps T / N."""
     from rolling_drake.systems import KinematicRollingPlant
@@ -249,7 +249,7 @@ def solve_collocation(
     h = p.duration / N
     t = np.linspace(0.0, p.duration, N + 1)
     if scheme == "direct_collocation":
-        prog, q, w, keep_alive = _direct_collocation_program(p)
+        prog, q, w, keep_alive = direct_collocation_program(p)
     else:
         prog, keep_alive = MathematicalProgram(), None
         q = prog.NewContinuousVariables(N + 1, 5, "q")

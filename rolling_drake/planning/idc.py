@@ -261,7 +261,11 @@ def plan_idc(
     )
     if best is not None:
         sol, fine_err, q_fine = best
-        _fill_trajectory(result, pair, sol, fine_err, q_fine, q_start, options)
+        try:
+            _fill_trajectory(result, pair, sol, fine_err, q_fine, q_start, options)
+        except KeyboardInterrupt:  # the trajectory is filled in first: keep it
+            result.status, result.success = "interrupted", False
+            result.message += "; interrupted by the user while measuring the path lengths"
     return result
 
 

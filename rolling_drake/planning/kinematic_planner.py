@@ -56,10 +56,8 @@ def equal_spheres(pair: RollingPair) -> float | None:
     controllable by rolling: the relative rotation is tied to the contact path."""
     ks = []
     for surface in (pair.object, pair.hand):
-        lo_u, hi_u = (max(x, -5.0) for x in surface.u_range), None
         u_lo, u_hi = max(surface.u_range[0], -5.0), min(surface.u_range[1], 5.0)
         v_lo, v_hi = max(surface.v_range[0], -5.0), min(surface.v_range[1], 5.0)
-        del lo_u, hi_u
         us = u_lo + (u_hi - u_lo) * np.array([0.23, 0.41, 0.67, 0.8])
         vs = v_lo + (v_hi - v_lo) * np.array([0.1, 0.37, 0.55, 0.9])
         try:

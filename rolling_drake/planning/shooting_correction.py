@@ -131,10 +131,23 @@ def knot_sensitivities(pair: RollingPair, t_knots, omega, q_dense: np.ndarray) -
     return Z
 
 
-def _bounded_step(hessian, gradient, Z_T, e, omega, limit, fixed, rounds: int = 4):
+def bounded_step(hessian, gradient, Z_T, e, omega, limit, fixed, rounds: int = 4):
     """(d, multipliers) of min g^T d + d^T H d / 2 subject to Z_T d = -e, with the `fixed`
     controls (mask) held, and those at their limit held there when the step would push them
-    beyond (a small active set)."""
+    beyond (a small active set).
+
+    Args:
+        hessian, gradient: H (2K, 2K) and g (2K) of the Gauss-Newton model of the cost in the
+            knot controls (flattened (K, 2)).
+        Z_T: d q(T) / d controls (5, 2K); e: the goal error q(T) - q_goal (5).
+        omega: the current controls (2K) [rad/s]; limit: the control limit [rad/s].
+        fixed: mask (2K) of controls that must not change.
+        rounds: active-set rounds at most.
+
+    Raises:
+        numpy.linalg.LinAlgError: the KKT system is singular (Z_T rank-deficient on the free
+            controls).
+    """
     at_limit = np.abs(omega) >= limit * (1.0 - 1e-9)
     held = np.array(fixed, dtype=bool)
     for _ in range(rounds):
@@ -245,7 +258,7 @@ def correct_controls(
         Z = knot_sensitivities(pair, t_knots, omega, dense).reshape(K, 5, 2 * K)
         gradient, hessian = _gauss_newton_model(p, Z, q_knots - q_des, omega, e, h)
         try:
-            direction, multiplier = _bounded_step(
+            direction, multiplier = bounded_step(
                 hessian, gradient, Z[-1], e, omega.ravel(), limit, fixed
             )
         except np.linalg.LinAlgError:
@@ -266,7 +279,7 @@ def correct_controls(
             # Near the goal the cost's decrease is within the sensitivities' error: a step on
             # the goal error alone (the smallest weighted control change cancelling it).
             control_only = np.diag(h * R_knots)
-            direction, _ = _bounded_step(
+            direction, _ = bounded_step(
                 control_only, np.zeros(2 * K), Z[-1], e, omega.ravel(), limit, fixed
             )
 

@@ -1,5 +1,12 @@
 """The dynamic rolling model (plain, scalar-generic functions; Drake systems wrap it)."""
 
+from rolling_drake.dynamics.guards import (
+    Witness,
+    chart_boundary_witness,
+    contact_loss_witness,
+    friction_cone_witness,
+    spin_friction_witness,
+)
 from rolling_drake.dynamics.planar_curve import (
     PLANAR_INPUT_NAMES,
     PLANAR_STATE_NAMES,
@@ -36,4 +43,9 @@ __all__ = [
     "RollingDynamics",
     "object_pose_from_contact",
     "planar_to_rigid_transform",
+    "Witness",
+    "chart_boundary_witness",
+    "contact_loss_witness",
+    "friction_cone_witness",
+    "spin_friction_witness",
 ]

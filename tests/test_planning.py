@@ -19,11 +19,11 @@ from rolling_drake.planning import (
     kinematic_planner,
     plan_kinematic,
     plan_kinematic_problem,
-    write_plan_artifacts,
 )
 from rolling_drake.planning.forward_mode import first_order_jacobian_batch
 from rolling_drake.planning.idc import goal_representative
 from rolling_drake.planning.initial_guess import initial_guess
+from rolling_drake.visualization import SavePlanFigure
 
 PI = math.pi
 SPHERES = (
@@ -83,8 +83,7 @@ def test_worked_examples_converge(case, tmp_path):
     assert result.q_trajectory.value(1.0).ravel() == pytest.approx(result.q[-1])
     json_path, npz_path = result.save(tmp_path)
     assert json_path.exists() and npz_path.exists()
-    paths = write_plan_artifacts(result, pair, tmp_path / "artifacts")
-    assert paths["plan.png"].stat().st_size > 1000
+    assert SavePlanFigure(result, tmp_path / "plan.png").stat().st_size > 1000
     data = np.load(npz_path)
     assert data["q"].shape == (len(result.t), 5) and "guess_q" in data
 

@@ -1,7 +1,6 @@
 """Kinematic motion planning of rolling bodies (thesis Ch. 3.6): two-state control and
 iterative direct collocation."""
 
-from rolling_drake.planning.artifacts import plot_plan, write_plan_artifacts
 from rolling_drake.planning.kinematic_planner import plan_kinematic, plan_kinematic_problem
 from rolling_drake.planning.options import (
     STATUSES,
@@ -19,6 +18,4 @@ __all__ = [
     "TrajectoryArrays",
     "plan_kinematic",
     "plan_kinematic_problem",
-    "plot_plan",
-    "write_plan_artifacts",
 ]

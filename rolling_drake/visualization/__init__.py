@@ -6,6 +6,7 @@ from rolling_drake.visualization.meshcat_animation import (
     MeshcatUnavailableError,
     StartMeshcat,
 )
+from rolling_drake.visualization.plan_figure import SavePlanFigure
 from rolling_drake.visualization.plots import (
     PlotBodiesAndPaths,
     PlotContactCoordinates,
@@ -25,6 +26,7 @@ __all__ = [
     "SampleSurfaceMesh",
     "SaveDynamicPlanFigure",
     "SaveDynamicTrajectoryFigure",
+    "SavePlanFigure",
     "SaveStabilizationFigure",
     "SaveTrajectoryFigure",
     "StartMeshcat",

@@ -43,14 +43,13 @@ class KinematicPlanReport(WorkflowResult):
         }
 
     def _write_files(self, writer, animation: bool) -> dict:
-        from rolling_drake.planning import plot_plan
         from rolling_drake.scenarios import DumpScenario
-        from rolling_drake.visualization import ExportMeshcatAnimation
+        from rolling_drake.visualization import ExportMeshcatAnimation, SavePlanFigure
 
         plan, s = self.plan, self.scenario
         writer.add("trajectory.npz", plan.save_trajectory)
         if plan.initial_guess is not None or len(plan.t):
-            writer.add("plan.png", lambda p: plot_plan(plan, p))
+            writer.add("plan.png", lambda p: SavePlanFigure(plan, p))
         writer.add("scenario.yaml", lambda p: DumpScenario(s, p))
         if not len(plan.t):
             return {"animation": {"written": False, "reason": f"no trajectory ({plan.status})"}}

@@ -1,4 +1,4 @@
-"""Files a plan writes: result.json, trajectory.npz and a Fig 3.8-style PNG."""
+"""The Fig 3.8-style figure of a kinematic plan: guess, first iteration and solution."""
 
 from __future__ import annotations
 
@@ -6,15 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rolling_drake.kinematics import RollingPair
-from rolling_drake.planning.options import PlanResult
-
 _LABELS = ("u_o", "v_o", "u_h", "v_h", "psi")
 
 
-def plot_plan(result: PlanResult, path) -> Path:
-    """Fig 3.8: contact coordinates (top) and controls (bottom) of the initial guess, the first
-    iDC iteration and the solution; the goal as stars. Uses matplotlib's Agg backend."""
+def SavePlanFigure(result, path) -> Path:
+    """Fig 3.8 of a kinematic PlanResult: contact coordinates (top) and controls (bottom) of
+    the initial guess, the first iDC iteration and the solution; the goal as stars. Uses
+    matplotlib's Agg backend."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,14 +55,3 @@ def plot_plan(result: PlanResult, path) -> Path:
 class _Stage:
     def __init__(self, t, q, omega):
         self.t, self.q, self.omega = t, q, omega
-
-
-def write_plan_artifacts(result: PlanResult, pair: RollingPair, output_dir) -> dict[str, Path]:
-    """Writes output_dir/result.json, trajectory.npz and plan.png (also for failed plans: the
-    JSON then carries the status and message). `pair` is accepted for future 3D renderings."""
-    del pair
-    json_path, npz_path = result.save(output_dir)
-    paths = {"result.json": json_path, "trajectory.npz": npz_path}
-    if result.initial_guess is not None or len(result.t):
-        paths["plan.png"] = plot_plan(result, Path(output_dir) / "plan.png")
-    return paths

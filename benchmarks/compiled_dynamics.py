@@ -42,7 +42,7 @@ def _state(model):
 
 
 def timing_table():
-    from rolling_drake.dynamics.compiled import CompiledRollingDynamics
+    from rolling_drake.compiled import CompiledRollingDynamics
 
     print(
         "| pair | friction | ready [s] (trace / codegen / cc) | python [us] | compiled [us] "
@@ -80,8 +80,8 @@ def rotating_plate(duration: float, accuracies, minimal: bool = False):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
 
+    from rolling_drake.compiled import CompiledRollingDynamics
     from rolling_drake.dynamics import RollingDynamics
-    from rolling_drake.dynamics.compiled import CompiledRollingDynamics
     from rolling_drake.geometry import Plane, Sphere
     from rolling_drake.kinematics import RollingPair
     from rolling_drake.systems.dynamic_plant import DynamicRollingPlant

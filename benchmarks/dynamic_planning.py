@@ -18,11 +18,11 @@ import time
 
 import numpy as np
 
+from rolling_drake.compiled import CompiledRollingDynamics
 from rolling_drake.control.dynamic_tvlqr import (
     default_dynamic_tvlqr_options,
     stabilize_dynamic_plan,
 )
-from rolling_drake.dynamics.compiled import CompiledRollingDynamics
 from rolling_drake.planning.dynamic_planner import plan_dynamic, planning_model
 from rolling_drake.scenarios import LoadScenario
 

@@ -2,7 +2,7 @@
 
 Run: python benchmarks/dynamics.py [--duration 120] [--backend compiled|python] [--skip-peer]
          [--accuracies 1e-8 3e-9 2e-9] [--setups diagram plant] [--repeat 3]
-         [--fixed-steps 1e-3 ...]
+         [--fixed-steps 1e-3 ...] [--skip-command]
 
 Prints, measured in the same run: the relative drift of the contact point's orbit from the
 analytic 1 m circle about (1, 0) (max over every accepted integrator step of | |p - (1, 0)| - 1 |,
@@ -18,16 +18,26 @@ process waited for a core), the real-time factor and the steps taken, for
     solution goes wrong there, drift ~1, and the friction-cone event stops it; only an
     adaptive step keeps up); --setups: in a Diagram (source, plant, logger: how the library
     wires it) and the plant alone (input fixed, a monitor logs), see simulate_ours;
-  * Drake's MultibodyPlant (a general compliant-contact engine), benchmarks/peer_multibody.py.
-Targets (RD-2): drift <= 1e-7 in 120 s, wall time <= 2 s (>= 60x real time). Thesis: MATLAB
-ode45, drift < 1e-4 in 120 s, about real time; Bullet: 40 % drift in 10 s.
+  * Drake's MultibodyPlant (a general compliant-contact engine), benchmarks/peer_multibody.py;
+  * the user's command, `rolling-drake simulate ball_on_rotating_plate --duration 120
+    --no-animation` in a subprocess, with a cold compile cache (a fresh ROLLING_DRAKE_CACHE_DIR:
+    the C build included) and warm (the same cache again): its whole wall time, the
+    simulation's wall time from its result.json and the radius drift of its trajectory.npz
+    (every accepted step is logged).
+Targets (RD-2): drift <= 1e-7 in 120 s, wall time <= 2 s (>= 60x real time); RD-10 for the
+command: drift <= 1e-7, simulation <= 2 s, the whole command <= 5 s warm and <= 15 s cold.
+Thesis: MATLAB ode45, drift < 1e-4 in 120 s, about real time; Bullet: 40 % drift in 10 s.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -45,6 +55,7 @@ from rolling_drake.systems import DynamicRollingPlant
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 TARGET_DRIFT, TARGET_WALL = 1e-7, 2.0  # RD-2, for 120 s simulated
+TARGET_COMMAND_WARM, TARGET_COMMAND_COLD = 5.0, 15.0  # RD-10, the whole CLI command [s]
 
 
 def ball_on_rotating_plate_model():
@@ -58,7 +69,7 @@ def ball_on_rotating_plate_model():
 def make_backend(model, backend: str):
     if backend == "python":
         return model
-    from rolling_drake.dynamics.compiled import CompiledRollingDynamics
+    from rolling_drake.compiled import CompiledRollingDynamics
 
     return CompiledRollingDynamics(model)
 
@@ -131,10 +142,45 @@ def simulate_ours(
         failure = f"{type(err).__name__} at t = {context.get_time():.4g} s"
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     states = logger.FindLog(context).data().T if setup == "diagram" else np.array(logged)
-    points = np.array([model.contact_point_space(s) for s in states])
-    drift = float(np.max(np.abs(np.hypot(points[:, 0] - 1.0, points[:, 1]) - 1.0)))
+    drift = radius_drift(np.array([model.contact_point_space(s) for s in states]))
     steps = simulator.get_integrator().get_num_steps_taken()
     return {"drift": drift, "wall": wall, "cpu": cpu, "steps": steps, "failure": failure}
+
+
+def radius_drift(points: np.ndarray) -> float:
+    """max | |p - (1, 0)| - 1 | over the contact points (N, 3) [m]: the analytic orbit."""
+    return float(np.max(np.abs(np.hypot(points[:, 0] - 1.0, points[:, 1]) - 1.0)))
+
+
+def time_command(duration: float, cache_dir: str, output_dir: str) -> dict:
+    """One run of the user's command in a subprocess: whole wall time, the simulation's wall time
+    (result.json), the radius drift (trajectory.npz) and the backend it used."""
+    command = [sys.executable, "-m", "rolling_drake.cli", "simulate", "ball_on_rotating_plate"]
+    command += ["--duration", f"{duration:g}", "--no-animation", "--output-dir", output_dir]
+    env = dict(os.environ, ROLLING_DRAKE_CACHE_DIR=cache_dir)
+    start = time.perf_counter()
+    done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        return {"wall": wall, "failure": (done.stderr or done.stdout).strip().splitlines()[-1]}
+    result = json.loads((Path(output_dir) / "result.json").read_text())
+    points = np.load(Path(output_dir) / "trajectory.npz")["contact_point_space"]
+    return {
+        "wall": wall,
+        "simulation": result["wall_time_s"],
+        "drift": radius_drift(points),
+        "backend": result["dynamics_backend"],
+        "failure": None,
+    }
+
+
+def command_rows(duration: float) -> list[tuple[str, dict]]:
+    """The user's command with a cold compile cache, then warm."""
+    with tempfile.TemporaryDirectory(prefix="rolling_drake_bench_") as tmp:
+        cache, out = os.path.join(tmp, "cache"), os.path.join(tmp, "out")
+        cold = time_command(duration, cache, out)
+        warm = time_command(duration, cache, out)
+    return [("cold compile cache", cold), ("warm compile cache", warm)]
 
 
 def main(argv=None) -> None:
@@ -154,6 +200,7 @@ def main(argv=None) -> None:
         help="diagram: source + plant + logger; plant: the plant alone (see simulate_ours)",
     )
     parser.add_argument("--skip-peer", action="store_true", help="skip MultibodyPlant")
+    parser.add_argument("--skip-command", action="store_true", help="skip the CLI command")
     args = parser.parse_args(argv)
     T = args.duration
     model, _ = ball_on_rotating_plate_model()
@@ -231,6 +278,33 @@ def main(argv=None) -> None:
     )
     print(f"{'thesis: Bullet 2.89 (reported, at 10 s)':<56}{'0.40':>13}")
     print(f"targets (RD-2): drift <= {TARGET_DRIFT:g} and wall <= {TARGET_WALL:g} s for 120 s")
+    if args.skip_command:
+        return
+    print(
+        f"\nThe user's command: rolling-drake simulate ball_on_rotating_plate --duration {T:g} "
+        "--no-animation (a subprocess; cold: a fresh ROLLING_DRAKE_CACHE_DIR)"
+    )
+    print(
+        f"{'cache':<22}{'backend':>10}{'radius drift':>14}{'simulation [s]':>16}"
+        f"{'command [s]':>13}  RD-10 targets"
+    )
+    for label, run in command_rows(T):
+        if run["failure"]:
+            print(f"{label:<22}{'':>10}{'':>14}{'':>16}{run['wall']:>13.3g}  {run['failure']}")
+            continue
+        limit = TARGET_COMMAND_COLD if label.startswith("cold") else TARGET_COMMAND_WARM
+        met = run["drift"] <= TARGET_DRIFT and run["simulation"] <= TARGET_WALL
+        verdict = "met" if met and run["wall"] <= limit else "-"
+        if T != 120.0:
+            verdict = "n/a (120 s only)"
+        print(
+            f"{label:<22}{run['backend']:>10}{run['drift']:>14.3g}{run['simulation']:>16.3g}"
+            f"{run['wall']:>13.3g}  {verdict}"
+        )
+    print(
+        f"targets (RD-10): drift <= {TARGET_DRIFT:g}, simulation <= {TARGET_WALL:g} s, command "
+        f"<= {TARGET_COMMAND_WARM:g} s warm and <= {TARGET_COMMAND_COLD:g} s cold"
+    )
 
 
 if __name__ == "__main__":

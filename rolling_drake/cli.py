@@ -192,6 +192,7 @@ def _simulate_dynamic_and_write(
 ) -> dict:
     """Runs a dynamic scenario and writes result.json, scenario.yaml, trajectory.npz, the figure
     and (unless disabled, and if Meshcat can start) animation.html. Returns the result."""
+    from rolling_drake.compiled import CompiledRollingDynamics
     from rolling_drake.diagrams import SimulateDynamicScenario
     from rolling_drake.scenarios import DumpScenario
     from rolling_drake.visualization import (
@@ -261,7 +262,7 @@ def _simulate_dynamic_and_write(
         "scenario": scenario.name,
         "description": scenario.description,
         "friction_model": scenario.pair.friction_model,
-        "dynamics_backend": scenario.dynamics_backend or "python",
+        "dynamics_backend": "compiled" if isinstance(model, CompiledRollingDynamics) else "python",
         "duration": float(requested),
         "simulated_duration": float(run.t[-1]),
         "stopped_early": run.stopped_early,

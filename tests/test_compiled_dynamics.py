@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import AutoDiffXd
 
+from rolling_drake.compiled import CompiledRollingDynamics, find_c_compiler
 from rolling_drake.dynamics import RollingDynamics
-from rolling_drake.dynamics.compiled import CompiledRollingDynamics, find_c_compiler
 from rolling_drake.errors import OutOfChartError
 from rolling_drake.geometry import Ellipsoid, Plane, Sphere
 from rolling_drake.kinematics import RollingPair

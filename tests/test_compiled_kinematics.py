@@ -6,17 +6,21 @@ import math
 import numpy as np
 import pytest
 
+import rolling_drake.compiled.kinematics as compiled_module
+from rolling_drake.compiled import (
+    CompiledFirstOrder,
+    compiled_first_order,
+    find_c_compiler,
+)
+from rolling_drake.compiled.build import COMPILER_VARIABLE
 from rolling_drake.errors import (
     DegenerateContactError,
     NonFiniteError,
     OutOfChartError,
     SingularPointError,
 )
-from rolling_drake.geometry import Ellipsoid, Plane, Sphere, cbuild
-from rolling_drake.geometry.cbuild import find_c_compiler
+from rolling_drake.geometry import Ellipsoid, Plane, Sphere
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.kinematics import compiled as compiled_module
-from rolling_drake.kinematics.compiled import CompiledFirstOrder, compiled_first_order
 from rolling_drake.planning.forward_mode import (
     first_order_jacobian_batch,
     first_order_values_batch,
@@ -121,8 +125,10 @@ def test_resimulation_leaving_the_chart_raises_out_of_chart():
     assert type(compiled_error.value) is type(python_error.value)
 
 
+@pytest.mark.filterwarnings("ignore::rolling_drake.compiled.FastPathWarning")
 def test_without_a_compiler_the_python_kinematics_are_used(monkeypatch):
-    monkeypatch.setattr(cbuild, "find_c_compiler", lambda: None)
+    # The one notice per process is checked in a fresh process: test_compiled_fallback.py.
+    monkeypatch.setenv(COMPILER_VARIABLE, "/nonexistent/cc")
     pair = RollingPair(object=Sphere(2.5), hand=Sphere(9.0))  # not compiled before
     assert compiled_first_order(pair) is None
     q, _ = resimulate(pair, [PI / 2, 0.0, PI / 2, 0.0, 0.0], [0.0, 0.5], [[0.3, 0.1], [0.2, 0.0]])

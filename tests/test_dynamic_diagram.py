@@ -159,11 +159,12 @@ def test_simulation_context_can_be_driven_directly():
 
 
 def test_compiled_backend_matches_the_python_model():
-    compiled = pytest.importorskip("rolling_drake.dynamics.compiled")
+    compiled = pytest.importorskip("rolling_drake.compiled")
     if compiled.find_c_compiler() is None:
         pytest.skip("no C compiler: the compiled backend is unavailable")
-    python = LoadScenario("ball_on_rotating_plate")
-    fast = LoadScenario(data=DumpScenario(python) + "dynamics_backend: compiled\n")
+    builtin = DumpScenario(LoadScenario("ball_on_rotating_plate"))
+    python = LoadScenario(data=builtin + "dynamics_backend: python\n")
+    fast = LoadScenario(data=builtin + "dynamics_backend: compiled\n")
     assert type(fast.make_dynamics()).__name__ == "CompiledRollingDynamics"
     a = SimulateDynamicScenario(python, duration=0.3)
     b = SimulateDynamicScenario(fast, duration=0.3)

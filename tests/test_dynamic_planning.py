@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from rolling_drake.compiled import CompiledRollingDynamics, find_c_compiler
 from rolling_drake.control.dynamic_tvlqr import (
     default_dynamic_tvlqr_options,
     stabilize_dynamic_plan,
 )
-from rolling_drake.dynamics.compiled import CompiledRollingDynamics, find_c_compiler
 from rolling_drake.planning.dynamic_planner import (
     DynamicPlannerOptions,
     plan_dynamic,
@@ -44,7 +44,9 @@ def test_plan_replays_to_its_reported_error_in_the_python_model(reorient):
     """Re-simulate the plan's first-order-hold controls in the (uncompiled) Python model: the
     reported fine error is reproduced, independently of the planner's own re-simulation."""
     scenario, plan = reorient
-    view = planning_model(scenario.make_dynamics(), scenario.dynamic_planner)
+    python = scenario.make_dynamics()
+    python = getattr(python, "model", python)  # the default backend may be the compiled one
+    view = planning_model(python, scenario.dynamic_planner)
 
     def rhs(t, x):
         u = [np.interp(t, plan.t, plan.u[:, i]) for i in range(2)]
@@ -126,7 +128,7 @@ def test_bad_requests_get_a_status_not_a_traceback():
 def test_collocation_defect_gradients_match_finite_differences(hermite_simpson):
     from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-    from rolling_drake.dynamics.batch import BatchDynamics
+    from rolling_drake.compiled.batch import BatchDynamics
     from rolling_drake.planning.trapezoid import trapezoidal_defects
 
     scenario = LoadScenario("ball_on_plate_reorient")

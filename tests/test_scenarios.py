@@ -363,7 +363,8 @@ def test_every_dynamic_builtin_loads_builds_its_model_and_round_trips(name):
     assert scenario.name == name and scenario.is_dynamic
     assert scenario.description.strip() and "\n" not in scenario.description
     model = scenario.make_dynamics()
-    assert isinstance(model, RollingDynamics)
+    # dynamics_backend auto: the compiled model where a C compiler is present.
+    assert isinstance(getattr(model, "model", model), RollingDynamics)
     s0 = scenario.initial_state(model)
     assert s0.shape == (22,)
     model.check_consistent(s0)

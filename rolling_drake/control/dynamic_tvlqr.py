@@ -219,7 +219,7 @@ def stabilize_dynamic(scenario, plan, output_dir) -> dict:
     import json
     from pathlib import Path
 
-    from rolling_drake.dynamics.compiled import CompiledRollingDynamics
+    from rolling_drake.compiled import fast_dynamics
     from rolling_drake.planning.dynamic_planner import DynamicPlannerOptions, planning_model
     from rolling_drake.visualization import SaveStabilizationFigure
 
@@ -232,7 +232,7 @@ def stabilize_dynamic(scenario, plan, output_dir) -> dict:
         return summary
     model = scenario.make_dynamics()
     model = getattr(model, "model", model)
-    view = planning_model(CompiledRollingDynamics(model), planner)
+    view = planning_model(fast_dynamics(model), planner)
     options = getattr(scenario, "stabilize", None) or default_dynamic_tvlqr_options(planner)
     perturbation = getattr(scenario, "perturbation", None)
     if perturbation is not None and len(perturbation) != len(plan.s[0]):

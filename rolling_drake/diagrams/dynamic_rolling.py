@@ -44,14 +44,22 @@ def _sample_period(duration: float) -> float:
     return duration / max(MIN_SAMPLES, math.ceil(duration * SAMPLE_RATE))
 
 
+def max_logged_step(duration: float) -> float:
+    """The longest integrator step [s] SimulateDynamicScenario takes in a run of `duration` s:
+    its logs record every accepted step, so this keeps at least SAMPLE_RATE samples per second
+    and MIN_SAMPLES in all (as the periodic logs)."""
+    return _sample_period(duration)
+
+
 def MakeDynamicRollingDiagram(
-    scenario: Scenario, *, model=None, duration: float | None = None
+    scenario: Scenario, *, model=None, duration: float | None = None, log_every_step: bool = False
 ) -> Diagram:
     """Builds the dynamic rolling diagram of a dynamic scenario.
 
     Subsystems: `plant` (DynamicRollingPlant of the scenario's dynamics),
     `hand_acceleration_source` (see MakeHandAccelerationSource), `state_log` (22) and
-    `contact_wrench_log` (6), VectorLogSinks sampling uniformly (at least SAMPLE_RATE per second).
+    `contact_wrench_log` (6), VectorLogSinks sampling uniformly (at least SAMPLE_RATE per second),
+    or with log_every_step at every accepted integrator step.
     Exported outputs: `plant.state` (22, CONVENTIONS.md order), `plant.contact_wrench`
     (tau_x, tau_y, tau_z, f_x, f_y, f_z of the hand on the object in {c_h} [N m, N]),
     `plant.object_pose` (RigidTransform X_SO) and `plant.hand_pose` (RigidTransform X_SH).
@@ -60,6 +68,10 @@ def MakeDynamicRollingDiagram(
         scenario: a dynamic scenario (with object_inertia).
         model: the scenario's dynamics if already built (else scenario.make_dynamics()).
         duration: the run's length, which sets the logging period (default scenario.duration).
+        log_every_step: log every accepted step instead (exact integrator states; a periodic
+            log makes the integrator stop at each sample, a third more steps on
+            ball_on_rotating_plate); cap the step at max_logged_step(duration) for as many
+            samples as the periodic logs.
 
     Returns:
         The diagram, named "dynamic_rolling".
@@ -67,7 +79,12 @@ def MakeDynamicRollingDiagram(
     from rolling_drake.systems import DynamicRollingPlant
 
     model = scenario.make_dynamics() if model is None else model
-    period = _sample_period(scenario.duration if duration is None else duration)
+    # VectorLogSink's period 0 is per-step logging.
+    period = (
+        0.0
+        if log_every_step
+        else _sample_period(scenario.duration if duration is None else duration)
+    )
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", DynamicRollingPlant(model))
     source = builder.AddNamedSystem(
@@ -168,9 +185,15 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
         raise ScenarioError(f"duration: must be positive and finite, got {duration}")
     model = scenario.make_dynamics()
     s0 = scenario.initial_state(model)
-    diagram = MakeDynamicRollingDiagram(scenario, model=model, duration=duration)
+    diagram = MakeDynamicRollingDiagram(
+        scenario, model=model, duration=duration, log_every_step=True
+    )
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
+    integrator = simulator.get_mutable_integrator()
+    integrator.set_maximum_step_size(
+        min(integrator.get_maximum_step_size(), max_logged_step(duration))
+    )
     context = simulator.get_mutable_context()
     context.SetAccuracy(scenario.simulator.accuracy)  # witness localization uses it
     plant = diagram.GetSubsystemByName("plant")
@@ -204,9 +227,13 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
         wrench = np.vstack(
             [wrench.reshape(-1, 6), plant.GetOutputPort("contact_wrench").Eval(plant_context)]
         )
-    points = np.array([model.contact_point_space(si) for si in s])
-    energy = np.array([model.energy(si) for si in s])
-    residual = np.array([float(np.max(np.abs(model.constraint_residuals(si)))) for si in s])
+    observe = getattr(model, "observables_batch", None)  # a compiled model: one C call
+    if observe is not None:
+        points, energy, residual = observe(s)
+    else:
+        points = np.array([model.contact_point_space(si) for si in s])
+        energy = np.array([model.energy(si) for si in s])
+        residual = np.array([float(np.max(np.abs(model.constraint_residuals(si)))) for si in s])
     drift = float(np.max(np.abs(energy - energy[0])) / max(abs(energy[0]), TINY_ENERGY))
     return DynamicRun(
         scenario=scenario,

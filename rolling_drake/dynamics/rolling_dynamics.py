@@ -201,10 +201,10 @@ class RollingDynamics:
         A = np.column_stack(cols)
         return A, np.concatenate([rhs_w, rhs_v]), (ev, m, q, qd, omega, alpha_z, R_sh, None)
 
-    def _solve(self, s, u, check_range=True):
+    def _solve(self, s, u, check_range=True, linear_solve=None):
         """alpha_rel (3), contact wrench (6) and context, solving Eq 5.8/5.9."""
         A, b, (ev, m, q, qd, omega, alpha_z, R_sh, V_o) = self._linear_system(s, u, check_range)
-        x = _linear_solve(A, b)
+        x = (linear_solve or _linear_solve)(A, b)
         zero = 0.0 * x[0]
         if self.friction_model == "rolling":
             alpha = [x[0], x[1], x[2]]
@@ -215,15 +215,22 @@ class RollingDynamics:
         return alpha, wrench, (ev, m, q, qd, omega, R_sh)
 
     def derivative_and_wrench(
-        self, s: Sequence, hand_acceleration: Sequence, check_range: bool = True
+        self,
+        s: Sequence,
+        hand_acceleration: Sequence,
+        check_range: bool = True,
+        *,
+        linear_solve=None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """(s', contact wrench) from one solve of Eq 5.8/5.9.
 
         check_range=False lets integrator trial stages step a little past a bounded chart
         coordinate's range (the plant's chart witness stops the simulation before that).
+        linear_solve(A, b) -> x replaces the numeric solve of the 6x6 system (the compiled
+        model's tracer passes one that records A and b and returns symbolic unknowns).
         """
         s, u = _as_vector(s, 22, "state"), _as_vector(hand_acceleration, 6, "hand_acceleration")
-        alpha, wrench, (ev, m, q, qd, omega, R_sh) = self._solve(s, u, check_range)
+        alpha, wrench, (ev, m, q, qd, omega, R_sh) = self._solve(s, u, check_range, linear_solve)
         qdd = ev.second_order(qd, omega, alpha, None, "corrected")
         phi_dot = rpy_rates(s[0], s[1], s[11:14], m)
         r_dot = R_sh @ np.array(s[14:17])

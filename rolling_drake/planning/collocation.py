@@ -29,9 +29,9 @@ import numpy as np
 from pydrake.planning import DirectCollocation
 from pydrake.solvers import IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
+from rolling_drake.compiled.kinematics import compiled_first_order
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.planning.controllability_cost import add_controllability_cost
 from rolling_drake.planning.forward_mode import (
     first_order_jacobian_batch,
@@ -177,7 +177,7 @@ def solver_options(name: str, user: dict, defaults: dict | None = None) -> Solve
 def _defect_constraint(pair: RollingPair, n_knots: int, h: float, hermite: bool = False):
     """(f, sparsity pattern) of the defects of n_knots - 1 segments, x = (q_a..q_b,
     Omega_a..Omega_b), with q' and its exact Jacobian from the compiled kinematics
-    (rolling_drake.kinematics.compiled), else the forward-mode batch kinematics."""
+    (rolling_drake.compiled.kinematics), else the forward-mode batch kinematics."""
     compiled = compiled_first_order(pair)
 
     def evaluate(Q, W, jacobians):

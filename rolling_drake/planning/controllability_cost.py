@@ -26,8 +26,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.autodiffutils import ExtractValue
 
+from rolling_drake.compiled.kinematics import compiled_first_order
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
 from rolling_drake.planning.forward_mode import first_order_jacobian_batch
 from rolling_drake.planning.trapezoid import _chain

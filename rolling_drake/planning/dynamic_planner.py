@@ -26,7 +26,7 @@ from pydrake.solvers import MathematicalProgram
 from pydrake.trajectories import PiecewisePolynomial
 from scipy.integrate import solve_ivp
 
-from rolling_drake.dynamics.batch import BatchDynamics
+from rolling_drake.compiled.batch import BatchDynamics
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.geometry.surface import wrap_angle
 from rolling_drake.planning.collocation import (

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from rolling_drake.compiled.kinematics import compiled_first_order
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.planning.options import TrajectoryArrays
 
 

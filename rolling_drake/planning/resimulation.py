@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from rolling_drake.compiled.kinematics import compiled_first_order
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.kinematics.compiled import compiled_first_order
 
 
 def control_at(t_knots: np.ndarray, omega: np.ndarray, t: float) -> tuple[float, float]:
@@ -31,7 +31,7 @@ def resimulate(
 
     Each segment is integrated on its own (the controls' kinks are not smooth), from the previous
     segment's end state, at tolerances rtol / (rtol / 100). With the compiled kinematics
-    (rolling_drake.kinematics.compiled) the whole trajectory is one C call running scipy's
+    (rolling_drake.compiled.kinematics) the whole trajectory is one C call running scipy's
     DOP853 step for step (same tableau, step-size control and dense output); else scipy's
     solve_ivp with the Python kinematics.
 

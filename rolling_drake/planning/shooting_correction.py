@@ -29,9 +29,9 @@ import time
 
 import numpy as np
 
+from rolling_drake.compiled.kinematics import compiled_first_order
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.planning.collocation import CollocationProblem, collocation_cost
 from rolling_drake.planning.forward_mode import first_order_jacobian_batch
 from rolling_drake.planning.resimulation import resimulate

@@ -24,4 +24,5 @@ initial:
   omega_rel: [1.0, 0.0, -7.0]               # (wx, wy, wz) [rad/s] in {c_h}
 hand_acceleration: {constant: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]}   # [rad/s^2, m/s^2] in {h}
 duration: 3.141592653589793                 # [s] one orbit
-simulator: {integration_scheme: runge_kutta5, accuracy: 1.0e-8}
+# RK5 at 3e-9 keeps the orbit's radius within 1e-7 m over 120 s (benchmarks/dynamics.py).
+simulator: {integration_scheme: runge_kutta5, accuracy: 3.0e-9}

@@ -243,7 +243,7 @@ DYNAMIC_FIELDS: tuple[str, ...] = (
     "hand_acceleration",
     "dynamics_backend",
 )
-DYNAMICS_BACKENDS: tuple[str, ...] = ("python", "compiled")
+DYNAMICS_BACKENDS: tuple[str, ...] = ("auto", "python", "compiled")
 DEFAULT_GRAVITY: tuple[float, float, float] = (0.0, 0.0, -9.81)  # [m/s^2]
 # Fig 3.9's initial error eps(q(0)) of the kinematic stabilization runs, |eps| = 0.158.
 DEFAULT_PERTURBATION: tuple[float, ...] = (0.1, 0.05, -0.05, -0.1, 0.0)
@@ -284,7 +284,9 @@ class Scenario:
         friction: friction limits (default mu_s = mu_spin = 1).
         initial: the initial state (hand pose and twist, q, omega_rel).
         hand_acceleration: the hand's body acceleration input (default zero).
-        dynamics_backend: python (RollingDynamics, default) or compiled (CompiledRollingDynamics).
+        dynamics_backend: auto (default: CompiledRollingDynamics when a C compiler is present,
+            else RollingDynamics with one notice), python (RollingDynamics) or compiled
+            (CompiledRollingDynamics; an error without a C compiler).
         goal: the goal state of a dynamic plan (same fields as `initial`; velocities from
             omega_rel, zero for a stationary goal).
         dynamic_planner: options of the dynamic planner (rolling_drake.planning, Ch. 5.7).
@@ -341,8 +343,8 @@ class Scenario:
         return spec
 
     def make_dynamics(self, pair=None):
-        """Builds the scenario's dynamic model (RollingDynamics, or CompiledRollingDynamics
-        when dynamics_backend is "compiled").
+        """Builds the scenario's dynamic model: RollingDynamics, or CompiledRollingDynamics for
+        dynamics_backend "compiled" and for "auto" (the default) when a C compiler is present.
 
         Args:
             pair: the scenario's RollingPair if already built.
@@ -371,18 +373,17 @@ class Scenario:
             )
         except (RollingDrakeError, ValueError, TypeError) as e:
             raise ScenarioError(f"object_inertia: {e}") from e
-        if (self.dynamics_backend or "python") == "compiled":
-            try:
-                from rolling_drake.dynamics.compiled import CompiledRollingDynamics
-            except ImportError as e:
-                raise ScenarioError(
-                    f"dynamics_backend: the compiled backend is not available ({e})"
-                ) from e
-            try:
-                return CompiledRollingDynamics(model)
-            except RollingDrakeError as e:  # e.g. no C compiler on this machine
-                raise ScenarioError(f"dynamics_backend: compiled: {e}") from e
-        return model
+        backend = self.dynamics_backend or "auto"
+        if backend == "python":
+            return model
+        from rolling_drake.compiled import CompiledRollingDynamics, fast_dynamics
+
+        if backend == "auto":
+            return fast_dynamics(model)  # the Python model, with one notice, without a compiler
+        try:
+            return CompiledRollingDynamics(model)
+        except RollingDrakeError as e:  # e.g. no C compiler on this machine
+            raise ScenarioError(f"dynamics_backend: compiled: {e}") from e
 
     def initial_state(self, model=None) -> np.ndarray:
         """The consistent initial state s0 (22,) of a dynamic scenario (Eq 5.1).

@@ -127,6 +127,8 @@ def SaveTrajectoryFigure(
     return _save(fig, filename, title, dpi)
 
 
+# At most about this many samples of a run are drawn in SaveDynamicTrajectoryFigure.
+MAX_PLOTTED_SAMPLES = 4000
 WRENCH_LABELS = (r"$\tau_x$", r"$\tau_y$", r"$\tau_z$", "$f_x$", "$f_y$", "$f_z$")
 
 
@@ -175,6 +177,12 @@ def SaveDynamicTrajectoryFigure(
     """
     t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
     p = np.asarray(contact_point_space, dtype=float)
+    # A long run logs tens of thousands of samples; a figure cannot show more than a few
+    # thousand points (drawing them all took > 1 s): every k-th sample and the last.
+    keep = np.unique(np.r_[0 : len(t) : max(1, len(t) // MAX_PLOTTED_SAMPLES), len(t) - 1])
+    t, q, p = t[keep], q[keep], p[keep]
+    if contact_wrench is not None:
+        contact_wrench = np.asarray(contact_wrench, dtype=float)[keep]
     fig = Figure(figsize=(12, 8.5))
     FigureCanvasAgg(fig)
     _plot_surface_path(

@@ -14,9 +14,9 @@ The expressions are flattened into one SSA program with common subexpressions sh
     depends on; geometry nodes depend on q only), and implicit differentiation of the solve,
     dx = A^-1 (db - dA x), reusing A's LU factors. No symbolic inverse, no symbolic Jacobian.
 
-The C source is compiled and cached by rolling_drake.geometry.cbuild and loaded with ctypes. The
-chart-range, chart-regularity and contact-degeneracy checks of the Python model are compiled as
-guards (rolling_drake.kinematics.compiled.contact_guards); when one fails the Python model is
+The C source is compiled, cached and loaded by rolling_drake.compiled.build. The chart-range,
+chart-regularity and contact-degeneracy checks of the Python model are compiled as guards
+(rolling_drake.compiled.kinematics.contact_guards); when one fails the Python model is
 evaluated at that state so the caller sees its named error (OutOfChartError, ...).
 """
 
@@ -24,25 +24,29 @@ from __future__ import annotations
 
 import ctypes
 import time
-from unittest import mock
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression, Variable
 
-from rolling_drake.dynamics import rolling_dynamics
+from rolling_drake.compiled.build import (
+    LONG,
+    POINTER,
+    CompilationError,
+    CompiledLibrary,
+    CompilerNotFoundError,
+    address,
+    fast_path_available,
+    float_row_pairs,
+    float_rows,
+    notify_python_fallback,
+)
+from rolling_drake.compiled.c_code import c_partial, c_reference, c_value
+from rolling_drake.compiled.kinematics import contact_guards
+from rolling_drake.dynamics.lie import rpy_rotation
 from rolling_drake.dynamics.rolling_dynamics import RollingDynamics
 from rolling_drake.errors import NonFiniteError, RollingDrakeError
-from rolling_drake.geometry.cbuild import (  # noqa: F401 (re-exported: the public names)
-    CompilationError,
-    CompilerNotFoundError,
-    cache_directory,
-    compile_library,
-    find_c_compiler,
-    load_library,
-)
-from rolling_drake.geometry.codegen import SsaNode, c_partial, c_value, drake_namespace, ssa_program
-from rolling_drake.kinematics.compiled import contact_guards
+from rolling_drake.geometry.codegen import SsaNode, drake_namespace, ssa_program
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
 
 NS, NU, NX = 22, 6, 6
@@ -71,8 +75,8 @@ def _trace(model: RollingDynamics):
         return list(xe)
 
     # numpy's object loops report stale floating-point flags as warnings: not ours.
-    with mock.patch.object(rolling_dynamics, "_linear_solve", probe), np.errstate(all="ignore"):
-        sdot, wrench = model.derivative_and_wrench(se, ue)
+    with np.errstate(all="ignore"):
+        sdot, wrench = model.derivative_and_wrench(se, ue, linear_solve=probe)
     if len(captured) != 1:
         raise CompilationError(f"tracing expected one linear solve, saw {len(captured)}")
     A, b = captured[0]
@@ -87,6 +91,49 @@ def _trace(model: RollingDynamics):
     return np.asarray(A).ravel(), np.asarray(b), sdot, wrench, guards, descriptions, variables
 
 
+def _trace_observables(model: RollingDynamics) -> tuple[list, list]:
+    """(expressions, variables): the energy, the contact point in space (3) and the constraint
+    residuals of RollingDynamics.energy, contact_point_space and constraint_residuals, with the
+    state s (22) as Variables (the same formulas, written for symbolic scalars: those methods
+    convert their results to float)."""
+    s = [Variable(f"s{i}") for i in range(NS)]
+    se = [Expression(v) for v in s]
+    with np.errstate(all="ignore"):
+        V = np.asarray(model.object_twist(se))
+        _, p_so = model.object_pose_arrays(se)
+        energy = 0.5 * (V @ (model.spatial_inertia @ V)) - model.mass * (model.gravity @ p_so)
+        R_sh = rpy_rotation(se[0], se[1], se[2], drake_namespace())
+        point = np.array(se[3:6]) + R_sh @ np.array(model.pair.hand.position(se[8], se[9]))
+        residuals = list(model.constraint_residuals(se))
+    return [energy, *point, *residuals], [(v, f"s[{i}]") for i, v in enumerate(s)]
+
+
+def _observables_source(expressions, variables) -> str:
+    """C of rd_observables_batch: N states -> N rows of the traced observables (values only)."""
+    program = ssa_program(expressions, variables, prefix="o")
+    n = len(program.outputs)
+    return "\n".join(
+        [
+            "static int rd_observe_one(const double* s, double* out) {",
+            "  if (!rd_finite(s, 22)) return 2;",
+            *(f"  const double {node.name} = {c_value(node)};" for node in program.nodes),
+            *(f"  out[{i}] = {c_reference(a)};" for i, a in enumerate(program.outputs)),
+            f"  return rd_finite(out, {n}) ? 0 : 3;",
+            "}",
+            "",
+            "/* N states; returns the first error code and its row in *bad (the rest are not",
+            "   computed). */",
+            "int rd_observables_batch(long n, const double* S, double* OUT, long* bad) {",
+            "  for (long i = 0; i < n; ++i) {",
+            f"    int code = rd_observe_one(S + 22 * i, OUT + {n} * i);",
+            "    if (code) { *bad = i; return code; }",
+            "  }",
+            "  return 0;",
+            "}",
+        ]
+    )
+
+
 def _guards(model: RollingDynamics, se):
     """(range guards, other guards, descriptions) of the state's contact coordinates q = s[6:11]
     (range checks are skipped with check_range=False); see contact_guards."""
@@ -97,7 +144,7 @@ def _guards(model: RollingDynamics, se):
 
 
 # ---- C printing ----------------------------------------------------------------------------
-_C_PRELUDE = f"""/* Generated by rolling_drake.dynamics.compiled: do not edit. */
+_C_PRELUDE = f"""/* Generated by rolling_drake.compiled.dynamics: do not edit. */
 #include <math.h>
 #include <float.h>
 
@@ -208,7 +255,7 @@ class _CProgram:
     def _v(self, a) -> str:
         """The C reference to a value: a constant, an input, a local (values) or a slot."""
         if type(a) is float:
-            return c_value(SsaNode("", "add", (a,)))
+            return c_reference(a)
         return f"w[{self.slots[a]}]" if self.slots and a in self.slots else a
 
     def _renamed(self, n: SsaNode) -> SsaNode:
@@ -359,10 +406,11 @@ class _CProgram:
         body += ["  return (rd_finite(sdot, 22) && rd_finite(J, 22 * 28)) ? 0 : 3;", "}"]
         return functions + body
 
-    def sources(self) -> dict[str, str]:
-        """Two translation units, compiled in parallel: values (-O2) and Jacobian (-O1)."""
+    def sources(self, observables: str) -> dict[str, str]:
+        """Two translation units, compiled in parallel: values (-O2, with the `observables`
+        source) and Jacobian (-O1)."""
         return {
-            "eval": "\n".join([_C_PRELUDE, *self._eval_source(), _C_API_EVAL]),
+            "eval": "\n".join([_C_PRELUDE, *self._eval_source(), _C_API_EVAL, observables]),
             "jacobian": "\n".join([_C_PRELUDE, *self._jacobian_source(), _C_API_JACOBIAN]),
         }
 
@@ -406,11 +454,15 @@ int rd_jacobian_batch(long n, const double* S, const double* U, double* SD, doub
 """
 
 
-_P = ctypes.c_void_p
-
-
-def _pointer(a: np.ndarray) -> int:
-    return a.__array_interface__["data"][0]
+_INT = ctypes.c_int
+SIGNATURES = {
+    "rd_eval": [POINTER] * 4 + [_INT],
+    "rd_jacobian": [POINTER] * 6 + [_INT],
+    "rd_eval_packed": [ctypes.c_char_p, POINTER, _INT],
+    "rd_eval_batch": [LONG] + [POINTER] * 5 + [_INT],
+    "rd_jacobian_batch": [LONG] + [POINTER] * 7 + [_INT],
+    "rd_observables_batch": [LONG] + [POINTER] * 3,
+}
 
 
 class CompiledRollingDynamics:
@@ -439,23 +491,21 @@ class CompiledRollingDynamics:
         A, b, sdot, wrench, guards, self._guard_descriptions, variables = _trace(model)
         traced = time.perf_counter()
         program = _CProgram(A, b, sdot, wrench, guards, variables)
-        self.sources = program.sources()
+        observables, observed_variables = _trace_observables(model)
+        self.num_observables = len(observables)
+        self.sources = program.sources(_observables_source(observables, observed_variables))
         generated = time.perf_counter()
-        lib, self.library_path, cc_seconds = load_library(self.sources, "CompiledRollingDynamics")
-        self._lib = lib
-        lib.rd_eval.argtypes = [_P] * 4 + [ctypes.c_int]
-        lib.rd_jacobian.argtypes = [_P] * 6 + [ctypes.c_int]
-        lib.rd_eval_batch.argtypes = [ctypes.c_long] + [_P] * 5 + [ctypes.c_int]
-        lib.rd_jacobian_batch.argtypes = [ctypes.c_long] + [_P] * 7 + [ctypes.c_int]
-        lib.rd_eval_packed.argtypes = [ctypes.c_char_p, _P, ctypes.c_int]
-        self._eval, self._jac = lib.rd_eval, lib.rd_jacobian
-        self._eval_packed = lib.rd_eval_packed
+        self.library = CompiledLibrary(self.sources, "CompiledRollingDynamics", SIGNATURES)
+        self.library_path, cc_seconds = self.library.path, self.library.compile_seconds
+        functions = self.library.functions
+        self._eval, self._jac = functions["rd_eval"], functions["rd_jacobian"]
+        self._eval_packed = functions["rd_eval_packed"]
         # Single calls copy through fixed buffers (their addresses are computed once).
         self._buffers = [np.empty(n) for n in (NS, NU, NS, NU)]
-        self._pointers = [_pointer(a) for a in self._buffers]
+        self._pointers = [address(a) for a in self._buffers]
         # evaluate_packed's memo: the last key, its check_range, and (s', wrench) views of out.
         self._packed_out = np.empty(NS + NU)
-        self._packed_pointer = _pointer(self._packed_out)
+        self._packed_pointer = address(self._packed_out)
         self._packed_views = (self._packed_out[:NS], self._packed_out[NS:])
         for view in self._packed_views:
             view.flags.writeable = False
@@ -554,7 +604,7 @@ class CompiledRollingDynamics:
             raise TypeError("jacobian: s and u must be float vectors")
         sdot, wrench = np.empty(NS), np.empty(NU)
         J, JW = np.empty((NS, NJ)), np.empty((NU, NJ))
-        code = self._jac(*(_pointer(a) for a in (sv, uv, sdot, wrench, J, JW)), bool(check_range))
+        code = self._jac(*(address(a) for a in (sv, uv, sdot, wrench, J, JW)), bool(check_range))
         if code:
             self._raise(code, sv, uv, check_range)
         return sdot, J, wrench, JW
@@ -587,12 +637,10 @@ class CompiledRollingDynamics:
         """S (N, 22), U (N, 6) -> (s' (N, 22), wrench (N, 6))."""
         S, U = _batch(S, U)
         n = S.shape[0]
-        SD, W, bad = np.empty((n, NS)), np.empty((n, NU)), ctypes.c_long(-1)
-        code = self._lib.rd_eval_batch(
-            n, *(_pointer(a) for a in (S, U, SD, W)), ctypes.addressof(bad), bool(check_range)
-        )
+        SD, W = np.empty((n, NS)), np.empty((n, NU))
+        code, bad = self.library.batch("rd_eval_batch", n, (S, U, SD, W), check_range)
         if code:
-            self._raise(code, S[bad.value], U[bad.value], check_range, knot=bad.value)
+            self._raise(code, S[bad], U[bad], check_range, knot=bad)
         return SD, W
 
     def state_derivative_batch(self, S, U, check_range: bool = True) -> np.ndarray:
@@ -605,16 +653,32 @@ class CompiledRollingDynamics:
         S, U = _batch(S, U)
         n = S.shape[0]
         SD, W = np.empty((n, NS)), np.empty((n, NU))
-        J, JW, bad = np.empty((n, NS, NJ)), np.empty((n, NU, NJ)), ctypes.c_long(-1)
-        code = self._lib.rd_jacobian_batch(
-            n,
-            *(_pointer(a) for a in (S, U, SD, W, J, JW)),
-            ctypes.addressof(bad),
-            bool(check_range),
-        )
+        J, JW = np.empty((n, NS, NJ)), np.empty((n, NU, NJ))
+        code, bad = self.library.batch("rd_jacobian_batch", n, (S, U, SD, W, J, JW), check_range)
         if code:
-            self._raise(code, S[bad.value], U[bad.value], check_range, knot=bad.value)
+            self._raise(code, S[bad], U[bad], check_range, knot=bad)
         return (SD, J, W, JW) if with_wrench else (SD, J)
+
+    def observables_batch(self, S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """S (N, 22) -> (contact points in space (N, 3), energies (N,) [J], max |constraint
+        residual| (N,)): RollingDynamics.contact_point_space, energy and the largest
+        |constraint_residuals| state by state, in one C call. A state the C code cannot
+        evaluate is evaluated by the Python model (which raises its named error, if any)."""
+        S = float_rows(S, NS, "S")
+        out = np.empty((S.shape[0], self.num_observables))
+        start = 0
+        while start < S.shape[0]:
+            rows = S[start:]
+            code, bad = self.library.batch("rd_observables_batch", len(rows), (rows, out[start:]))
+            if not code:
+                break
+            k = start + bad
+            model = self.model
+            out[k, 0] = model.energy(S[k])
+            out[k, 1:4] = model.contact_point_space(S[k])
+            out[k, 4:] = model.constraint_residuals(S[k])
+            start = k + 1
+        return out[:, 1:4], out[:, 0], np.max(np.abs(out[:, 4:]), axis=1)
 
     # ---- errors --------------------------------------------------------------------------------
     def _raise(self, code: int, s, u, check_range: bool, knot: int | None = None):
@@ -653,8 +717,20 @@ def _floats(x, n: int, name: str) -> np.ndarray | None:
 
 
 def _batch(S, U) -> tuple[np.ndarray, np.ndarray]:
-    S = np.ascontiguousarray(S, dtype=float)
-    U = np.ascontiguousarray(U, dtype=float)
-    if S.ndim != 2 or S.shape[1] != NS or U.shape != (S.shape[0], NU):
-        raise ValueError(f"batch: S must be (N, {NS}) and U (N, {NU}), got {S.shape}, {U.shape}")
-    return S, U
+    return float_row_pairs(S, NS, "S", U, NU, "U")
+
+
+def fast_dynamics(model):
+    """The fastest dynamics of a RollingDynamics available here: a new CompiledRollingDynamics
+    of it (the C library is cached on disk), or, without a working C compiler, the Python model
+    itself (with the one FastPathWarning of the process). Anything else (a compiled model, a
+    view) is returned as is."""
+    if not isinstance(model, RollingDynamics):
+        return model
+    if fast_path_available():
+        try:
+            return CompiledRollingDynamics(model)
+        except (CompilerNotFoundError, CompilationError):
+            pass
+    notify_python_fallback("the dynamics")
+    return model

@@ -1,7 +1,7 @@
 """Compiled vs Python dynamics: compile time, evaluation cost, ball on the rotating plate (RK5).
 
 Run: python benchmarks/compiled_dynamics.py [--cold] [--duration 120]
---cold compiles into a fresh temporary cache (measures the full compile time).
+--cold compiles into a fresh temporary cache, ROLLING_DRAKE_CACHE_DIR (the full compile time).
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ def main():
     parser.add_argument("--skip-timings", action="store_true")
     args = parser.parse_args()
     if args.cold:
-        os.environ["XDG_CACHE_HOME"] = tempfile.mkdtemp(prefix="rolling_drake_bench_")
+        os.environ["ROLLING_DRAKE_CACHE_DIR"] = tempfile.mkdtemp(prefix="rolling_drake_bench_")
     if not args.skip_timings:
         timing_table()
     rotating_plate(args.duration, (1e-6, 1e-8, 1e-10))

@@ -79,8 +79,9 @@ def test_plan_respects_the_contact_wrench_limits(reorient):
 def test_dynamic_tvlqr_removes_the_collocation_error(reorient):
     """Thesis 5.8.1: open loop 0.07 -> closed loop 0.002 (deviation from the nominal at t_f)."""
     scenario, plan = reorient
-    full = scenario.make_dynamics()
-    view = planning_model(CompiledRollingDynamics(full), scenario.dynamic_planner)
+    full = scenario.make_dynamics()  # compiled by default (dynamics_backend auto)
+    assert isinstance(full, CompiledRollingDynamics)
+    view = planning_model(full, scenario.dynamic_planner)
     result = stabilize_dynamic_plan(
         view, plan, default_dynamic_tvlqr_options(scenario.dynamic_planner)
     )

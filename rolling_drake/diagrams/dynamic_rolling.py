@@ -172,6 +172,10 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
 
     The plant's witness functions stop the run at loss of contact, at the friction limits and
     at a chart boundary; the run then ends there and `events` says why (never a traceback).
+    Every accepted integrator step is logged (exact states, not interpolated), with the step
+    capped at max_logged_step(duration) (also in fixed-step mode) for at least SAMPLE_RATE
+    samples per second. The sampled energy, contact point and constraint residuals come from
+    one C call with a compiled model (observables_batch), else state by state.
 
     Args:
         scenario: a dynamic scenario.

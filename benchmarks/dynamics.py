@@ -35,6 +35,7 @@ import argparse
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -153,20 +154,25 @@ def radius_drift(points: np.ndarray) -> float:
 
 
 def time_command(duration: float, cache_dir: str, output_dir: str) -> dict:
-    """One run of the user's command in a subprocess: whole wall time, the simulation's wall time
-    (result.json), the radius drift (trajectory.npz) and the backend it used."""
+    """One run of the user's command in a subprocess: whole wall time and CPU time (the command
+    and its C compiler; below the wall time only when it waited for a core), the simulation's
+    wall time (result.json), the radius drift (trajectory.npz) and the backend it used."""
     command = [sys.executable, "-m", "rolling_drake.cli", "simulate", "ball_on_rotating_plate"]
     command += ["--duration", f"{duration:g}", "--no-animation", "--output-dir", output_dir]
     env = dict(os.environ, ROLLING_DRAKE_CACHE_DIR=cache_dir)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(command, env=env, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - children.ru_utime - children.ru_stime
     if done.returncode != 0:
         return {"wall": wall, "failure": (done.stderr or done.stdout).strip().splitlines()[-1]}
     result = json.loads((Path(output_dir) / "result.json").read_text())
     points = np.load(Path(output_dir) / "trajectory.npz")["contact_point_space"]
     return {
         "wall": wall,
+        "cpu": cpu,
         "simulation": result["wall_time_s"],
         "drift": radius_drift(points),
         "backend": result["dynamics_backend"],
@@ -286,7 +292,7 @@ def main(argv=None) -> None:
     )
     print(
         f"{'cache':<22}{'backend':>10}{'radius drift':>14}{'simulation [s]':>16}"
-        f"{'command [s]':>13}  RD-10 targets"
+        f"{'command [s]':>13}{'cpu [s]':>9}  RD-10 targets"
     )
     for label, run in command_rows(T):
         if run["failure"]:
@@ -299,7 +305,7 @@ def main(argv=None) -> None:
             verdict = "n/a (120 s only)"
         print(
             f"{label:<22}{run['backend']:>10}{run['drift']:>14.3g}{run['simulation']:>16.3g}"
-            f"{run['wall']:>13.3g}  {verdict}"
+            f"{run['wall']:>13.3g}{run['cpu']:>9.3g}  {verdict}"
         )
     print(
         f"targets (RD-10): drift <= {TARGET_DRIFT:g}, simulation <= {TARGET_WALL:g} s, command "

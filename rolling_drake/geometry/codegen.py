@@ -59,11 +59,27 @@ class SsaProgram:
 
 
 class _SsaBuilder:
-    def __init__(self, variables: Mapping[int, str], prefix: str):
+    """Walks expression trees into SSA nodes, sharing structurally equal subexpressions.
+
+    A subexpression is looked up by (kind, its value at one fixed random point of the
+    variables), a cheap fingerprint; equal fingerprints are told apart by Expression.EqualTo
+    (exact structural equality), so sharing never depends on the fingerprint being unique.
+    """
+
+    def __init__(self, variables: Mapping[int, str], prefix: str, environment: dict):
         self.nodes: list[SsaNode] = []
-        self.names: dict[str, str] = {}  # structural key -> node name
+        # fingerprint -> [(expression, node name)]
+        self.names: dict[tuple, list[tuple[Expression, str]]] = {}
         self.variables = variables
         self.prefix = prefix
+        self.environment = environment
+
+    def _fingerprint(self, e: Expression, kind) -> tuple:
+        try:
+            value = e.Evaluate(self.environment)
+        except RuntimeError:  # e.g. a domain error at the sample point
+            return (kind, e.to_string())
+        return (kind, value if value == value else "nan")
 
     def walk(self, e: Expression):
         kind = e.get_kind()
@@ -74,9 +90,11 @@ class _SsaBuilder:
             if var.get_id() not in self.variables:
                 raise ValueError(f"expression uses an unknown variable {var}")
             return self.variables[var.get_id()]
-        key = e.to_string()
-        if key in self.names:
-            return self.names[key]
+        key = self._fingerprint(e, kind)
+        bucket = self.names.setdefault(key, [])
+        for other, name in bucket:
+            if e.EqualTo(other):
+                return name
         _, raw = e.Unapply()
         if kind == ExpressionKind.Add:
             op, args = "add", [a for a in map(self._arg, raw) if not (type(a) is float and a == 0)]
@@ -97,7 +115,7 @@ class _SsaBuilder:
         else:
             result = f"{self.prefix}{len(self.nodes)}"
             self.nodes.append(SsaNode(result, op, tuple(args)))
-        self.names[key] = result
+        bucket.append((e, result))
         return result
 
     def _arg(self, a):
@@ -114,7 +132,11 @@ def ssa_program(
         variables: (Variable, name) pairs; every variable the expressions use must be listed.
         prefix: node names are prefix + index.
     """
-    builder = _SsaBuilder({v.get_id(): name for v, name in variables}, prefix)
+    # The fingerprints' sample point: fixed (reproducible programs), generic (not 0, 1, ...).
+    environment = {
+        v: 0.3 + 0.4 * ((0.618033988749895 * (k + 1)) % 1.0) for k, (v, _) in enumerate(variables)
+    }
+    builder = _SsaBuilder({v.get_id(): name for v, name in variables}, prefix, environment)
     outputs = tuple(builder.walk(as_expression(e)) for e in expressions)
     return SsaProgram(tuple(builder.nodes), outputs)
 

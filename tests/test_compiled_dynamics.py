@@ -242,3 +242,28 @@ def test_compiled_plant_stops_at_the_friction_cone_like_the_python_plant():
         results.append(context.get_time())
     assert results[1] == pytest.approx((9.81 - 4.0) / 20.0, abs=1e-4)
     assert results[1] == pytest.approx(results[0], abs=1e-9)
+
+
+def test_simulated_wrenches_of_a_tabulated_hand_acceleration_match_the_python_model():
+    # The compiled run computes the logged states' wrenches in one batch call (the hand
+    # acceleration's first-order hold at the sample times, held after the table); the Python
+    # run logs the plant's contact_wrench output at every step.
+    from rolling_drake.diagrams import SimulateDynamicScenario
+    from rolling_drake.scenarios import DumpScenario, LoadScenario
+
+    text = DumpScenario(LoadScenario("ball_on_rotating_plate")).replace(
+        "  constant: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n",
+        "  t: [0.0, 0.1]\n  values: [[0, 0, 0, 0, 0, 0], [0.5, -0.3, 0.2, 1.0, 0.5, -2.0]]\n",
+    )
+    runs = {
+        backend: SimulateDynamicScenario(
+            LoadScenario(data=text + f"dynamics_backend: {backend}\n"), duration=0.15
+        )
+        for backend in ("python", "compiled")
+    }
+    python, compiled = runs["python"], runs["compiled"]
+    assert type(compiled.model).__name__ == "CompiledRollingDynamics"
+    np.testing.assert_allclose(compiled.t, python.t, rtol=0, atol=1e-12)  # the same steps
+    np.testing.assert_allclose(compiled.contact_wrench, python.contact_wrench, atol=1e-7)
+    # The input is felt: the tangential force changes from its orbiting value (4 N, rho_c w^2).
+    assert np.ptp(compiled.contact_wrench[:, 5]) > 0.1

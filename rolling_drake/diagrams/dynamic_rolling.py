@@ -52,14 +52,19 @@ def max_logged_step(duration: float) -> float:
 
 
 def MakeDynamicRollingDiagram(
-    scenario: Scenario, *, model=None, duration: float | None = None, log_every_step: bool = False
+    scenario: Scenario,
+    *,
+    model=None,
+    duration: float | None = None,
+    log_every_step: bool = False,
+    log_wrench: bool = True,
 ) -> Diagram:
     """Builds the dynamic rolling diagram of a dynamic scenario.
 
     Subsystems: `plant` (DynamicRollingPlant of the scenario's dynamics),
     `hand_acceleration_source` (see MakeHandAccelerationSource), `state_log` (22) and
-    `contact_wrench_log` (6), VectorLogSinks sampling uniformly (at least SAMPLE_RATE per second),
-    or with log_every_step at every accepted integrator step.
+    `contact_wrench_log` (6; unless log_wrench is False), VectorLogSinks sampling uniformly (at
+    least SAMPLE_RATE per second), or with log_every_step at every accepted integrator step.
     Exported outputs: `plant.state` (22, CONVENTIONS.md order), `plant.contact_wrench`
     (tau_x, tau_y, tau_z, f_x, f_y, f_z of the hand on the object in {c_h} [N m, N]),
     `plant.object_pose` (RigidTransform X_SO) and `plant.hand_pose` (RigidTransform X_SH).
@@ -72,6 +77,9 @@ def MakeDynamicRollingDiagram(
             log makes the integrator stop at each sample, a third more steps on
             ball_on_rotating_plate); cap the step at max_logged_step(duration) for as many
             samples as the periodic logs.
+        log_wrench: add `contact_wrench_log` (SimulateDynamicScenario leaves it out for a
+            compiled model and computes the logged states' wrenches in one batch call: logging
+            costs a Python callback per step).
 
     Returns:
         The diagram, named "dynamic_rolling".
@@ -93,8 +101,9 @@ def MakeDynamicRollingDiagram(
     builder.Connect(source.get_output_port(0), plant.GetInputPort("hand_acceleration"))
     state_log = builder.AddNamedSystem("state_log", VectorLogSink(model.num_states, period))
     builder.Connect(plant.GetOutputPort("state"), state_log.get_input_port())
-    wrench_log = builder.AddNamedSystem("contact_wrench_log", VectorLogSink(6, period))
-    builder.Connect(plant.GetOutputPort("contact_wrench"), wrench_log.get_input_port())
+    if log_wrench:
+        wrench_log = builder.AddNamedSystem("contact_wrench_log", VectorLogSink(6, period))
+        builder.Connect(plant.GetOutputPort("contact_wrench"), wrench_log.get_input_port())
     for name in ("state", "contact_wrench", "object_pose", "hand_pose"):
         builder.ExportOutput(plant.GetOutputPort(name), f"plant.{name}")
     diagram = builder.Build()
@@ -157,6 +166,16 @@ class DynamicRun:
         return bool(self.events)
 
 
+def _hand_accelerations(scenario: Scenario, times: np.ndarray) -> np.ndarray:
+    """(N, 6) the hand acceleration source's output at the simulator times (as
+    MakeHandAccelerationSource: a constant, or the table's first-order hold, held at its ends)."""
+    spec = scenario.hand_acceleration
+    if spec is not None and spec.t is not None:
+        table_t, values = np.asarray(spec.t, dtype=float), np.asarray(spec.values, dtype=float)
+        return np.column_stack([np.interp(times, table_t, values[:, i]) for i in range(6)])
+    return np.tile(scenario.hand_acceleration_at(0.0), (len(times), 1))
+
+
 def _events(status: SimulatorStatus) -> list[dict]:
     if status.reason() != SimulatorStatus.ReturnReason.kReachedTerminationCondition:
         return []
@@ -189,8 +208,9 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
         raise ScenarioError(f"duration: must be positive and finite, got {duration}")
     model = scenario.make_dynamics()
     s0 = scenario.initial_state(model)
+    batch = getattr(model, "derivative_and_wrench_batch", None)  # a compiled model
     diagram = MakeDynamicRollingDiagram(
-        scenario, model=model, duration=duration, log_every_step=True
+        scenario, model=model, duration=duration, log_every_step=True, log_wrench=batch is None
     )
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
@@ -214,13 +234,13 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
         event["time"] -= start_time
 
     state_log = diagram.GetSubsystemByName("state_log").FindLog(context)
-    wrench_log = diagram.GetSubsystemByName("contact_wrench_log").FindLog(context)
     t = state_log.sample_times() - start_time
     s = state_log.data().T.copy()
-    wrench = wrench_log.data().T.copy()
+    if batch is None:
+        wrench = diagram.GetSubsystemByName("contact_wrench_log").FindLog(context).data().T.copy()
     t_end = context.get_time() - start_time
     if t.size == 0 or t[-1] < t_end - 1e-9 * max(1.0, t_end):
-        # The last periodic sample falls short of the end (or the stop time): add the end state.
+        # The last logged sample falls short of the end (or the stop time): add the end state.
         t = np.append(t, t_end)
         s = np.vstack(
             [
@@ -228,9 +248,12 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
                 plant_context.get_continuous_state_vector().CopyToVector(),
             ]
         )
-        wrench = np.vstack(
-            [wrench.reshape(-1, 6), plant.GetOutputPort("contact_wrench").Eval(plant_context)]
-        )
+        if batch is None:
+            wrench = np.vstack(
+                [wrench.reshape(-1, 6), plant.GetOutputPort("contact_wrench").Eval(plant_context)]
+            )
+    if batch is not None:  # as the plant's contact_wrench output (check_range=False)
+        wrench = batch(s, _hand_accelerations(scenario, t + start_time), check_range=False)[1]
     observe = getattr(model, "observables_batch", None)  # a compiled model: one C call
     if observe is not None:
         points, energy, residual = observe(s)

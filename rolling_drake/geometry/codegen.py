@@ -8,7 +8,7 @@ therefore serves every scalar type without re-deriving anything.
 
 `ssa_program` is the shared tree walker: it flattens expressions into one list of SsaNode
 (name, op, args) with common subexpressions shared. The Python printer below and the C printer
-(`c_value`, `c_partial`, used by rolling_drake.dynamics.compiled) both print that list.
+(rolling_drake.compiled.c_code) both print that list.
 """
 
 from __future__ import annotations
@@ -59,11 +59,27 @@ class SsaProgram:
 
 
 class _SsaBuilder:
-    def __init__(self, variables: Mapping[int, str], prefix: str):
+    """Walks expression trees into SSA nodes, sharing structurally equal subexpressions.
+
+    A subexpression is looked up by (kind, its value at one fixed random point of the
+    variables), a cheap fingerprint; equal fingerprints are told apart by Expression.EqualTo
+    (exact structural equality), so sharing never depends on the fingerprint being unique.
+    """
+
+    def __init__(self, variables: Mapping[int, str], prefix: str, environment: dict):
         self.nodes: list[SsaNode] = []
-        self.names: dict[str, str] = {}  # structural key -> node name
+        # fingerprint -> [(expression, node name)]
+        self.names: dict[tuple, list[tuple[Expression, str]]] = {}
         self.variables = variables
         self.prefix = prefix
+        self.environment = environment
+
+    def _fingerprint(self, e: Expression, kind) -> tuple:
+        try:
+            value = e.Evaluate(self.environment)
+        except RuntimeError:  # e.g. a domain error at the sample point
+            return (kind, e.to_string())
+        return (kind, value if value == value else "nan")
 
     def walk(self, e: Expression):
         kind = e.get_kind()
@@ -74,9 +90,11 @@ class _SsaBuilder:
             if var.get_id() not in self.variables:
                 raise ValueError(f"expression uses an unknown variable {var}")
             return self.variables[var.get_id()]
-        key = e.to_string()
-        if key in self.names:
-            return self.names[key]
+        key = self._fingerprint(e, kind)
+        bucket = self.names.setdefault(key, [])
+        for other, name in bucket:
+            if e.EqualTo(other):
+                return name
         _, raw = e.Unapply()
         if kind == ExpressionKind.Add:
             op, args = "add", [a for a in map(self._arg, raw) if not (type(a) is float and a == 0)]
@@ -97,7 +115,7 @@ class _SsaBuilder:
         else:
             result = f"{self.prefix}{len(self.nodes)}"
             self.nodes.append(SsaNode(result, op, tuple(args)))
-        self.names[key] = result
+        bucket.append((e, result))
         return result
 
     def _arg(self, a):
@@ -114,7 +132,11 @@ def ssa_program(
         variables: (Variable, name) pairs; every variable the expressions use must be listed.
         prefix: node names are prefix + index.
     """
-    builder = _SsaBuilder({v.get_id(): name for v, name in variables}, prefix)
+    # The fingerprints' sample point: fixed (reproducible programs), generic (not 0, 1, ...).
+    environment = {
+        v: 0.3 + 0.4 * ((0.618033988749895 * (k + 1)) % 1.0) for k, (v, _) in enumerate(variables)
+    }
+    builder = _SsaBuilder({v.get_id(): name for v, name in variables}, prefix, environment)
     outputs = tuple(builder.walk(as_expression(e)) for e in expressions)
     return SsaProgram(tuple(builder.nodes), outputs)
 
@@ -146,88 +168,6 @@ def _python_code(node: SsaNode) -> str:
 def as_expression(a) -> Expression:
     """a as an Expression (Expression, Variable or number)."""
     return a if isinstance(a, Expression) else Expression(a)
-
-
-def _c_number(a: float) -> str:
-    if math.isnan(a):
-        return "NAN"
-    if math.isinf(a):
-        return "INFINITY" if a > 0 else "(-INFINITY)"
-    text = repr(float(a))
-    return f"({text})" if a < 0 else text
-
-
-def _c_arg(a) -> str:
-    return _c_number(a) if type(a) is float else a
-
-
-def _c_power(base: str, p: float) -> str:
-    if p == 0.5:
-        return f"sqrt({base})"
-    if p.is_integer() and 1 <= abs(p) <= 4:
-        product = " * ".join([base] * int(abs(p)))
-        return f"({product})" if p > 0 else f"(1.0 / ({product}))"
-    return f"pow({base}, {_c_number(p)})"
-
-
-_C_UNARY = {"abs": "fabs"}
-
-
-def c_value(node: SsaNode) -> str:
-    """The C expression (double arithmetic, <math.h>) computing `node` from its arguments."""
-    op, args = node.op, [_c_arg(a) for a in node.args]
-    if op == "add":
-        return " + ".join(args)
-    if op == "mul":
-        return " * ".join(args)
-    if op == "div":
-        return f"{args[0]} / {args[1]}"
-    if op == "pow":
-        if type(node.args[1]) is float:
-            return _c_power(args[0], node.args[1])
-        return f"pow({args[0]}, {args[1]})"
-    return f"{_C_UNARY.get(op, op)}({', '.join(args)})"
-
-
-def c_partial(node: SsaNode, i: int) -> str:
-    """The C expression of d node / d args[i] (may use the node's own value, `node.name`)."""
-    op, t = node.op, node.name
-    args = [_c_arg(a) for a in node.args]
-    a = args[0]
-    if op == "add":
-        return "1.0"
-    if op == "mul":
-        return " * ".join(args[:i] + args[i + 1 :]) or "1.0"
-    if op == "div":
-        return f"1.0 / {args[1]}" if i == 0 else f"-{t} / {args[1]}"
-    if op == "pow":
-        exponent = node.args[1]
-        if i == 1:
-            return f"{t} * log({a})"
-        if type(exponent) is not float:
-            return f"{args[1]} * pow({a}, {args[1]} - 1.0)"
-        if exponent == 0.5:
-            return f"0.5 / {t}"
-        return f"{_c_number(exponent)} * {_c_power(a, exponent - 1.0)}" if exponent != 1 else "1.0"
-    if op == "atan2":  # atan2(y, x)
-        y, x = args
-        return f"{x} / ({x} * {x} + {y} * {y})" if i == 0 else f"-{y} / ({x} * {x} + {y} * {y})"
-    unary = {
-        "sqrt": f"0.5 / {t}",
-        "sin": f"cos({a})",
-        "cos": f"-sin({a})",
-        "tan": f"1.0 + {t} * {t}",
-        "asin": f"1.0 / sqrt(1.0 - {a} * {a})",
-        "acos": f"-1.0 / sqrt(1.0 - {a} * {a})",
-        "atan": f"1.0 / (1.0 + {a} * {a})",
-        "sinh": f"cosh({a})",
-        "cosh": f"sinh({a})",
-        "tanh": f"1.0 - {t} * {t}",
-        "exp": t,
-        "log": f"1.0 / {a}",
-        "abs": f"(({a} > 0.0) ? 1.0 : (({a} < 0.0) ? -1.0 : 0.0))",
-    }
-    return unary[op]
 
 
 def compile_expressions(

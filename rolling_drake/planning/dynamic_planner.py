@@ -26,6 +26,7 @@ from pydrake.solvers import MathematicalProgram
 from pydrake.trajectories import PiecewisePolynomial
 from scipy.integrate import solve_ivp
 
+from rolling_drake.compiled.batch import BatchDynamics
 from rolling_drake.config.dynamic_planner import (  # noqa: F401 (re-exported)
     CONTROL_SETS,
     DYNAMIC_GUESSES,
@@ -33,7 +34,6 @@ from rolling_drake.config.dynamic_planner import (  # noqa: F401 (re-exported)
     MODEL_VIEWS,
     DynamicPlannerOptions,
 )
-from rolling_drake.dynamics.batch import BatchDynamics
 from rolling_drake.errors import OptionsError, RollingDrakeError
 from rolling_drake.geometry.surface import wrap_angle
 from rolling_drake.planning.collocation import (

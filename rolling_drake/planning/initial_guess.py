@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from rolling_drake.compiled.kinematics import compiled_first_order
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.kinematics import RollingPair
-from rolling_drake.kinematics.compiled import compiled_first_order
 from rolling_drake.planning.options import TrajectoryArrays
 
 # A two-state-control guess whose start controls exceed the control limit this many times is

@@ -69,8 +69,8 @@ def make_pair(scenario):
 
 
 def make_dynamics(scenario, pair=None):
-    """The scenario's dynamic model (RollingDynamics, or CompiledRollingDynamics when
-    dynamics_backend is "compiled").
+    """The scenario's dynamic model: RollingDynamics, or CompiledRollingDynamics for
+    dynamics_backend "compiled" and for "auto" (the default) when a C compiler is present.
 
     Args:
         scenario: a dynamic scenario.
@@ -100,18 +100,17 @@ def make_dynamics(scenario, pair=None):
         )
     except (RollingDrakeError, ValueError, TypeError) as e:
         raise ScenarioError(f"object_inertia: {e}") from e
-    if (scenario.dynamics_backend or "python") == "compiled":
-        try:
-            from rolling_drake.dynamics.compiled import CompiledRollingDynamics
-        except ImportError as e:
-            raise ScenarioError(
-                f"dynamics_backend: the compiled backend is not available ({e})"
-            ) from e
-        try:
-            return CompiledRollingDynamics(model)
-        except RollingDrakeError as e:  # e.g. no C compiler on this machine
-            raise ScenarioError(f"dynamics_backend: compiled: {e}") from e
-    return model
+    backend = scenario.dynamics_backend or "auto"
+    if backend == "python":
+        return model
+    from rolling_drake.compiled import CompiledRollingDynamics, fast_dynamics
+
+    if backend == "auto":
+        return fast_dynamics(model)  # the Python model, with one notice, without a compiler
+    try:
+        return CompiledRollingDynamics(model)
+    except RollingDrakeError as e:  # e.g. no C compiler on this machine
+        raise ScenarioError(f"dynamics_backend: compiled: {e}") from e
 
 
 def initial_state(scenario, model=None) -> np.ndarray:

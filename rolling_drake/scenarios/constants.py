@@ -23,7 +23,7 @@ DYNAMIC_FIELDS: tuple[str, ...] = (
     "hand_acceleration",
     "dynamics_backend",
 )
-DYNAMICS_BACKENDS: tuple[str, ...] = ("python", "compiled")
+DYNAMICS_BACKENDS: tuple[str, ...] = ("auto", "python", "compiled")
 DEFAULT_GRAVITY: tuple[float, float, float] = (0.0, 0.0, -9.81)  # [m/s^2]
 # Fig 3.9's initial error eps(q(0)) of the kinematic stabilization runs, |eps| = 0.158.
 DEFAULT_PERTURBATION: tuple[float, ...] = (0.1, 0.05, -0.05, -0.1, 0.0)

@@ -238,7 +238,9 @@ class Scenario:
         friction: friction limits (default mu_s = mu_spin = 1).
         initial: the initial state (hand pose and twist, q, omega_rel).
         hand_acceleration: the hand's body acceleration input (default zero).
-        dynamics_backend: python (RollingDynamics, default) or compiled (CompiledRollingDynamics).
+        dynamics_backend: auto (default: CompiledRollingDynamics when a C compiler is present,
+            else RollingDynamics with one notice), python (RollingDynamics) or compiled
+            (CompiledRollingDynamics; an error without a C compiler).
         goal: the goal state of a dynamic plan (same fields as `initial`; velocities from
             omega_rel, zero for a stationary goal).
         dynamic_planner: options of the dynamic planner (rolling_drake.planning, Ch. 5.7).
@@ -295,8 +297,8 @@ class Scenario:
         return spec
 
     def make_dynamics(self, pair=None):
-        """Builds the scenario's dynamic model (RollingDynamics, or CompiledRollingDynamics
-        when dynamics_backend is "compiled"); see builders.make_dynamics.
+        """Builds the scenario's dynamic model (see builders.make_dynamics: compiled by default
+        where a C compiler is present).
 
         Args:
             pair: the scenario's RollingPair if already built.

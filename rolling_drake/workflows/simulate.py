@@ -149,7 +149,7 @@ class DynamicSimulationResult(WorkflowResult):
             "scenario": s.name,
             "description": s.description,
             "friction_model": s.pair.friction_model,
-            "dynamics_backend": s.dynamics_backend or "python",
+            "dynamics_backend": type(run.model).__name__,
             "duration": float(self.requested_duration),
             "simulated_duration": float(run.t[-1]),
             "stopped_early": run.stopped_early,

@@ -572,8 +572,8 @@ def stabilize_dynamic_plan(view, plan_, options=None, perturbation=None, accurac
 
 
 def _stabilize_dynamic(scenario, nominal, command: str, progress: Progress):
+    from rolling_drake.compiled import fast_dynamics
     from rolling_drake.control.dynamic_tvlqr import default_dynamic_tvlqr_options
-    from rolling_drake.dynamics.compiled import CompiledRollingDynamics
     from rolling_drake.planning.dynamic_planner import DynamicPlannerOptions, planning_model
 
     if nominal is not None:
@@ -592,7 +592,7 @@ def _stabilize_dynamic(scenario, nominal, command: str, progress: Progress):
         planner = scenario.dynamic_planner or DynamicPlannerOptions()
         model = scenario.make_dynamics()
         model = getattr(model, "model", model)
-        view = planning_model(CompiledRollingDynamics(model), planner)
+        view = planning_model(fast_dynamics(model), planner)
         options = scenario.stabilize or default_dynamic_tvlqr_options(planner)
         perturbation = scenario.perturbation
         if perturbation is not None and len(perturbation) != len(plan_.s[0]):

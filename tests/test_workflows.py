@@ -13,6 +13,8 @@ import pytest
 from rolling_drake import workflows
 from rolling_drake.cli import main
 from rolling_drake.diagrams import simulation
+from rolling_drake.diagrams.dynamic_rolling import logs_every_step
+from rolling_drake.diagrams.kinematic_rolling import sample_period
 from rolling_drake.scenarios import LoadScenario
 from rolling_drake.workflows.output import (
     ArtifactWriter,
@@ -278,3 +280,26 @@ def test_a_perturbation_outside_the_chart_is_named(tmp_path, capsys):
     line = _error_line(capsys)
     assert line.startswith("rolling-drake: error: --perturbation: q_nom(0) + perturbation")
     assert "outside the charts" in line
+
+
+def test_a_long_dynamic_run_reports_progress_and_ctrl_c_keeps_what_was_computed(monkeypatch):
+    monkeypatch.setattr(simulation, "PROGRESS_INTERVAL", 0.0)
+    lines = []
+
+    def progress(line):
+        lines.append(line)
+        if len(lines) == 3:
+            raise KeyboardInterrupt
+
+    result = workflows.simulate(LoadScenario("ball_on_rotating_plate"), 200.0, progress=progress)
+    assert result.status == "interrupted"
+    assert "of 200 s" in lines[0]
+    run = result.run
+    assert run.events[-1]["event"] == "interrupted" and run.events[-1]["time"] == run.t[-1]
+    assert 0.5 < run.t[-1] < 200.0
+    # What was computed is physics: the ball keeps its 1 m orbit about (1, 0).
+    point = run.contact_point_space
+    radius = np.hypot(point[:, 0] - 1.0, point[:, 1])
+    assert np.max(np.abs(radius - 1.0)) < 1e-6
+    # A run of 1e7 s is logged periodically, at most MAX_SAMPLES samples.
+    assert not logs_every_step(1e7) and sample_period(1e7) == pytest.approx(100.0)

@@ -6,6 +6,7 @@ import dataclasses as dc
 import math
 import re
 import time
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorStatus
@@ -13,7 +14,8 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource, VectorLogSink
 from pydrake.trajectories import PiecewisePolynomial
 
-from rolling_drake.diagrams.kinematic_rolling import MIN_SAMPLES, SAMPLE_RATE
+from rolling_drake.diagrams.kinematic_rolling import MAX_SAMPLES, SAMPLE_RATE, sample_period
+from rolling_drake.diagrams.simulation import AdvanceWithProgress
 from rolling_drake.errors import ScenarioError
 from rolling_drake.scenarios import Scenario
 
@@ -41,7 +43,13 @@ def MakeHandAccelerationSource(scenario: Scenario) -> LeafSystem:
 
 
 def _sample_period(duration: float) -> float:
-    return duration / max(MIN_SAMPLES, math.ceil(duration * SAMPLE_RATE))
+    return sample_period(duration)
+
+
+def logs_every_step(duration: float) -> bool:
+    """Whether SimulateDynamicScenario logs every accepted step (exact states) rather than
+    periodic samples: only while that stays within MAX_SAMPLES samples."""
+    return duration * SAMPLE_RATE <= MAX_SAMPLES
 
 
 def max_logged_step(duration: float) -> float:
@@ -186,7 +194,11 @@ def _events(status: SimulatorStatus) -> list[dict]:
     ]
 
 
-def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -> DynamicRun:
+def SimulateDynamicScenario(
+    scenario: Scenario,
+    duration: float | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> DynamicRun:
     """Simulates a dynamic scenario from its consistent initial state with its SimulatorConfig.
 
     The plant's witness functions stop the run at loss of contact, at the friction limits and
@@ -209,15 +221,21 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
     model = scenario.make_dynamics()
     s0 = scenario.initial_state(model)
     batch = getattr(model, "derivative_and_wrench_batch", None)  # a compiled model
+    every_step = logs_every_step(duration)
     diagram = MakeDynamicRollingDiagram(
-        scenario, model=model, duration=duration, log_every_step=True, log_wrench=batch is None
+        scenario,
+        model=model,
+        duration=duration,
+        log_every_step=every_step,
+        log_wrench=batch is None,
     )
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     integrator = simulator.get_mutable_integrator()
-    integrator.set_maximum_step_size(
-        min(integrator.get_maximum_step_size(), max_logged_step(duration))
-    )
+    # The step cap also keeps long, periodically logged runs as accurate as logged ones (without
+    # it RK5's steps grow past what its error estimate sees near a chart's pole).
+    cap = max_logged_step(duration) if every_step else 1.0 / SAMPLE_RATE
+    integrator.set_maximum_step_size(min(integrator.get_maximum_step_size(), cap))
     context = simulator.get_mutable_context()
     context.SetAccuracy(scenario.simulator.accuracy)  # witness localization uses it
     plant = diagram.GetSubsystemByName("plant")
@@ -226,12 +244,25 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
     start_time = scenario.simulator.start_time
     start = time.perf_counter()
     status = simulator.Initialize()
+    interrupted = False
     if status.reason() != SimulatorStatus.ReturnReason.kReachedTerminationCondition:
-        status = simulator.AdvanceTo(start_time + duration)
+        outcome = AdvanceWithProgress(simulator, start_time + duration, progress)
+        if outcome.error is not None:
+            raise outcome.error
+        status = outcome.status or status
+        interrupted = outcome.interrupted
     wall_time = time.perf_counter() - start
     events = _events(status)
     for event in events:
         event["time"] -= start_time
+    if interrupted:
+        events.append(
+            {
+                "event": "interrupted",
+                "time": context.get_time() - start_time,
+                "message": "interrupted by the user",
+            }
+        )
 
     state_log = diagram.GetSubsystemByName("state_log").FindLog(context)
     t = state_log.sample_times() - start_time
@@ -239,6 +270,10 @@ def SimulateDynamicScenario(scenario: Scenario, duration: float | None = None) -
     if batch is None:
         wrench = diagram.GetSubsystemByName("contact_wrench_log").FindLog(context).data().T.copy()
     t_end = context.get_time() - start_time
+    if interrupted and t.size:
+        # A step cut short by Ctrl-C leaves no valid state in the context: end at the last log.
+        t_end = float(t[-1])
+        events[-1]["time"] = t_end
     if t.size == 0 or t[-1] < t_end - 1e-9 * max(1.0, t_end):
         # The last logged sample falls short of the end (or the stop time): add the end state.
         t = np.append(t, t_end)

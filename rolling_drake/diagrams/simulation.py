@@ -12,8 +12,12 @@ from rolling_drake.errors import RollingDrakeError
 
 # Progress is reported at most this often [s of wall time], and only for runs longer than it.
 PROGRESS_INTERVAL = 2.0
-# Simulated time is advanced in this many pieces at least, so progress and Ctrl-C are seen.
+# Simulated time is advanced in this many pieces at least, each taking about CHUNK_WALL_TIME
+# seconds of wall time once the rate is known (the first covers at most FIRST_CHUNK simulated
+# seconds), so progress and Ctrl-C are seen on any run length.
 MIN_CHUNKS = 50
+CHUNK_WALL_TIME = 0.25  # [s]
+FIRST_CHUNK = 1.0  # [s]
 
 
 @dc.dataclass
@@ -58,7 +62,8 @@ def AdvanceWithProgress(
     context = simulator.get_context()
     t0 = context.get_time()
     span = max(t_final - t0, 0.0)
-    chunk = span / MIN_CHUNKS if span > 0 else 0.0
+    largest = span / MIN_CHUNKS if span > 0 else 0.0
+    chunk = min(largest, FIRST_CHUNK)
     start = last_report = time.perf_counter()
     status, interrupted, error = None, False, None
     try:
@@ -66,10 +71,13 @@ def AdvanceWithProgress(
             target = min(t_final, context.get_time() + chunk)
             if t_final - target <= 1e-12 * max(1.0, abs(t_final)):
                 target = t_final
+            chunk_start = time.perf_counter()
             status = simulator.AdvanceTo(target)
             if status.reason() == SimulatorStatus.ReturnReason.kReachedTerminationCondition:
                 break
             now = time.perf_counter()
+            scale = CHUNK_WALL_TIME / max(now - chunk_start, 1e-6)
+            chunk = min(largest, chunk * min(max(scale, 0.5), 2.0))
             if progress is not None and now - last_report >= PROGRESS_INTERVAL:
                 done = (context.get_time() - t0) / span if span > 0 else 1.0
                 eta = (now - start) * (1.0 - done) / max(done, 1e-12)

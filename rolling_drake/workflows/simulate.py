@@ -252,7 +252,7 @@ def simulate(
 
     duration = _check_duration(duration)
     if scenario.is_dynamic:
-        run = SimulateDynamicScenario(scenario, duration=duration)
+        run = SimulateDynamicScenario(scenario, duration=duration, progress=progress)
         requested = scenario.duration if duration is None else duration
         return DynamicSimulationResult(scenario, run, requested)
     return KinematicSimulationResult(

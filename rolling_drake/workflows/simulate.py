@@ -140,6 +140,12 @@ class DynamicSimulationResult(WorkflowResult):
         )
         return bool(zero_input and not np.any(self.run.s[0, 11:17]))
 
+    def _backend(self) -> str:
+        """The dynamics that ran: `compiled` or `python` (dynamics_backend auto picks one)."""
+        from rolling_drake.compiled import CompiledRollingDynamics
+
+        return "compiled" if isinstance(self.run.model, CompiledRollingDynamics) else "python"
+
     def to_json_dict(self) -> dict:
         s, run = self.scenario, self.run
         names = list(run.state_names)
@@ -149,7 +155,7 @@ class DynamicSimulationResult(WorkflowResult):
             "scenario": s.name,
             "description": s.description,
             "friction_model": s.pair.friction_model,
-            "dynamics_backend": type(run.model).__name__,
+            "dynamics_backend": self._backend(),
             "duration": float(self.requested_duration),
             "simulated_duration": float(run.t[-1]),
             "stopped_early": run.stopped_early,

@@ -39,6 +39,11 @@ def _load(args):
 
 def _write(args, result, out) -> int:
     written = result.write(out, animation=not args.no_animation)
+    if out.cleaned:
+        print(
+            f"rolling-drake: removed {len(out.cleaned)} file(s) of an earlier run from {out.path}",
+            file=sys.stderr,
+        )
     print(result.summary())
     print(f"wrote {', '.join(written['artifacts'])} to {out.path}")
     return 0 if result.success else EXIT_NOT_SUCCESSFUL
@@ -46,17 +51,12 @@ def _write(args, result, out) -> int:
 
 @contextlib.contextmanager
 def _claim(args, default: Path, protect=()):
-    """The output directory, claimed (locked, cleaned of an earlier run) for the whole run."""
+    """The output directory, checked and locked for the whole run (an earlier run's files are
+    removed when the result is written)."""
     from rolling_drake.workflows import OutputDirectory
 
     out_path = Path(args.output_dir) if args.output_dir else default
     with OutputDirectory(out_path, protect=protect) as out:
-        if out.cleaned:
-            print(
-                f"rolling-drake: removed {len(out.cleaned)} file(s) of an earlier run from "
-                f"{out_path}",
-                file=sys.stderr,
-            )
         yield out
 
 

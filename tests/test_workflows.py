@@ -65,6 +65,8 @@ def test_an_earlier_run_is_cleaned_first_and_foreign_files_are_refused(tmp_path)
         writer.add("sub/b.txt", lambda p: p.write_text("b"))
         writer.finish({"status": "done"})
     with OutputDirectory(out_dir) as out:
+        assert out.cleaned == [] and (out_dir / "a.txt").exists()  # kept until a write
+        out.clean()
         assert sorted(out.cleaned) == ["a.txt", "result.json", "sub/b.txt"]
         assert list(out_dir.iterdir()) == [out_dir / ".rolling_drake.lock"]
     (out_dir / "mine.txt").write_text("not a rolling-drake file")
@@ -76,6 +78,16 @@ def test_an_earlier_run_is_cleaned_first_and_foreign_files_are_refused(tmp_path)
     with pytest.raises(OutputDirectoryError, match="not the earlier run's"):
         OutputDirectory(out_dir).__enter__()
     assert (out_dir / "result.json").exists() and (out_dir / "mine.txt").exists()
+
+
+def test_bad_input_found_after_the_claim_leaves_the_earlier_run_intact(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["simulate", "sphere_equator_roll", "--no-animation", "--output-dir", str(out)]
+    assert main(argv) == 0
+    before = sorted(p.name for p in out.iterdir())
+    assert main([*argv, "--duration", "-1"]) == 2
+    assert "--duration" in _error_line(capsys)
+    assert sorted(p.name for p in out.iterdir()) == before
 
 
 def test_a_file_a_locked_directory_and_a_protected_path_are_refused(tmp_path):

@@ -95,7 +95,8 @@ class OutputDirectory:
 
     On entry the directory is created or checked (see the module docstring) and an exclusive
     lock is taken (fcntl on DIR/.rolling_drake.lock), so a second run into the same directory is
-    refused instead of interleaving its files. `cleaned` lists the earlier run's files removed.
+    refused instead of interleaving its files. An earlier run's files are removed by `clean()`,
+    which the writers call before the first file; `cleaned` lists them.
 
     Args:
         path: the directory.
@@ -107,6 +108,7 @@ class OutputDirectory:
         self.path = Path(path)
         self.protect = [Path(p) for p in protect if p is not None]
         self.cleaned: list[str] = []
+        self._earlier: set[str] = set()
         self._lock_file = None
 
     def __enter__(self) -> OutputDirectory:
@@ -136,16 +138,17 @@ class OutputDirectory:
         except OSError as e:
             raise OutputDirectoryError(f"--output-dir {path}: cannot lock it: {e}") from e
         try:
-            self._clean_earlier_run()
+            self._earlier = self._earlier_run()
         except BaseException:
             self.__exit__(None, None, None)
             raise
         return self
 
-    def _clean_earlier_run(self) -> None:
+    def _earlier_run(self) -> set[str]:
+        """The files of the earlier run in the directory (empty if none); refuses others."""
         present = _files_under(self.path)
         if not present:
-            return
+            return set()
         listed = _listed_files(self.path / RESULT_NAME)
         if listed is None:
             raise OutputDirectoryError(
@@ -159,9 +162,15 @@ class OutputDirectory:
                 f"--output-dir {self.path}: holds files that are not the earlier run's "
                 f"({', '.join(sorted(foreign)[:3])}); choose an empty or new directory"
             )
+        return present
+
+    def clean(self) -> None:
+        """Removes the earlier run's files (once; the writers call it before writing), so a
+        run that fails before writing leaves the earlier run intact."""
+        present, self._earlier = self._earlier, set()
         # result.json first: a crash part-way leaves a directory without a result, not a
         # result that lists deleted files.
-        for name in [RESULT_NAME, *sorted(present - {RESULT_NAME})]:
+        for name in [RESULT_NAME, *sorted(present - {RESULT_NAME})] if present else []:
             (self.path / name).unlink(missing_ok=True)
             self.cleaned.append(name)
         for d in sorted((p for p in self.path.rglob("*") if p.is_dir()), reverse=True):
@@ -221,6 +230,7 @@ class ArtifactWriter:
     """
 
     def __init__(self, out: OutputDirectory):
+        out.clean()
         self.out = out
         self.path = out.path
         self.artifacts: list[str] = []

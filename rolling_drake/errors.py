@@ -62,3 +62,7 @@ class OptionsError(RollingDrakeError, ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(f"{field}: {message}")
         self.field = field
+
+
+class ArmInputError(RollingDrakeError, ValueError):
+    """An arm parameter or an argument of an arm function is malformed (names the field)."""

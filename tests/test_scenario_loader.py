@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rolling_drake.errors import OutOfChartError, ScenarioError, SingularPointError
-from rolling_drake.scenarios import LoadScenario
+from rolling_drake.scenarios import DumpScenario, LoadScenario
 from rolling_drake.scenarios.builders import state_and_input_sizes
 from rolling_drake.scenarios.loader import MAX_DEPTH, MAX_NODES
 from rolling_drake.scenarios.validation import INTEGRATION_SCHEMES
@@ -257,3 +257,25 @@ def test_huge_integers_for_number_fields_are_named():
     message = one_line_error(nested)
     assert message.startswith("object_inertia.inertia[2][2]: expected a number, got 1000")
     assert len(message) < 200  # the junk value is cut short
+
+
+def test_the_planar_station_scenario_loads_and_its_fields_are_checked():
+    from rolling_drake.config.station import StationParams
+
+    scenario = LoadScenario("planar_station")
+    assert scenario.is_station and scenario.station == StationParams()  # the YAML = defaults
+    text = DumpScenario(scenario)
+    assert LoadScenario(data=text).station == scenario.station
+    for bad, field in (
+        ("  camera: {rate: 0.0}", "station.camera.rate"),
+        ("  camera: {drop_rate: 1.5}", "station.camera.drop_rate"),
+        ("  initial: {u_h: 0.5}", "station.initial.u_h"),
+        ("  arm: {link_masses: [2.0, -1.5, 0.5]}", "station.arm.link_masses"),
+        ("  object: {mass: 0.0}", "station.object.mass"),
+    ):
+        data = text.split("station:")[0] + "station:\n" + bad + "\n"
+        with pytest.raises(ScenarioError, match=field.replace(".", r"\.")):
+            LoadScenario(data=data)
+    sphere = text.replace("shape: ellipsoid", "shape: sphere\n    radius: 0.03\n    #")
+    with pytest.raises(ScenarioError, match="pair.object"):
+        LoadScenario(data=sphere)

@@ -58,7 +58,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 
-from rolling_drake.errors import RollingDrakeError
+from rolling_drake.config.station import PlanarArmParams, arm_vector
+from rolling_drake.errors import ArmInputError
 
 JOINT_NAMES: tuple[str, ...] = ("shoulder", "elbow", "wrist")
 LINK_NAMES: tuple[str, ...] = ("link1", "link2", "link3")
@@ -67,86 +68,6 @@ MODEL_NAME = "planar_3r_arm"
 SDF_FILENAME = "planar_3r_arm.sdf"
 # Rows (w_z, v_x, v_y) of Drake's 6-row spatial quantities (w_x, w_y, w_z, v_x, v_y, v_z).
 PLANAR_ROWS = (2, 3, 4)
-
-
-class ArmInputError(RollingDrakeError, ValueError):
-    """An arm parameter or an argument of an arm function is malformed (names the field)."""
-
-
-def _default(values):
-    return dc.field(default_factory=lambda: list(values))
-
-
-@dc.dataclass
-class PlanarArmParams:
-    """The arm's parameters (defaults: the RD-6 stand-ins; replace by measured values).
-
-    Attributes:
-        link_lengths: shoulder-elbow, elbow-wrist, wrist-H [m].
-        link_masses: uniform-rod masses [kg] (link 3 includes the plate).
-        torque_limits: per joint [N m] (the actuators' effort limits).
-        velocity_limits: per joint [rad/s].
-        position_lower, position_upper: per joint [rad] (informative: a continuous plant does
-            not enforce them).
-        plate_width: along x_H [m]; contact is allowed for |x_H| <= plate_width / 2.
-        plate_thickness: along y_H [m]; the plate's top surface is at H.
-        gravity: magnitude [m/s^2].
-        table_incline_deg: the table's slope [deg]; in-plane gravity is g sin(incline) along -y_T.
-        home_positions: the home joint angles [rad].
-    """
-
-    link_lengths: list[float] = _default([0.40, 0.35, 0.15])
-    link_masses: list[float] = _default([2.0, 1.5, 0.5])
-    torque_limits: list[float] = _default([20.0, 20.0, 20.0])
-    velocity_limits: list[float] = _default([6.0, 6.0, 6.0])
-    position_lower: list[float] = _default([-2.9, -2.9, -2.9])
-    position_upper: list[float] = _default([2.9, 2.9, 2.9])
-    plate_width: float = 0.375
-    plate_thickness: float = 0.01
-    gravity: float = 9.81
-    table_incline_deg: float = 24.0
-    home_positions: list[float] = _default([math.pi / 3, -math.pi / 3, math.pi / 2])
-
-    def validate(self, path: str = "arm") -> None:
-        """Raises ArmInputError naming the first bad field (`path`.field)."""
-        for name in ("link_lengths", "link_masses", "torque_limits", "velocity_limits"):
-            values = _vector(getattr(self, name), 3, f"{path}.{name}")
-            if np.any(values <= 0.0):
-                raise ArmInputError(f"{path}.{name}: every value must be > 0, got {list(values)}")
-        lower = _vector(self.position_lower, 3, f"{path}.position_lower")
-        upper = _vector(self.position_upper, 3, f"{path}.position_upper")
-        if np.any(lower >= upper):
-            raise ArmInputError(f"{path}.position_upper: must exceed position_lower")
-        _vector(self.home_positions, 3, f"{path}.home_positions")
-        for name in ("plate_width", "plate_thickness", "gravity", "table_incline_deg"):
-            value = getattr(self, name)
-            if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ArmInputError(f"{path}.{name}: must be a finite number, got {value!r}")
-        if self.plate_width <= 0.0:
-            raise ArmInputError(f"{path}.plate_width: must be > 0, got {self.plate_width}")
-        if not 0.0 < self.plate_thickness < self.link_lengths[2]:
-            raise ArmInputError(
-                f"{path}.plate_thickness: must lie in (0, link_lengths[2]), "
-                f"got {self.plate_thickness}"
-            )
-        if self.gravity < 0.0:
-            raise ArmInputError(f"{path}.gravity: must be >= 0, got {self.gravity}")
-
-    def gravity_vector(self) -> np.ndarray:
-        """In-plane gravity in T [m/s^2]: (0, -g sin(incline), 0)."""
-        return np.array([0.0, -self.gravity * math.sin(math.radians(self.table_incline_deg)), 0.0])
-
-
-def _vector(values, n: int, name: str) -> np.ndarray:
-    try:
-        array = np.asarray(values, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise ArmInputError(f"{name}: expected {n} numbers, got {values!r}") from e
-    if array.shape != (n,):
-        raise ArmInputError(f"{name}: expected {n} numbers, got shape {array.shape}")
-    if not np.isfinite(array).all():
-        raise ArmInputError(f"{name}: values must be finite, got {list(array)}")
-    return array
 
 
 def planar_arm_sdf(params: PlanarArmParams | None = None) -> str:
@@ -317,9 +238,9 @@ def build_planar_arm(params: PlanarArmParams | None = None, builder=None) -> Pla
 
 def set_arm_state(arm: PlanarArm, context, q, v=None) -> None:
     """Writes joint angles q [rad] (and velocities v [rad/s]) into the plant context."""
-    arm.plant.SetPositions(context, _vector(q, 3, "q"))
+    arm.plant.SetPositions(context, arm_vector(q, 3, "q"))
     if v is not None:
-        arm.plant.SetVelocities(context, _vector(v, 3, "v"))
+        arm.plant.SetVelocities(context, arm_vector(v, 3, "v"))
 
 
 def hand_pose(arm: PlanarArm, context) -> np.ndarray:
@@ -340,7 +261,7 @@ def joint_positions_from_hand_pose(arm: PlanarArm, pose_T, elbow_sign: float = -
     Raises:
         ArmInputError: the pose is out of reach (or elbow_sign is not +-1).
     """
-    phi, x, y = _vector(pose_T, 3, "pose_T")
+    phi, x, y = arm_vector(pose_T, 3, "pose_T")
     if elbow_sign not in (-1.0, 1.0):
         raise ArmInputError(f"elbow_sign: must be +1 or -1, got {elbow_sign!r}")
     L1, L2, L3 = arm.params.link_lengths
@@ -511,13 +432,13 @@ def _rotate(phi: float, x: float, y: float) -> tuple[float, float]:
 
 def table_pose_from_s(pose_s, home_hand_position) -> np.ndarray:
     """Planar hand pose (beta_sh, x_sh, z_sh) in {s} -> (phi, x, y) of H in T."""
-    beta, x_s, z_s = _vector(pose_s, 3, "pose_s")
+    beta, x_s, z_s = arm_vector(pose_s, 3, "pose_s")
     return np.array([-beta, home_hand_position[0] + x_s, home_hand_position[1] + z_s])
 
 
 def s_pose_from_table(pose_T, home_hand_position) -> np.ndarray:
     """(phi, x, y) of H in T -> the planar hand pose (beta_sh, x_sh, z_sh) in {s}."""
-    phi, x, y = _vector(pose_T, 3, "pose_T")
+    phi, x, y = arm_vector(pose_T, 3, "pose_T")
     return np.array([-phi, x - home_hand_position[0], y - home_hand_position[1]])
 
 
@@ -563,7 +484,7 @@ def hand_body_twist(arm: PlanarArm, context) -> np.ndarray:
 def joint_velocities_from_body_twist(arm: PlanarArm, context, twist_h) -> np.ndarray:
     """Joint velocities v [rad/s] giving the hand body twist (omega_y, v_x, v_z) in {h} at the
     context's joint angles (exact away from singularities, damped least squares near them)."""
-    twist = _vector(twist_h, 3, "twist_h")
+    twist = arm_vector(twist_h, 3, "twist_h")
     velocity_T = table_velocity_from_body_twist(hand_pose(arm, context)[0], twist)
     return damped_solve(hand_jacobian(arm, context), velocity_T)[0]
 
@@ -580,7 +501,7 @@ def plate_wrench_from_contact_wrench(contact_wrench, u_h: float) -> np.ndarray:
         (tau_y, f_x, f_z) in {h}, by the object on the plate, torque about H's origin:
         the negated wrench shifted by p_HC = (u_h, 0, 0): tau_y = -tau_y_c + u_h f_z.
     """
-    tau_y, f_x, f_z = _vector(contact_wrench, 3, "contact_wrench")
+    tau_y, f_x, f_z = arm_vector(contact_wrench, 3, "contact_wrench")
     return np.array([-tau_y + u_h * f_z, -f_x, -f_z])
 
 

@@ -26,6 +26,7 @@ from rolling_drake.scenarios.validation import (
     check_dynamic_values,
     check_kind,
     check_schema,
+    check_station,
     check_values,
     flatten_inertia_matrix,
     node_lines,
@@ -267,4 +268,5 @@ def _load_text(text: str, *, source: str, default_name: str) -> Scenario:
     if scenario.is_dynamic:
         check_dynamic_values(scenario, context)
     check_control_values(scenario, context)
+    check_station(scenario, context)
     return scenario

@@ -49,6 +49,7 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from rolling_drake.config.dynamic_planner import DynamicPlannerOptions
 from rolling_drake.config.planner import PlannerOptions
+from rolling_drake.config.station import StationParams
 from rolling_drake.config.tvlqr import TvlqrOptions
 from rolling_drake.errors import (  # noqa: F401 (re-exported: importable from here as before)
     InconsistentInitialStateError,
@@ -251,6 +252,9 @@ class Scenario:
             or one per input.
         perturbation: the initial error eps(q(0)) added to the nominal's start for the
             stabilization runs, one value per state (default DEFAULT_PERTURBATION, Fig 3.9).
+        station: the planar rolling station (RD-6: arm, object, sensors, randomization, initial
+            state, seed; rolling_drake.config.station.StationParams). Its object's shape is
+            `pair.object`, an ellipsoid of revolution (a, a, c) on a `plane` hand.
     """
 
     REQUIRED_FIELDS: ClassVar[tuple[str, ...]] = ("pair",)
@@ -275,6 +279,12 @@ class Scenario:
     planner: PlannerOptions | None = None
     stabilize: TvlqrOptions | None = None
     perturbation: list[float] | None = None
+    station: StationParams | None = None
+
+    @property
+    def is_station(self) -> bool:
+        """True for a planar-station scenario (it has `station`: run by `experiment`)."""
+        return self.station is not None
 
     @property
     def is_dynamic(self) -> bool:

@@ -13,7 +13,12 @@ import numpy as np
 import yaml
 from pydrake.systems.analysis import GetIntegrationSchemes
 
-from rolling_drake.errors import InconsistentInitialStateError, OptionsError, ScenarioError
+from rolling_drake.errors import (
+    ArmInputError,
+    InconsistentInitialStateError,
+    OptionsError,
+    ScenarioError,
+)
 from rolling_drake.scenarios.constants import (
     COMMON_SURFACE_FIELDS,
     DYNAMIC_FIELDS,
@@ -479,6 +484,29 @@ def check_dynamic_values(s: Scenario, ctx: FieldContext) -> None:
                 )
             for i, row in enumerate(spec.values):
                 finite_vector(f"{path}.values[{i}]", row, (6,))
+
+
+def check_station(s: Scenario, ctx: FieldContext) -> None:
+    """Checks `station` with its own validate() and that the pair is the station's: an
+    ellipsoid of revolution (a = b) on a plane."""
+    if s.station is None:
+        return
+    try:
+        s.station.validate()
+    except OptionsError as e:
+        raise ctx.error(e.field, str(e)) from e
+    except ArmInputError as e:
+        field = str(e).split(":", 1)[0]
+        raise ctx.error(field, str(e)) from e
+    obj, hand = s.pair.object, s.pair.hand
+    if obj.shape != "ellipsoid" or obj.a != obj.b:
+        raise ctx.error(
+            "pair.object",
+            "pair.object: the station's object must be an ellipsoid of revolution (a = b), "
+            f"got {obj.shape}",
+        )
+    if hand.shape != "plane":
+        raise ctx.error("pair.hand", f"pair.hand: the station's hand is a plane, got {hand.shape}")
 
 
 def check_control_values(s: Scenario, ctx: FieldContext) -> None:

@@ -41,6 +41,17 @@ def ExportAnimation(writer: ArtifactWriter, enabled: bool, export) -> dict:
     return {"written": False, "reason": reason[0] if reason else "not written"}
 
 
+def refuse_station(scenario, command: str) -> None:
+    """A station scenario runs through `experiment`, not the single-body commands."""
+    from rolling_drake.errors import ScenarioError
+
+    if scenario.is_station:
+        raise ScenarioError(
+            f"station: {scenario.name!r} is a planar-station scenario; `{command}` runs single "
+            "rolling pairs (run the station with `rolling-drake experiment damping`)"
+        )
+
+
 class WorkflowResult:
     """Base of the workflow results: `status`, `success`, `summary()`, `write(out_dir)`.
 

@@ -69,8 +69,9 @@ class ScenarioListing:
         lines = [f"{'name':<{width}}{'kind':<11}{'task':<7}description"]
         lines += [f"{n:<{width}}{k:<11}{t:<7}{d}" for n, k, t, d in self.rows]
         lines.append(
-            "(kind: kinematic omega_rel / q_goal, or dynamic with object_inertia; task: `goal` "
-            "when `plan` and `stabilize` have a goal to reach, `-` for simulate-only scenarios)"
+            "(kind: kinematic (omega_rel / q_goal), dynamic (object_inertia) or station (the "
+            "planar arm station, run by `experiment`); task: `goal` when `plan` and `stabilize` "
+            "have a goal to reach)"
         )
         return "\n".join(lines)
 
@@ -83,6 +84,6 @@ def list_scenarios() -> ScenarioListing:
     for name in BuiltinScenarioNames():
         s = LoadScenario(name)
         has_goal = s.goal is not None if s.is_dynamic else s.q_goal is not None
-        kind = "dynamic" if s.is_dynamic else "kinematic"
+        kind = "station" if s.is_station else "dynamic" if s.is_dynamic else "kinematic"
         rows.append((name, kind, "goal" if has_goal else "-", s.description or ""))
     return ScenarioListing(rows)

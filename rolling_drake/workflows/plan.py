@@ -7,7 +7,12 @@ import dataclasses as dc
 import numpy as np
 
 from rolling_drake.errors import RollingDrakeError, ScenarioError
-from rolling_drake.workflows.common import ExportAnimation, Progress, WorkflowResult
+from rolling_drake.workflows.common import (
+    ExportAnimation,
+    Progress,
+    WorkflowResult,
+    refuse_station,
+)
 
 
 @dc.dataclass
@@ -192,6 +197,7 @@ def plan(scenario, *, progress: Progress = None) -> KinematicPlanReport | Dynami
     Raises:
         ScenarioError: the scenario has no task to plan, or a chart cannot hold it.
     """
+    refuse_station(scenario, "plan")
     if scenario.is_dynamic:
         return _plan_dynamic(scenario, progress)
     return _plan_kinematic(scenario, progress)

@@ -7,7 +7,12 @@ import dataclasses as dc
 import numpy as np
 
 from rolling_drake.errors import ScenarioError
-from rolling_drake.workflows.common import ExportAnimation, Progress, WorkflowResult
+from rolling_drake.workflows.common import (
+    ExportAnimation,
+    Progress,
+    WorkflowResult,
+    refuse_station,
+)
 from rolling_drake.workflows.output import floats
 
 SIMULATION_STATUSES = ("completed", "stopped", "interrupted")
@@ -256,6 +261,7 @@ def simulate(
     """
     from rolling_drake.diagrams import SimulateDynamicScenario, SimulateKinematicScenario
 
+    refuse_station(scenario, "simulate")
     duration = _check_duration(duration)
     if scenario.is_dynamic:
         run = SimulateDynamicScenario(scenario, duration=duration, progress=progress)

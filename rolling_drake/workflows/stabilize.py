@@ -19,7 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from rolling_drake.errors import RollingDrakeError, ScenarioError
-from rolling_drake.workflows.common import ExportAnimation, Progress, WorkflowResult
+from rolling_drake.workflows.common import (
+    ExportAnimation,
+    Progress,
+    WorkflowResult,
+    refuse_station,
+)
 from rolling_drake.workflows.output import OutputDirectory, floats
 from rolling_drake.workflows.plan import DynamicPlanReport, KinematicPlanReport, plan
 
@@ -645,6 +650,7 @@ def stabilize(
         ScenarioError: bad input found before any work (a perturbation of the wrong size, a
             saved plan of another task, a dynamic scenario without a goal, ...).
     """
+    refuse_station(scenario, command)
     if scenario.is_dynamic:
         if scenario.goal is None:
             raise ScenarioError(

@@ -19,16 +19,21 @@ ROOT = Path(__file__).resolve().parents[1]
 NO_COMPILER = "/nonexistent/cc"
 
 
-def compute() -> dict:
+def compute(stabilize: bool = False) -> dict:
     """Kinematics (a re-simulation), dynamics (the built-in plate for 0.3 s) and a tiny dynamic
-    plan (ball_on_plate_reorient, 6 segments, one iteration), with every warning recorded."""
+    plan (ball_on_plate_reorient, 6 segments, one iteration), with stabilize its dynamic TVLQR
+    stabilization too, with every warning recorded."""
     import warnings
 
     from rolling_drake.compiled import FastPathWarning, fast_path_reason
+    from rolling_drake.control.dynamic_tvlqr import (
+        default_dynamic_tvlqr_options,
+        stabilize_dynamic_plan,
+    )
     from rolling_drake.diagrams import SimulateDynamicScenario
     from rolling_drake.geometry import Sphere
     from rolling_drake.kinematics import RollingPair
-    from rolling_drake.planning.dynamic_planner import plan_dynamic
+    from rolling_drake.planning.dynamic_planner import plan_dynamic, planning_model
     from rolling_drake.planning.resimulation import resimulate
     from rolling_drake.scenarios import DumpScenario, LoadScenario
 
@@ -40,10 +45,16 @@ def compute() -> dict:
         run = SimulateDynamicScenario(LoadScenario("ball_on_rotating_plate"), duration=0.3)
         text = DumpScenario(LoadScenario("ball_on_plate_reorient"))
         text = text.replace("segments: 50", "segments: 6")
-        plan = plan_dynamic(
-            LoadScenario(data=text.replace("max_iterations: 4", "max_iterations: 1"))
-        )
+        scenario = LoadScenario(data=text.replace("max_iterations: 4", "max_iterations: 1"))
+        plan = plan_dynamic(scenario)
+        closed_loop = None
+        if stabilize:
+            options = scenario.dynamic_planner
+            view = planning_model(scenario.make_dynamics(), options)
+            result = stabilize_dynamic_plan(view, plan, default_dynamic_tvlqr_options(options))
+            closed_loop = result.final_error_closed_loop
     return {
+        "closed_loop": closed_loop,
         "available": fast_path_available(),
         "reason": fast_path_reason(),
         "backend": type(run.model).__name__,
@@ -56,12 +67,12 @@ def compute() -> dict:
     }
 
 
-# compute() in a fresh process (the notice is once per process).
+# compute(stabilize) in a fresh process (the notice is once per process).
 SCRIPT = f"""
 import json, sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})
 from test_compiled_fallback import compute
-print(json.dumps(compute()))
+print(json.dumps(compute(sys.argv[1] == "stabilize")))
 """
 
 
@@ -73,9 +84,9 @@ def _env(compiler: str | None) -> dict:
     return env
 
 
-def _run_in_a_subprocess(compiler: str | None) -> dict:
+def _run_in_a_subprocess(compiler: str | None, what: str = "plan") -> dict:
     done = subprocess.run(
-        [sys.executable, "-c", SCRIPT], env=_env(compiler), capture_output=True, text=True,
+        [sys.executable, "-c", SCRIPT, what], env=_env(compiler), capture_output=True, text=True,
         timeout=600, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
@@ -110,6 +121,15 @@ def test_the_python_path_agrees_with_the_compiled_path(python_path):
     # The planner's Jacobians are exact on both paths (AutoDiffXd / generated C): same iterates.
     np.testing.assert_allclose(r["plan_u"], compiled["plan_u"], atol=1e-5)
     assert r["plan_error"] == pytest.approx(compiled["plan_error"], rel=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(find_c_compiler() is None, reason="the compiled path needs a C compiler")
+def test_dynamic_stabilization_without_a_compiler_agrees_with_the_compiled_path():
+    python = _run_in_a_subprocess(NO_COMPILER, "stabilize")
+    assert len(python["notices"]) == 1
+    compiled = compute(stabilize=True)
+    assert python["closed_loop"] == pytest.approx(compiled["closed_loop"], rel=1e-6)
 
 
 def test_the_cli_prints_the_notice_once_and_compiled_without_a_compiler_is_one_line(tmp_path):

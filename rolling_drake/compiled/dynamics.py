@@ -2,8 +2,9 @@
 
 The Python model is traced symbolically once per model: with s (22), u (6) and the solve's
 unknowns x (6) as pydrake.symbolic Variables, `RollingDynamics.derivative_and_wrench` runs with
-its one numeric step `_linear_solve(A, b)` replaced by a probe that records A(s, u), b(s, u) and
-returns x; the result is s'(s, u, x) and the wrench(s, u, x), exactly the model's own code path.
+its one numeric step, the solve of A x = b, replaced by a probe (its `linear_solve` argument)
+that records A(s, u), b(s, u) and returns x; the result is s'(s, u, x) and the wrench(s, u, x),
+exactly the model's own code path.
 The expressions are flattened into one SSA program with common subexpressions shared
 (rolling_drake.geometry.codegen.ssa_program) and printed as C:
 
@@ -13,10 +14,13 @@ The expressions are flattened into one SSA program with common subexpressions sh
     at the source level with static sparsity (a node only carries derivatives w.r.t. the inputs it
     depends on; geometry nodes depend on q only), and implicit differentiation of the solve,
     dx = A^-1 (db - dA x), reusing A's LU factors. No symbolic inverse, no symbolic Jacobian.
+  * observables of sampled states (observables_batch): the energy, the contact point in space
+    and the constraint residuals, traced from the same model methods.
 
-The C source is compiled, cached and loaded by rolling_drake.compiled.build. The chart-range,
-chart-regularity and contact-degeneracy checks of the Python model are compiled as guards
-(rolling_drake.compiled.kinematics.contact_guards); when one fails the Python model is
+The C source is compiled, cached and loaded by rolling_drake.compiled.build (CompiledLibrary).
+`fast_dynamics(model)` gives the compiled model, or the Python one without a C compiler. The
+chart-range, chart-regularity and contact-degeneracy checks of the Python model are compiled as
+guards (rolling_drake.compiled.kinematics.contact_guards); when one fails the Python model is
 evaluated at that state so the caller sees its named error (OutOfChartError, ...).
 """
 

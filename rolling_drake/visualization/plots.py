@@ -178,7 +178,7 @@ def SaveDynamicTrajectoryFigure(
     t, q = np.asarray(t, dtype=float), np.asarray(q, dtype=float)
     p = np.asarray(contact_point_space, dtype=float)
     # A long run logs tens of thousands of samples; a figure cannot show more than a few
-    # thousand points (drawing them all took > 1 s): every k-th sample and the last.
+    # thousand points (drawing 21768 cost 0.2 s more): every k-th sample and the last.
     keep = np.unique(np.r_[0 : len(t) : max(1, len(t) // MAX_PLOTTED_SAMPLES), len(t) - 1])
     t, q, p = t[keep], q[keep], p[keep]
     if contact_wrench is not None:

@@ -72,6 +72,20 @@ def assert_close(actual, expected, rtol=1e-10):
     np.testing.assert_allclose(actual, expected, rtol=rtol, atol=rtol * scale)
 
 
+def test_observables_match_python_model(compiled):
+    # Energy, contact point in space and constraint residuals of sampled states (one C call),
+    # including states off the rolling constraints (perturbed q'): residuals then nonzero.
+    model = compiled.model
+    S, _ = random_states(model, 6, seed=11)
+    S[3:, 17:22] += np.random.default_rng(2).normal(scale=0.1, size=(3, 5))
+    points, energy, residual = compiled.observables_batch(S)
+    for k, s in enumerate(S):
+        assert_close(points[k], model.contact_point_space(s))
+        assert_close(energy[k], model.energy(s))
+        assert_close(residual[k], np.max(np.abs(model.constraint_residuals(s))), rtol=1e-9)
+    assert np.all(residual[:3] < 1e-9) and np.all(residual[3:] > 1e-3)
+
+
 def test_values_match_python_model(compiled):
     model = compiled.model
     S, U = random_states(model, 5)

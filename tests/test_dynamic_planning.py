@@ -19,7 +19,10 @@ from rolling_drake.planning.dynamic_planner import (
 )
 from rolling_drake.scenarios import LoadScenario
 
-pytestmark = pytest.mark.skipif(find_c_compiler() is None, reason="needs a C compiler")
+pytestmark = pytest.mark.skipif(
+    find_c_compiler() is None,
+    reason="Python path: minutes per plan (test_compiled_fallback.py plans on it)",
+)
 
 
 @pytest.fixture(scope="module")

@@ -137,7 +137,9 @@ def test_the_cli_prints_the_notice_once_and_compiled_without_a_compiler_is_one_l
     command += ["--duration", "0.2", "--no-animation", "--output-dir", str(tmp_path / "run")]
     done = subprocess.run(command, env=_env(NO_COMPILER), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    assert done.stderr.count("FastPathWarning") == 1 and "install a C compiler" in done.stderr
+    notice = done.stderr.strip().splitlines()
+    assert len(notice) == 1 and "FastPathWarning" in notice[0], done.stderr  # one line, once
+    assert "install a C compiler" in notice[0]
     result = json.loads((tmp_path / "run" / "result.json").read_text())
     assert result["dynamics_backend"] == "python"
     assert math.isclose(result["simulated_duration"], 0.2)

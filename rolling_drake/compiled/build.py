@@ -107,11 +107,14 @@ def notify_python_fallback(what: str, reason: str | None = None) -> None:
     if _notified:
         return
     _notified.append(what)
-    warnings.warn(
-        f"rolling_drake: {reason or fast_path_reason()}; {what} and every other model run on "
-        f"the slower Python path. For the compiled fast path, {HOW_TO_GET_THE_FAST_PATH}.",
+    # Attributed to this package, not to a source line: printed as one line.
+    warnings.warn_explicit(
+        f"{reason or fast_path_reason()}; {what} and every other model run on the slower "
+        f"Python path. For the compiled fast path, {HOW_TO_GET_THE_FAST_PATH}.",
         FastPathWarning,
-        stacklevel=3,
+        filename="rolling_drake",
+        lineno=0,
+        module="rolling_drake.compiled",
     )
 
 

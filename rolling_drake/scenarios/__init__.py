@@ -1,7 +1,8 @@
 """Scenarios: the typed YAML schema every `rolling-drake` command reads, and the built-ins.
 
 A scenario is one YAML file (see `schema.py` and docs/scenarios.md for the fields). Built-in
-scenarios are the `*.yaml` files of this package, loaded by name: `LoadScenario("sphere_equator_roll")`.
+scenarios are the `*.yaml` files of this package, loaded by name:
+`LoadScenario("sphere_equator_roll")`.
 The package is data: `schema.py` (the dataclasses), `loader.py` + `validation.py` (LoadScenario,
 DumpScenario) and `builders.py` (the models a scenario describes, built on demand); importing
 it loads none of planning, control, systems or diagrams.

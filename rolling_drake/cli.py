@@ -99,6 +99,20 @@ def _cmd_stabilize(args) -> int:
         return _write(args, result, out)
 
 
+def _cmd_experiment(args) -> int:
+    from rolling_drake import experiments, workflows
+    from rolling_drake.scenarios import LoadScenario
+
+    experiments.experiment_spec(args.name)  # an unknown name is bad input before any work
+    scenario = LoadScenario(args.scenario)
+    default = workflows.default_output_dir("experiment", args.name)
+    with _claim(args, default) as out:
+        result = experiments.run_experiment(
+            args.name, scenario, trials=args.trials, seed=args.seed, progress=_progress
+        )
+        return _write(args, result, out)
+
+
 def _cmd_kinematics(args) -> int:
     from rolling_drake.workflows.inspect import kinematics
 
@@ -210,6 +224,34 @@ def _make_parser() -> argparse.ArgumentParser:
     output_dir(stabilize, "./rolling_drake_out/stabilize-SCENARIO/")
     no_animation(stabilize)
     stabilize.set_defaults(run=_cmd_stabilize)
+
+    experiment = commands.add_parser(
+        "experiment",
+        help="run a station experiment (damping, flip_up): trials open and closed loop",
+        description="Runs a planar-station experiment of the thesis (Ch. 5.9): designs it once "
+        "(plans and gains), then runs every trial open and closed loop with the same random "
+        "draws (camera noise and drops, the object's initial error, model mismatch), and writes "
+        "result.json (success rates, per-trial outcomes with named failure reasons, metrics, "
+        "the draws), world_angle.png (Fig 5.12), filmstrip.png (Fig 5.13), trials.npz and "
+        "scenario.yaml. Exit 0 when the experiment's target rates are met, 1 when it ran but "
+        "fell short, 2 on bad input.",
+    )
+    experiment.add_argument("name", metavar="NAME", help="damping | flip_up")
+    experiment.add_argument(
+        "--trials", type=int, default=10, metavar="N", help="number of trials (default 10)"
+    )
+    experiment.add_argument(
+        "--seed", type=int, metavar="S", help="seed of the draws (default the scenario's)"
+    )
+    experiment.add_argument(
+        "--scenario",
+        default="planar_station",
+        metavar="SCENARIO",
+        help="the station scenario (default the built-in planar_station)",
+    )
+    output_dir(experiment, "./rolling_drake_out/experiment-NAME/")
+    no_animation(experiment)
+    experiment.set_defaults(run=_cmd_experiment)
 
     kinematics = commands.add_parser(
         "kinematics",

@@ -26,16 +26,14 @@ def compute(stabilize: bool = False) -> dict:
     import warnings
 
     from rolling_drake.compiled import FastPathWarning, fast_path_reason
-    from rolling_drake.control.dynamic_tvlqr import (
-        default_dynamic_tvlqr_options,
-        stabilize_dynamic_plan,
-    )
+    from rolling_drake.control.dynamic_tvlqr import default_dynamic_tvlqr_options
     from rolling_drake.diagrams import SimulateDynamicScenario
     from rolling_drake.geometry import Sphere
     from rolling_drake.kinematics import RollingPair
     from rolling_drake.planning.dynamic_planner import plan_dynamic, planning_model
     from rolling_drake.planning.resimulation import resimulate
     from rolling_drake.scenarios import DumpScenario, LoadScenario
+    from rolling_drake.workflows import stabilize_dynamic_plan
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -51,8 +49,8 @@ def compute(stabilize: bool = False) -> dict:
         if stabilize:
             options = scenario.dynamic_planner
             view = planning_model(scenario.make_dynamics(), options)
-            result = stabilize_dynamic_plan(view, plan, default_dynamic_tvlqr_options(options))
-            closed_loop = result.final_error_closed_loop
+            metrics, _ = stabilize_dynamic_plan(view, plan, default_dynamic_tvlqr_options(options))
+            closed_loop = metrics["final_error_closed_loop"]
     return {
         "closed_loop": closed_loop,
         "available": fast_path_available(),

@@ -31,7 +31,8 @@ DYNAMIC_BUILTINS = [
     "ball_on_tilted_rotating_plate",
     "ellipsoid_in_dish",
 ]
-BUILTINS = sorted(KINEMATIC_BUILTINS + DYNAMIC_BUILTINS)
+STATION_BUILTINS = ["planar_station"]
+BUILTINS = sorted(KINEMATIC_BUILTINS + DYNAMIC_BUILTINS + STATION_BUILTINS)
 PI = math.pi
 
 EQUATOR_YAML = """\

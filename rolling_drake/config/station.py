@@ -258,3 +258,40 @@ class StationParams:
             raise OptionsError(
                 f"{path}.random_seed", f"must be a non-negative integer, got {self.random_seed!r}"
             )
+
+
+@dc.dataclass
+class TrialDraw:
+    """One trial's random draws (RandomizationParams's ranges): how the simulated truth differs
+    from the controller's model, and the object's initial error.
+
+    Attributes:
+        s_o_offset: added to the initial s_o [rad].
+        inertia_scale: the truth's inertia is (1 + inertia_scale) times the model's.
+        com_offset: the truth's centre of mass in {o} (x, z) [m].
+        axes_delta: added to the truth's semi-axes (a, c) [m].
+        mu_s_delta: added to the truth's friction coefficient.
+        seed: the trial's seed for the sensors' noise.
+    """
+
+    s_o_offset: float = 0.0
+    inertia_scale: float = 0.0
+    com_offset: list[float] = _default([0.0, 0.0])
+    axes_delta: list[float] = _default([0.0, 0.0])
+    mu_s_delta: float = 0.0
+    seed: int = 0
+
+    @staticmethod
+    def sample(randomization: "RandomizationParams", rng: np.random.Generator) -> "TrialDraw":
+        """Uniform draws within +-each range (the centre-of-mass offset uniform in a disk)."""
+        r = randomization
+        radius = r.com_offset * math.sqrt(rng.uniform())
+        angle = rng.uniform(0.0, 2 * math.pi)
+        return TrialDraw(
+            s_o_offset=float(rng.uniform(-r.initial_s_o, r.initial_s_o)),
+            inertia_scale=float(rng.uniform(-r.inertia, r.inertia)),
+            com_offset=[radius * math.cos(angle), radius * math.sin(angle)],
+            axes_delta=[float(v) for v in rng.uniform(-r.axes, r.axes, 2)],
+            mu_s_delta=float(rng.uniform(-r.mu_s, r.mu_s)),
+            seed=int(rng.integers(0, 2**31 - 1)),
+        )

@@ -97,7 +97,7 @@ def main():
         diagram.GetSubsystemByName("plant").GetMyMutableContextFromRoot(context).SetContinuousState(
             q0
         )
-        per_tick = tick_time(diagram, context, diagram.GetOutputPort("command"))
+        per_tick = tick_time(diagram, context, diagram.GetOutputPort("controller.command"))
         row("controller tick in the diagram (command output)", per_tick * 1e6, "us")
         controller = diagram.GetSubsystemByName("controller")
         c_context = controller.CreateDefaultContext()

@@ -46,7 +46,7 @@ def test_ports_and_named_subsystems(equator):
     plant, nominal, tvlqr = equator
     diagram = MakeClosedLoopDiagram(KinematicRollingPlant(plant.pair), nominal, tvlqr=tvlqr)
     assert diagram.get_name() == "closed_loop"
-    assert output_names(diagram) == {"state", "nominal_state", "command"}
+    assert output_names(diagram) == {"plant.state", "nominal_state.state", "controller.command"}
     assert diagram.num_input_ports() == 0
     names = {s.get_name() for s in diagram.GetSystems()}
     assert {"plant", "controller", "nominal_state", "state_log", "command_log"} <= names
@@ -118,5 +118,5 @@ def test_command_limits_are_respected(equator):
 def test_open_loop_has_the_same_ports(equator):
     diagram, log = run(equator, feedback=False)
     assert diagram.get_name() == "open_loop"
-    assert output_names(diagram) == {"state", "nominal_state", "command"}
+    assert output_names(diagram) == {"plant.state", "nominal_state.state", "controller.command"}
     np.testing.assert_allclose(log.command, log.nominal_command, atol=1e-12)

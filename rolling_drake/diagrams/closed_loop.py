@@ -40,10 +40,10 @@ def MakeClosedLoopDiagram(
     Subsystems: `plant`, `controller`, `nominal_state` (TrajectorySource x_nom), `nominal_command`
     (TrajectorySource u_nom), VectorLogSinks `state_log`, `nominal_state_log`, `command_log`.
 
-    Exported output ports:
-        state: the plant's state x (n) (q for the kinematic plant [rad]).
-        nominal_state: x_nom(t) (n).
-        command: the (saturated) command sent to the plant (m) [rad/s for omega_rel].
+    Exported output ports (`<subsystem>.<port>`):
+        plant.state: the plant's state x (n) (q for the kinematic plant [rad]).
+        nominal_state.state: x_nom(t) (n).
+        controller.command: the (saturated) command sent to the plant (m) [rad/s for omega_rel].
 
     Args:
         plant: the plant; it is added to (owned by) the diagram.
@@ -87,9 +87,9 @@ def MakeClosedLoopDiagram(
     ):
         log = builder.AddNamedSystem(name, VectorLogSink(size, period))
         builder.Connect(port, log.get_input_port())
-    builder.ExportOutput(state_port, "state")
-    builder.ExportOutput(x_nom.get_output_port(), "nominal_state")
-    builder.ExportOutput(controller.GetOutputPort("command"), "command")
+    builder.ExportOutput(state_port, "plant.state")
+    builder.ExportOutput(x_nom.get_output_port(), "nominal_state.state")
+    builder.ExportOutput(controller.GetOutputPort("command"), "controller.command")
     diagram = builder.Build()
     diagram.set_name("closed_loop" if options.feedback else "open_loop")
     return diagram
@@ -187,9 +187,9 @@ def simulate_closed_loop(
     if t.size == 0 or t[-1] < end - 1e-9 * max(1.0, end):
         # Add the final instant (the periodic log can stop a round-off short of it).
         t = np.append(t, end)
-        x = np.vstack([x, diagram.GetOutputPort("state").Eval(context)])
+        x = np.vstack([x, diagram.GetOutputPort("plant.state").Eval(context)])
         xn = np.vstack([xn, source.get_output_port().Eval(source_context)])
-        u = np.vstack([u, diagram.GetOutputPort("command").Eval(context)])
+        u = np.vstack([u, diagram.GetOutputPort("controller.command").Eval(context)])
         u_source = diagram.GetSubsystemByName("nominal_command")
         un = np.vstack(
             [un, u_source.get_output_port().Eval(u_source.GetMyContextFromRoot(context))]

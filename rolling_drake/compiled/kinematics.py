@@ -54,7 +54,7 @@ from rolling_drake.compiled.c_code import c_number, c_partial, c_reference, c_va
 from rolling_drake.errors import NonFiniteError, RollingDrakeError
 from rolling_drake.geometry.codegen import SsaNode, drake_namespace, ssa_program
 from rolling_drake.kinematics.rolling_pair import (
-    _DEGENERATE_TOLERANCE,
+    DEGENERATE_TOLERANCE,
     ContactEvaluation,
     RollingPair,
 )
@@ -103,11 +103,11 @@ def contact_guards(pair: RollingPair, q, ev: ContactEvaluation, m):
                 ranges.append(guard)
                 descriptions.append(where)
     for surface, (u, v) in ((pair.object, q[0:2]), (pair.hand, q[2:4])):
-        g11, g22, cc = surface._scalars1(u, v, m)[:3]
+        g11, g22, cc = surface.scalars1(u, v, m)[:3]
         others.append(cc - _SINGULAR_TOLERANCE * (g11 + g22) * (g11 + g22))
         descriptions.append(f"surface '{surface.name}': the chart is singular (f_u x f_v = 0)")
     a, b, d, det = ev.hrel
-    others.append(m.abs(det) - _DEGENERATE_TOLERANCE * (a * a + 2.0 * b * b + d * d))
+    others.append(m.abs(det) - DEGENERATE_TOLERANCE * (a * a + 2.0 * b * b + d * d))
     descriptions.append(f"{pair}: the relative curvature H_rel is singular (degenerate contact)")
     return ranges, others, descriptions
 
@@ -655,7 +655,7 @@ def _structure_key(pair: RollingPair) -> tuple:
     scalars (rotation_rpy turns vectors only, so a turned chart has the same ones), its ranges,
     periodicity and name (the guards' descriptions), and the pair's name."""
     return (repr(pair),) + tuple(
-        (s.name, s._scalars1.source, s.u_range, s.v_range, s.u_periodic, s.v_periodic)
+        (s.name, s.scalars1.source, s.u_range, s.v_range, s.u_periodic, s.v_periodic)
         for s in (pair.object, pair.hand)
     )
 

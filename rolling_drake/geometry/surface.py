@@ -201,7 +201,7 @@ class Surface:
                 raise ChartError(f"surface '{name}': {label} must satisfy lo < hi, got {lo, hi}")
         self.inward = bool(inward)
         self.rotation_rpy = None if rotation_rpy is None else tuple(float(a) for a in rotation_rpy)
-        self._R0 = (
+        self.R0 = (
             None
             if self.rotation_rpy is None
             else RollPitchYaw(np.array(self.rotation_rpy)).ToRotationMatrix().matrix()
@@ -238,9 +238,9 @@ class Surface:
             _dot(fuvv, fv), _dot(fuv, fvv),
             _dot(fuuu, c), _dot(fuuv, c), _dot(fuvv, c), _dot(fvvv, c),
         ]  # fmt: skip
-        self._scalars1 = compile_expressions(first, variables, "chart_scalars1")
+        self.scalars1 = compile_expressions(first, variables, "chartscalars1")
         self._scalars3 = compile_expressions(first + third, variables, "chart_scalars3")
-        self._vectors = compile_expressions([*f0, *fu, *fv, *c], variables, "chart_vectors")
+        self.chart_vectors = compile_expressions([*f0, *fu, *fv, *c], variables, "chart_vectors")
 
     @classmethod
     def from_function(
@@ -437,7 +437,7 @@ class Surface:
         other = self.v_range if is_u else self.u_range
         mid = 0.5 * (other[0] + other[1]) if all(map(math.isfinite, other)) else 0.0
         u, v = (bound, mid) if is_u else (mid, bound)
-        vals = self._vectors(u, v, math_namespace(u, v))
+        vals = self.chart_vectors(u, v, math_namespace(u, v))
         fu, fv, c = vals[3:6], vals[6:9], vals[9:12]
         scale = (_dot(fu, fu) + _dot(fv, fv)) ** 2
         return not _dot(c, c) > _SINGULAR_TOLERANCE * scale
@@ -445,11 +445,11 @@ class Surface:
     def position(self, u, v):
         """f(u, v) in the body frame: (3,), or (..., 3) for arrays of coordinates."""
         self.check_point(u, v)
-        flat = self._vectors(u, v, math_namespace(u, v))
+        flat = self.chart_vectors(u, v, math_namespace(u, v))
         return self._rotate(_stack(flat[0:3], (3,)))
 
     def _rotate(self, vec: np.ndarray) -> np.ndarray:
-        return vec if self._R0 is None else vec @ self._R0.T
+        return vec if self.R0 is None else vec @ self.R0.T
 
     def first_order_terms(self, u, v) -> FirstOrderTerms:
         """The scalar first-order geometry at (u, v); for the kinematics' inner loops."""
@@ -467,7 +467,7 @@ class Surface:
         if m is None:
             m = math_namespace(u, v)
         if not third_order:
-            sc = self._scalars1(u, v, m)
+            sc = self.scalars1(u, v, m)
             return self._terms(m, sc, u, v)[0], None
         sc = self._scalars3(u, v, m)
         t, norm = self._terms(m, sc, u, v)
@@ -521,7 +521,7 @@ class Surface:
         if check_range:
             self.check_point(u, v)
         m = math_namespace(u, v)
-        vals = self._vectors(u, v, m)
+        vals = self.chart_vectors(u, v, m)
         p, x, y, c = vals[0:3], vals[3:6], vals[6:9], vals[9:12]
         nx, ny, nc = m.sqrt(_dot(x, x)), m.sqrt(_dot(y, y)), m.sqrt(_dot(c, c))
         R = np.array(
@@ -532,8 +532,8 @@ class Surface:
             ]
         )
         p = np.array(p)
-        if self._R0 is not None:
-            return self._R0 @ p, self._R0 @ R
+        if self.R0 is not None:
+            return self.R0 @ p, self.R0 @ R
         return p, R
 
     def _terms(self, m, sc, u, v):
@@ -582,7 +582,7 @@ class Surface:
         """
         t, s = self.evaluate(u, v, third_order=True)
         m = math_namespace(u, v)
-        vals = self._vectors(u, v, m)
+        vals = self.chart_vectors(u, v, m)
         p, x, y, c = vals[0:3], vals[3:6], vals[6:9], vals[9:12]
         sg1, sg2 = t.sqrt_g11, t.sqrt_g22
         nc = m.sqrt(_dot(c, c))
@@ -592,8 +592,8 @@ class Surface:
         ey = tuple(e / sg2 for e in y)
         R = _stack([ex[0], ey[0], n[0], ex[1], ey[1], n[1], ex[2], ey[2], n[2]], (3, 3))
         rot = self._rotate
-        if self._R0 is not None:
-            R = self._R0 @ R if R.ndim == 2 else np.einsum("ij,...jk->...ik", self._R0, R)
+        if self.R0 is not None:
+            R = self.R0 @ R if R.ndim == 2 else np.einsum("ij,...jk->...ik", self.R0, R)
         H12 = t.L12 / (sg1 * sg2)
         return LocalGeometry(
             position=rot(_stack(list(p), (3,))),
@@ -621,7 +621,7 @@ class Surface:
     @property
     def rotation(self) -> np.ndarray:
         """The fixed chart rotation R0 (identity when none was given), (3, 3)."""
-        return np.eye(3) if self._R0 is None else self._R0.copy()
+        return np.eye(3) if self.R0 is None else self.R0.copy()
 
 
 def _wrap_into(x, lo):

@@ -38,7 +38,7 @@ from rolling_drake.geometry.surface import Surface, float_values, math_namespace
 
 VARIANTS = ("corrected", "sarkar1996")
 # |det H_rel| below this, relative to |H_rel|^2, is a degenerate contact (no unique rolling).
-_DEGENERATE_TOLERANCE = 1e-12
+DEGENERATE_TOLERANCE = 1e-12
 
 
 class RollingPair:
@@ -437,7 +437,7 @@ class ContactEvaluation:
 def _check_nondegenerate(pair, det, a, b, d, q) -> None:
     if type(det) is float:
         scale = a * a + 2.0 * b * b + d * d
-        if abs(det) > _DEGENERATE_TOLERANCE * scale:
+        if abs(det) > DEGENERATE_TOLERANCE * scale:
             return
     det_v = float_values(det)
     if det_v is None:
@@ -447,7 +447,7 @@ def _check_nondegenerate(pair, det, a, b, d, q) -> None:
         raise NonFiniteError(
             f"{pair}: the relative curvature is not finite at q = {_describe_q(q)}"
         )
-    if np.any(np.abs(det_v) <= _DEGENERATE_TOLERANCE * scale):
+    if np.any(np.abs(det_v) <= DEGENERATE_TOLERANCE * scale):
         raise DegenerateContactError(
             f"{pair}: the relative curvature H_rel = R_psi H_o R_psi + H_h is singular at "
             f"q = {_describe_q(q)} (the surfaces osculate: e.g. a ball in a socket of its own "

@@ -111,11 +111,11 @@ def map_state(pair_from: RollingPair, pair_to: RollingPair, q) -> np.ndarray:
 def _frames(surface: Surface, u, v) -> tuple[np.ndarray, np.ndarray]:
     """Surface.frame at N points at once: (p (N, 3), R (N, 3, 3)), body frame."""
     u, v = np.asarray(u, dtype=float), np.asarray(v, dtype=float)
-    vals = np.broadcast_arrays(*surface._vectors(u, v, _NUMPY), u)[:-1]
+    vals = np.broadcast_arrays(*surface.chart_vectors(u, v, _NUMPY), u)[:-1]
     p, x, y, c = (np.stack(vals[i : i + 3], axis=-1) for i in (0, 3, 6, 9))
     R = np.stack([e / np.linalg.norm(e, axis=-1, keepdims=True) for e in (x, y, c)], axis=-1)
-    if surface._R0 is not None:
-        return p @ surface._R0.T, surface._R0 @ R
+    if surface.R0 is not None:
+        return p @ surface.R0.T, surface.R0 @ R
     return p, R
 
 

@@ -315,3 +315,26 @@ def test_a_long_dynamic_run_reports_progress_and_ctrl_c_keeps_what_was_computed(
     assert np.max(np.abs(radius - 1.0)) < 1e-6
     # A run of 1e7 s is logged periodically, at most MAX_SAMPLES samples.
     assert not logs_every_step(1e7) and sample_period(1e7) == pytest.approx(100.0)
+
+
+def test_kinematics_and_scenarios_cli_print_the_api_results(capsys):
+    from rolling_drake.workflows.inspect import kinematics, list_scenarios
+
+    assert main(["kinematics", "sphere_equator_roll"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    api = kinematics(LoadScenario("sphere_equator_roll")).to_json_dict()
+    assert printed == json.loads(json.dumps(api))
+    # Fig 3.3: v_o' = rho_h w / (rho_o + rho_h) = 3 (4 pi / 3) / 4 = pi.
+    assert printed["qdot"][1] == pytest.approx(math.pi)
+    assert main(["scenarios"]) == 0
+    assert capsys.readouterr().out.strip() == list_scenarios().summary()
+
+
+def test_demo_cli_writes_the_api_numbers(tmp_path):
+    api = workflows.demo()
+    assert api.status == "stabilized" and api.command == "demo"
+    assert main(["demo", "--no-animation", "--output-dir", str(tmp_path)]) == 0
+    cli = _result(tmp_path)
+    assert cli["final_error_closed_loop"] == pytest.approx(api.final_error_closed_loop, rel=1e-6)
+    assert cli["nominal"]["cost"] == pytest.approx(api.nominal_info["cost"], rel=1e-9)
+    assert cli["thesis"]["final_error_closed_loop"] == 0.0004

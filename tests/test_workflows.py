@@ -235,11 +235,13 @@ def test_a_kinematic_run_into_a_pole_stops_with_an_event_and_keeps_its_files(tmp
     result = _result(out)
     assert result["status"] == "stopped"
     (event,) = result["events"]
-    assert event["event"] == "chart_boundary" and "u" in event["message"]
-    # The object's colatitude rises at rho_h w / (rho_o + rho_h) = 3 rad/s: the pole at
-    # u_o = pi is reached at t = (pi/2) / 3 = 0.52 s.
-    assert event["time"] == pytest.approx(math.pi / 6, abs=0.02)
-    assert result["duration"] == event["time"]
+    assert event["event"] == "chart_boundary:u_o"
+    assert "singular point (a pole) u_o = 3.14159 of surface 'Sphere(1)'" in event["message"]
+    # The object's colatitude rises at rho_h w / (rho_o + rho_h) = 3 rad/s from pi/2: the event
+    # CHART_EVENT_MARGIN before the pole u_o = pi is at t = (pi/2 - 1e-3) / 3.
+    assert event["time"] == pytest.approx((math.pi / 2 - 1e-3) / 3, abs=1e-7)
+    assert result["duration"] == pytest.approx(event["time"])
+    assert result["q_final"][0] == pytest.approx(math.pi - 1e-3, abs=1e-7)
     assert {"trajectory.npz", "trajectory.png"} <= set(result["artifacts"])
 
 

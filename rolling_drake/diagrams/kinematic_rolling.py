@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
+import re
 from collections.abc import Callable
 
 import numpy as np
@@ -78,7 +79,10 @@ def MakeKinematicRollingDiagram(
     period = sample_period(scenario.duration if duration is None else duration)
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem(
-        "plant", KinematicRollingPlant(pair, friction_model=scenario.pair.friction_model)
+        "plant",
+        KinematicRollingPlant(
+            pair, friction_model=scenario.pair.friction_model, stop_at_chart_boundary=True
+        ),
     )
     source = builder.AddNamedSystem("omega_rel_source", MakeOmegaSource(scenario))
     builder.Connect(source.get_output_port(0), plant.GetInputPort("omega_rel"))
@@ -161,6 +165,7 @@ def SimulateKinematicScenario(
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     context = simulator.get_mutable_context()
+    context.SetAccuracy(scenario.simulator.accuracy)  # the chart witnesses' isolation uses it
     plant = diagram.GetSubsystemByName("plant")
     plant.GetMyMutableContextFromRoot(context).SetContinuousState(
         np.array(scenario.q_start, dtype=float)
@@ -169,6 +174,18 @@ def SimulateKinematicScenario(
     simulator.Initialize()
     outcome = AdvanceWithProgress(simulator, start_time + duration, progress)
     events = []
+    if outcome.reached_termination:
+        message = outcome.status.FormatMessage()
+        quoted = re.search(r'message: "(.*)"', message)  # the plant's own words
+        message = quoted.group(1) if quoted else message
+        name = re.search(r"chart_boundary:\w+", message)
+        events.append(
+            {
+                "event": name.group(0) if name else "termination",
+                "time": outcome.status.return_time() - start_time,
+                "message": message,
+            }
+        )
     if outcome.error is not None:
         message = " ".join(str(outcome.error).split())
         events.append({"event": "chart_boundary", "time": None, "message": message})
@@ -180,19 +197,21 @@ def SimulateKinematicScenario(
     t = q_log.sample_times() - start_time
     q = q_log.data().T.copy().reshape(-1, 5)
     omega = omega_log.data().T.copy().reshape(-1, scenario.omega_size)
-    if events:
+    if outcome.error is not None or outcome.interrupted:
         # The context may hold a step that failed part-way: end at the last logged sample, where
         # the state is known to be valid.
         t_end = float(t[-1]) if t.size else 0.0
         for event in events:
             event["time"] = t_end
     else:
+        # Ran to the end or to a witness's stop: the context holds that instant's state.
+        t_end = events[0]["time"] if events else duration
         final_q = plant.GetOutputPort(STATE_PORT).Eval(plant.GetMyContextFromRoot(context))
-        if t.size == 0 or t[-1] < duration - 1e-9 * max(1.0, duration):
+        if t.size == 0 or t[-1] < t_end - 1e-9 * max(1.0, t_end):
             # The last periodic sample can fall a round-off short of the end: add the end state.
-            t = np.append(t, duration)
+            t = np.append(t, t_end)
             q = np.vstack([q, final_q])
-            omega = np.vstack([omega, scenario.omega_at(duration)])
+            omega = np.vstack([omega, scenario.omega_at(t_end)])
     omega3 = np.hstack([omega, np.zeros((omega.shape[0], 3 - omega.shape[1]))])
     qdot = np.array([pair.first_order(qi, wi) for qi, wi in zip(q, omega3, strict=True)])
     qdot = qdot.reshape(-1, 5)

@@ -420,7 +420,7 @@ class Surface:
             bad = (x <= lo) | (x >= hi)
             if np.any(bad):
                 first = float(np.ravel(x)[np.argmax(np.ravel(bad))])
-                if first in (lo, hi) and self._collapses_at(is_u, first):
+                if first in (lo, hi) and self.collapses_at(is_u, first):
                     raise SingularPointError(
                         f"surface '{self.name}': {label} = {first:.6g} is the chart's singular "
                         "point (a pole: f_u x f_v = 0 there); turn the chart (rotation_rpy) so "
@@ -431,7 +431,7 @@ class Surface:
                     f"chart's open range ({lo:.6g}, {hi:.6g})"
                 )
 
-    def _collapses_at(self, is_u: bool, bound: float) -> bool:
+    def collapses_at(self, is_u: bool, bound: float) -> bool:
         """True when the coordinate line at a finite bound of u (is_u) or v is singular,
         f_u x f_v = 0 along it (a pole), judged at the other coordinate's mid-range."""
         other = self.v_range if is_u else self.u_range

@@ -98,18 +98,21 @@ class RollingPair:
         return ContactEvaluation(self, q, math_namespace(*q), third_order)
 
     # ---- first order -----------------------------------------------------------------------
-    def first_order(self, q: Sequence, omega_rel: Sequence) -> np.ndarray:
+    def first_order(self, q: Sequence, omega_rel: Sequence, *, check_range: bool = True):
         """q' = K1(q) omega_rel (Eq 5.1/5.31); omega_rel = (w_x, w_y) means pure rolling.
 
         Args:
             q: (u_o, v_o, u_h, v_h, psi).
             omega_rel: (w_x, w_y, w_z) or (w_x, w_y), in {c_h}.
+            check_range: False skips the bounded-range check (singular points still raise):
+                for integrators whose trial stages may overshoot a chart event's margin.
 
         Returns:
             q' as a (5,) array (dtype object for AutoDiffXd/symbolic input).
         """
         q, w = _as_list(q, 5, "q"), _omega3(omega_rel)
-        return _pack(ContactEvaluation(self, q, math_namespace(*q, *w), False).first_order(w))
+        m = math_namespace(*q, *w)
+        return _pack(ContactEvaluation(self, q, m, False, check_range).first_order(w))
 
     def first_order_batch(self, Q: np.ndarray, W: np.ndarray) -> np.ndarray:
         """Vectorized first_order: Q (N, 5) and W (N, 3) or (N, 2) float arrays -> (N, 5)."""

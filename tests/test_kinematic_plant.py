@@ -124,8 +124,8 @@ def test_help_shows_the_constructor_arguments_and_the_ports():
 
     text = pydoc.render_doc(KinematicRollingPlant, renderer=pydoc.plaintext)
     assert (
-        "(pair: 'RollingPair', friction_model='pure_rolling', out_of_chart='raise', stop_at_chart_boundary=False)"
-        in text
+        "(pair: 'RollingPair', friction_model='pure_rolling', out_of_chart='raise', "
+        "stop_at_chart_boundary=False)" in text
     )
     assert "system_init" not in text
     for words in ("Args:", "pair: the RollingPair", "Input ports:", "omega_rel:",

@@ -11,9 +11,13 @@ from scipy.integrate import solve_ivp
 from rolling_drake.control.planar_designs import (
     MINIMAL_STATE_INDICES,
     PlanarDesignError,
+    PlanarPlanningModel,
     constraint_embedding,
     design_damping,
+    design_flip_up,
     equilibrium_lqr,
+    flip_up_options,
+    flip_up_states,
     linearization,
     minimal_linearization,
     rest_state_at_angle,
@@ -167,3 +171,135 @@ def test_damping_bad_weights(scenario):
         design_damping(scenario, Q=[1.0, 2.0])
     with pytest.raises(PlanarDesignError, match="R"):
         design_damping(scenario, R=[1.0, 0.0, 1.0])
+
+
+# ---- flip-up -------------------------------------------------------------------------------------
+UPRIGHT = math.pi
+BALANCE_WINDOW = 5.0  # [s] after the plan ends
+
+
+def test_planning_model_jacobians_are_exact(model):
+    planning = PlanarPlanningModel(model, 0.1875, (0, 2))
+    rng = np.random.default_rng(1)
+    X = rng.normal(scale=0.3, size=(7, 10))
+    X[:, 3] += 2.0
+    U = rng.normal(size=(7, 2))
+    F, W, dF, dW = planning.evaluate(X, U, jacobians=True)
+    for k in range(len(X)):
+        u3 = np.array([U[k, 0], 0.0, U[k, 1]])
+        np.testing.assert_allclose(F[k], model.state_derivative(X[k], u3), rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(W[k], model.contact_wrench_spatial(X[k], u3), atol=1e-14)
+        A, B = linearization(model, X[k], u3)
+        np.testing.assert_allclose(dF[k], np.hstack([A, B[:, [0, 2]]]), rtol=1e-10, atol=1e-10)
+        h = 1e-6
+        for j in range(12):
+            e = np.zeros(12)
+            e[j] = h
+            xp, xm = X[k] + e[:10], X[k] - e[:10]
+            up, um = U[k] + e[10:], U[k] - e[10:]
+            fd = planning.evaluate(xp[None], up[None])[1] - planning.evaluate(xm[None], um[None])[1]
+            np.testing.assert_allclose(dW[k, :, j], fd[0] / (2 * h), rtol=1e-5, atol=1e-7)
+    with pytest.raises(PlanarDesignError, match="controls"):
+        PlanarPlanningModel(model, 0.1875, (0, 3))
+
+
+def test_flip_up_states_and_balance_lqr(model):
+    x_start, x_goal = flip_up_states(model)
+    a, c = model.curve.a, model.curve.c
+    # u_h = -(circumference) / 4 (Ramanujan's approximation, exact to ~1e-8 here), at rest.
+    ramanujan = math.pi * (3 * (a + c) - math.sqrt((3 * a + c) * (a + 3 * c)))
+    assert x_start[4] == pytest.approx(-ramanujan / 4, rel=1e-6)
+    assert x_start[3] == pytest.approx(math.pi / 2) and np.all(
+        x_start[[0, 1, 2, 5, 6, 7, 8, 9]] == 0
+    )
+    # Rolling the quarter turn ends at the plate centre: the arc-length constraint holds.
+    assert model.arc_length_residual(x_goal, x_start) == pytest.approx(0.0, abs=1e-12)
+    assert world_angle(model, x_goal) == pytest.approx(UPRIGHT)
+    # Upright on the major axis's end is unstable: lambda^2 = m g (c - rho) / (I + m c^2), rho =
+    # a^2 / c the radius of curvature there, c the centre's height; the LQR stabilizes it.
+    g = -model.gravity[2]
+    lam = math.sqrt(model.mass * g * (c - a * a / c) / (model.inertia + model.mass * c * c))
+    lqr = equilibrium_lqr(model, x_goal, np.zeros(3), [1.0] * 8, [1.0] * 3)
+    ol = lqr["open_loop_eigenvalues"]
+    assert np.max(ol.real) == pytest.approx(lam, rel=1e-9)
+    assert np.max(lqr["closed_loop_eigenvalues"].real) < -0.1
+
+
+def test_flip_up_unconverged_plan_raises(scenario):
+    options = flip_up_options()
+    options.segments, options.max_iterations, options.goal_tolerance = 10, 1, 1e-9
+    with pytest.raises(PlanarDesignError, match="flip-up plan: tolerance_not_met"):
+        design_flip_up(scenario, options=options)
+
+
+@pytest.fixture(scope="module")
+def flip_up(scenario):
+    return design_flip_up(scenario)
+
+
+def flip_up_trial(model, design, x0, closed):
+    t_end = design.end_time
+    if closed:
+        command = design.command
+    else:  # the planned inputs only, then zero
+
+        def command(t, x):
+            return design.open_loop_command(t) if t <= t_end else np.zeros(3)
+
+    sol = solve_ivp(
+        lambda t, x: model.state_derivative(x, command(t, x)),
+        (0.0, t_end + BALANCE_WINDOW),
+        x0,
+        method="DOP853",
+        rtol=1e-8,
+        atol=1e-10,
+        max_step=0.01,
+    )
+    assert sol.status == 0, sol.message
+    T, X = sol.t, sol.y.T
+    U = np.array([command(t, x) for t, x in zip(T, X, strict=True)])
+    W = np.array([model.contact_wrench(x, u) for x, u in zip(X, U, strict=True)])
+    ratio = np.array([model.friction_ratio(x, u) for x, u in zip(X, U, strict=True)])
+    tilt = np.array([world_angle(model, x) for x in X]) - UPRIGHT
+    return dict(
+        upright=bool(np.max(np.abs(tilt[T >= t_end])) <= 0.05),
+        final_tilt=abs(tilt[-1]),
+        min_fz=float(np.min(W[:, 2])),
+        max_ratio=float(np.max(ratio)),
+        max_u_h=float(np.max(np.abs(X[:, 4]))),
+    )
+
+
+@pytest.mark.slow
+def test_flip_up_plan_converges(flip_up):
+    info = flip_up.info
+    assert info["plan_status"] == "converged"
+    assert info["plan_final_error"] <= flip_up_options().goal_tolerance
+    assert info["planned_inputs"] == ["alpha_y"]
+    assert info["plan_min_normal_force"] > 0 and info["plan_max_friction_ratio"] < 1
+    # The nominal is the plan re-simulated: it starts at the start and ends near the goal.
+    assert np.max(np.abs(flip_up.x_nominal[-1] - flip_up.x_final)) < 0.02
+    assert flip_up.gains.shape == (len(flip_up.t), 3, 10)
+    assert np.all(flip_up.gains[:, :, [4, 9]] == 0.0)
+    # The TVLQR ends in the balancing LQR's cost-to-go: its last gain is the LQR's (up to the
+    # linearization's change between the nominal's end, 0.01 from the goal, and the goal).
+    scale = np.max(np.abs(flip_up.gain_final))
+    np.testing.assert_allclose(flip_up.gains[-1], flip_up.gain_final, atol=1e-3 * scale)
+    assert max(v[0] for v in info["open_loop_eigenvalues"]) > 6.0
+    assert max(v[0] for v in info["closed_loop_eigenvalues"]) < 0.0
+
+
+@pytest.mark.slow
+def test_flip_up_closed_loop_balances_open_loop_falls(model, flip_up):
+    x_nominal, _ = flip_up_states(model)
+    closed, open_ = [], []
+    for seed in range(20):
+        x0 = x_nominal.copy()
+        x0[3] += np.random.default_rng(seed).uniform(-0.02, 0.02)
+        c = flip_up_trial(model, flip_up, x0, closed=True)
+        assert c["upright"] and c["final_tilt"] < 0.01, (seed, c)
+        assert c["min_fz"] > 0 and c["max_ratio"] < 1 and c["max_u_h"] < 0.1875, (seed, c)
+        closed.append(c["upright"])
+        open_.append(flip_up_trial(model, flip_up, x0, closed=False)["upright"])
+    assert sum(closed) == 20
+    assert sum(open_) <= 2  # <= 10 % (RD-6's target; the thesis: open loop always overshot)

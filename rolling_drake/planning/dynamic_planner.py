@@ -152,7 +152,10 @@ class _Problem:
     """The fixed data of one planning task (model view, boundary states, bounds, weights)."""
 
     def __init__(self, model, x_start, x_goal, duration, options: DynamicPlannerOptions):
-        self.batch = BatchDynamics(model)
+        # A model outside RollingDynamics (e.g. the native planar model's planning adapter)
+        # brings its own batch evaluator with BatchDynamics's interface.
+        make_batch = getattr(model, "batch_dynamics", None)
+        self.batch = make_batch() if make_batch is not None else BatchDynamics(model)
         self.model = model
         self.n, self.m = self.batch.num_states, self.batch.num_inputs
         self.names = tuple(getattr(model, "state_names", ()))
@@ -316,7 +319,9 @@ def _solve(problem: _Problem, N: int, X0, U0, Q, with_friction, solver, opts, re
     status = str(result.get_solution_result()).replace("SolutionResult.", "")
     if hasattr(details, "ConvertStatusToString"):
         status = f"{status} ({details.ConvertStatusToString()})"
-    Xs, Us = result.GetSolution(X), result.GetSolution(U)
+    # (N + 1, n) and (N + 1, m) even for one input (GetSolution drops a unit dimension).
+    Xs = np.reshape(result.GetSolution(X), (N + 1, n))
+    Us = np.reshape(result.GetSolution(U), (N + 1, m))
     violations = {}
     for family, binding in families:
         vals = result.EvalBinding(binding)
@@ -388,7 +393,10 @@ def plan_dynamic_problem(
 
     Args:
         model: RollingDynamics (22 states, 6 controls) or a view (BallOnPlateView, PlanarView,
-            ControlSubsetView); its state ordering is the plan's.
+            ControlSubsetView); its state ordering is the plan's. Or any model with a
+            batch_dynamics() method returning an evaluator with BatchDynamics's interface
+            (num_states, num_inputs, evaluate, full_states, full_model with pair, mu_s,
+            mu_spin, friction_model), e.g. control.planar_designs.PlanarPlanningModel.
         x_start, x_goal: states in the model's ordering (x_start consistent with the rolling
             constraints).
         duration: t_f [s].

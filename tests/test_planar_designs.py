@@ -303,3 +303,14 @@ def test_flip_up_closed_loop_balances_open_loop_falls(model, flip_up):
         open_.append(flip_up_trial(model, flip_up, x0, closed=False)["upright"])
     assert sum(closed) == 20
     assert sum(open_) <= 2  # <= 10 % (RD-6's target; the thesis: open loop always overshot)
+
+
+def test_flip_up_bad_input_is_refused_before_planning(scenario):
+    with pytest.raises(PlanarDesignError, match="duration"):
+        design_flip_up(scenario, duration=-1.0)
+    with pytest.raises(PlanarDesignError, match="R_final"):
+        design_flip_up(scenario, R_final=[1.0, 0.0, 1.0])
+    with pytest.raises(PlanarDesignError, match="controls"):
+        design_flip_up(scenario, controls=(5,))
+    with pytest.raises(PlanarDesignError, match="station"):
+        design_flip_up(LoadScenario("sphere_on_plane"))

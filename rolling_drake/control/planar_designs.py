@@ -15,6 +15,11 @@ World angle. The object's angle about y_s is theta = beta_sh + phi(s_o), phi(s) 
 atan((c - a) sin s cos s / (a cos^2 s + c sin^2 s)) the object's angle relative to the plate when
 s touches it (EllipseCurve.relative_angle): at rest theta = phi(pi/2) = pi/2; upright on the end
 of the major axis theta = phi(pi) = pi.
+
+Public: design_damping and design_flip_up (the designs, PlanarControllerDesign), station_model
+(the scenario's ideal-hand planar model), PlanarPlanningModel (the native model as a view the
+dynamic planner plans over), and the pieces they use (minimal_linearization, equilibrium_lqr,
+tvlqr_gains, nominal_trajectory, flip_up_states, rest_state_at_angle, world_angle).
 """
 
 from __future__ import annotations
@@ -134,12 +139,18 @@ def full_gain(K_minimal: np.ndarray) -> np.ndarray:
     return K
 
 
-def _weights(values, n: int, label: str) -> np.ndarray:
-    w = np.asarray(values, dtype=float).ravel()
+def _weights(values, n: int, label: str, positive: bool = False) -> np.ndarray:
+    """n diagonal weights (one value broadcasts); non-negative, or positive when asked."""
+    try:
+        w = np.asarray(values, dtype=float).ravel()
+    except (TypeError, ValueError):
+        w = np.zeros(0)
     if w.size == 1:
         w = np.full(n, w[0])
-    if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w < 0):
-        raise PlanarDesignError(f"{label}: needs {n} finite non-negative weights, got {values!r}")
+    low_ok = np.all(w > 0) if positive else np.all(w >= 0)
+    if w.shape != (n,) or not np.all(np.isfinite(w)) or not low_ok:
+        kind = "positive" if positive else "non-negative"
+        raise PlanarDesignError(f"{label}: needs {n} finite {kind} weights, got {values!r}")
     return w
 
 
@@ -149,9 +160,7 @@ def equilibrium_lqr(model: PlanarRollingModel, x_eq, u_eq, Q, R) -> dict:
     Returns a dict: K (3x10, zero columns on u_h, du_h), K_minimal (3x8), S (8x8 cost-to-go),
     open_loop_eigenvalues and closed_loop_eigenvalues (8 each, of A_z and A_z - B_z K).
     """
-    Qd, Rd = np.diag(_weights(Q, 8, "Q")), np.diag(_weights(R, 3, "R"))
-    if np.any(np.diag(Rd) <= 0):
-        raise PlanarDesignError(f"R: weights must be positive, got {R!r}")
+    Qd, Rd = np.diag(_weights(Q, 8, "Q")), np.diag(_weights(R, 3, "R", positive=True))
     A, B = minimal_linearization(model, x_eq, u_eq)
     xdot = np.asarray(model.state_derivative(x_eq, u_eq), dtype=float)
     if np.max(np.abs(xdot)) > 1e-9:
@@ -181,7 +190,9 @@ def design_damping(
 
     Rest: x_rest = (0, 0, 0, pi/2, 0, 0, 0, 0, 0, 0) (hand at home, the ellipse lying on its
     side, the end of its minor axis on the plate centre), u = 0. Designed in the minimal
-    coordinates (see the module docstring); the rest state is a stable but undamped equilibrium
+    coordinates (see the module docstring) as an infinite-horizon LQR (Eq 5.18's Riccati
+    equation about a constant nominal converges backwards to the algebraic one, whose gain
+    Eq 5.19 applies at every time); the rest state is a stable but undamped equilibrium
     (a lossless rocker: the open-loop eigenvalues of the object's mode are +-i w, w ~ 10 rad/s,
     and the hand's are zero) and the LQR damps it.
 
@@ -203,7 +214,7 @@ def design_damping(
     info = {
         "method": "infinite-horizon LQR in minimal coordinates (u_h, du_h dropped)",
         "Q": [float(v) for v in _weights(Q, 8, "Q")],
-        "R": [float(v) for v in _weights(R, 3, "R")],
+        "R": [float(v) for v in _weights(R, 3, "R", positive=True)],
         "gain_norm": float(np.linalg.norm(K, 2)),
         "gain_max": float(np.max(np.abs(K))),
         "open_loop_eigenvalues": _eigen_info(lqr["open_loop_eigenvalues"]),
@@ -380,6 +391,7 @@ def flip_up_options() -> DynamicPlannerOptions:
         max_iterations=4,
         goal_tolerance=0.02,
         friction_constraints=True,
+        chart_margin=0.05,
     )
 
 
@@ -448,7 +460,7 @@ def tvlqr_gains(model, times, X, U, Q, R, Qf) -> np.ndarray:
         float(times[0]),
         float(times[-1]),
         np.diag(_weights(Q, 8, "Q")),
-        np.diag(_weights(R, 3, "R")),
+        np.diag(_weights(R, 3, "R", positive=True)),
         options,
     )
     return np.array([full_gain(result.K.value(t)) for t in times])
@@ -499,6 +511,14 @@ def design_flip_up(
         PlanarDesignError: the plan did not converge, or bad weights.
     """
     start = time.perf_counter()
+    weights = {
+        "Q": _weights(Q, 8, "Q"),
+        "R": _weights(R, 3, "R", positive=True),
+        "Q_final": _weights(Q_final, 8, "Q_final"),
+        "R_final": _weights(R_final, 3, "R_final", positive=True),
+    }
+    if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
+        raise PlanarDesignError(f"duration: must be a positive number of seconds, got {duration!r}")
     model = station_model(scenario)
     half_width = scenario.station.arm.plate_width / 2
     planning = PlanarPlanningModel(model, half_width, controls)
@@ -526,10 +546,7 @@ def design_flip_up(
         "plan_max_friction_ratio": float(plan.max_friction_ratio),
         "planned_inputs": list(planning.input_names),
         "nominal_final_error": float(np.linalg.norm(X[-1] - x_goal)),
-        "Q": [float(v) for v in _weights(Q, 8, "Q")],
-        "R": [float(v) for v in _weights(R, 3, "R")],
-        "Q_final": [float(v) for v in _weights(Q_final, 8, "Q_final")],
-        "R_final": [float(v) for v in _weights(R_final, 3, "R_final")],
+        **{name: [float(v) for v in w] for name, w in weights.items()},
         "tvlqr_gain_max": float(np.max(np.abs(gains))),
         "final_gain_norm": float(np.linalg.norm(lqr["K"], 2)),
         "final_gain_max": float(np.max(np.abs(lqr["K"]))),

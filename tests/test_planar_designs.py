@@ -21,10 +21,11 @@ from rolling_drake.control.planar_designs import (
     linearization,
     minimal_linearization,
     rest_state_at_angle,
-    station_model,
     world_angle,
 )
+from rolling_drake.errors import ScenarioError
 from rolling_drake.scenarios import LoadScenario
+from rolling_drake.scenarios.builders import make_planar_model
 
 REST_ANGLE = math.pi / 2
 POKE_TIME, POKE_IMPULSE = 2.5, 0.5 * 0.010  # 0.5 N for 10 ms [N s]
@@ -37,7 +38,7 @@ def scenario():
 
 @pytest.fixture(scope="module")
 def model(scenario):
-    return station_model(scenario)
+    return make_planar_model(scenario)
 
 
 @pytest.fixture(scope="module")
@@ -312,5 +313,5 @@ def test_flip_up_bad_input_is_refused_before_planning(scenario):
         design_flip_up(scenario, R_final=[1.0, 0.0, 1.0])
     with pytest.raises(PlanarDesignError, match="controls"):
         design_flip_up(scenario, controls=(5,))
-    with pytest.raises(PlanarDesignError, match="station"):
+    with pytest.raises(ScenarioError, match="station"):
         design_flip_up(LoadScenario("sphere_on_plane"))

@@ -16,10 +16,11 @@ atan((c - a) sin s cos s / (a cos^2 s + c sin^2 s)) the object's angle relative 
 s touches it (EllipseCurve.relative_angle): at rest theta = phi(pi/2) = pi/2; upright on the end
 of the major axis theta = phi(pi) = pi.
 
-Public: design_damping and design_flip_up (the designs, PlanarControllerDesign), station_model
-(the scenario's ideal-hand planar model), PlanarPlanningModel (the native model as a view the
-dynamic planner plans over), and the pieces they use (minimal_linearization, equilibrium_lqr,
-tvlqr_gains, nominal_trajectory, flip_up_states, rest_state_at_angle, world_angle).
+Public: design_damping and design_flip_up (the designs, PlanarControllerDesign, on the
+scenario's ideal-hand planar model, scenarios.builders.make_planar_model),
+PlanarPlanningModel (the native model as a view the dynamic planner plans over), and the
+pieces they use (minimal_linearization, equilibrium_lqr, tvlqr_gains, nominal_trajectory,
+flip_up_states, rest_state_at_angle, world_angle).
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from rolling_drake.control.planar_design import PlanarControllerDesign
 from rolling_drake.dynamics.planar_curve import EllipseCurve, PlanarRollingModel
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.planning.dynamic_planner import DynamicPlannerOptions, plan_dynamic_problem
+from rolling_drake.scenarios.builders import make_planar_model
 
 # The minimal coordinates' indices into the 10-state (u_h = 4 and du_h = 9 dropped).
 MINIMAL_STATE_INDICES = (0, 1, 2, 3, 5, 6, 7, 8)
@@ -56,33 +58,6 @@ DAMPING_R = (0.01, 1.0, 1.0)
 
 class PlanarDesignError(RollingDrakeError, ValueError):
     """A planar design's argument is invalid or its computation failed (names which)."""
-
-
-def station_model(scenario) -> PlanarRollingModel:
-    """The native planar model of a station scenario's object (ideal-hand design model).
-
-    The ellipse x = a sin s_o, z = c cos s_o from pair.object (a, c), the station's mass, mu_s
-    and rolling resistance, the inertia of a uniform elliptical disk m (a^2 + c^2) / 4, and the
-    in-plane gravity in {s} (z_s = y_T): (0, 0, -g sin(incline)).
-    """
-    station = getattr(scenario, "station", None)
-    if station is None:
-        raise PlanarDesignError("scenario: not a station scenario (no station block)")
-    obj = scenario.pair.object
-    if obj.shape != "ellipsoid" or obj.a != obj.b:
-        raise PlanarDesignError(
-            f"scenario.pair.object: needs an ellipsoid of revolution (a = b), got {obj}"
-        )
-    mass = station.object.mass
-    g_table = station.arm.gravity_vector()
-    return PlanarRollingModel(
-        EllipseCurve(obj.a, obj.c),
-        mass=mass,
-        inertia=mass * (obj.a**2 + obj.c**2) / 4.0,
-        gravity=(0.0, 0.0, float(g_table[1])),
-        mu_s=station.object.mu_s,
-        rolling_resistance=station.object.rolling_resistance,
-    )
 
 
 def world_angle(model: PlanarRollingModel, x: Sequence[float]) -> float:
@@ -207,7 +182,7 @@ def design_damping(
         the final LQR); info holds the weights, the gain's norm and the eigenvalues.
     """
     start = time.perf_counter()
-    model = station_model(scenario)
+    model = make_planar_model(scenario)
     x_rest, u_rest = np.array(REST_STATE), np.zeros(3)
     lqr = equilibrium_lqr(model, x_rest, u_rest, Q, R)
     K = lqr["K"]
@@ -519,7 +494,7 @@ def design_flip_up(
     }
     if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
         raise PlanarDesignError(f"duration: must be a positive number of seconds, got {duration!r}")
-    model = station_model(scenario)
+    model = make_planar_model(scenario)
     half_width = scenario.station.arm.plate_width / 2
     planning = PlanarPlanningModel(model, half_width, controls)
     x_start, x_goal = flip_up_states(model)

@@ -6,6 +6,11 @@ from rolling_drake.systems.hand_acceleration_controller import (
     HandControllerParams,
 )
 from rolling_drake.systems.kinematic_plant import KinematicRollingPlant, KinematicRollingPlant_
+from rolling_drake.systems.planar_station_plant import (
+    PlanarStationPlant,
+    PlanarStationTruth,
+    station_truth,
+)
 
 __all__ = [
     "DynamicRollingPlant",
@@ -14,4 +19,7 @@ __all__ = [
     "HandControllerParams",
     "KinematicRollingPlant",
     "KinematicRollingPlant_",
+    "PlanarStationPlant",
+    "PlanarStationTruth",
+    "station_truth",
 ]

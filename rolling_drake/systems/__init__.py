@@ -5,7 +5,9 @@ from rolling_drake.systems.hand_acceleration_controller import (
     HandAccelerationController,
     HandControllerParams,
 )
+from rolling_drake.systems.joint_encoders import JointEncoders
 from rolling_drake.systems.kinematic_plant import KinematicRollingPlant, KinematicRollingPlant_
+from rolling_drake.systems.mocap_camera import MocapCamera, mocap_frame_draws
 from rolling_drake.systems.planar_station_plant import (
     PlanarStationPlant,
     PlanarStationTruth,
@@ -17,9 +19,12 @@ __all__ = [
     "DynamicRollingPlant_",
     "HandAccelerationController",
     "HandControllerParams",
+    "JointEncoders",
     "KinematicRollingPlant",
     "KinematicRollingPlant_",
+    "MocapCamera",
     "PlanarStationPlant",
     "PlanarStationTruth",
+    "mocap_frame_draws",
     "station_truth",
 ]

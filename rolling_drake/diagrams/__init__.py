@@ -20,20 +20,32 @@ from rolling_drake.diagrams.kinematic_rolling import (
     MakeOmegaSource,
     SimulateKinematicScenario,
 )
+from rolling_drake.diagrams.planar_station import (
+    STATION_INPUTS,
+    STATION_OUTPUTS,
+    HardwareStationUnavailableError,
+    MakePlanarStation,
+    SetPlanarStationInitialState,
+)
 from rolling_drake.diagrams.simulation import AdvanceOutcome, AdvanceWithProgress
 
 __all__ = [
     "LOG_SAMPLES",
+    "STATION_INPUTS",
+    "STATION_OUTPUTS",
     "AdvanceOutcome",
     "AdvanceWithProgress",
     "ClosedLoopLog",
     "DynamicRun",
+    "HardwareStationUnavailableError",
     "KinematicRun",
     "MakeClosedLoopDiagram",
     "MakeDynamicRollingDiagram",
     "MakeHandAccelerationSource",
     "MakeKinematicRollingDiagram",
     "MakeOmegaSource",
+    "MakePlanarStation",
+    "SetPlanarStationInitialState",
     "SimulateDynamicScenario",
     "SimulateKinematicScenario",
     "simulate_closed_loop",

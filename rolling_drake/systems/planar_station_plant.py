@@ -173,6 +173,19 @@ def station_truth(scenario) -> PlanarStationTruth:
     )
 
 
+def _solve3(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x = A^-1 b for a 3x3 A (Cramer's rule through the adjugate: no LAPACK call per step; A
+    is M plus a positive semidefinite term, well conditioned)."""
+    (a, b_, c), (d, e, f), (g, h, i) = A.tolist()
+    r0, r1, r2 = b.tolist()
+    c0, c1, c2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * c0 + b_ * c1 + c * c2
+    x0 = (c0 * r0 + (c * h - b_ * i) * r1 + (b_ * f - c * e) * r2) / det
+    x1 = (c1 * r0 + (a * i - c * g) * r1 + (c * d - a * f) * r2) / det
+    x2 = (c2 * r0 + (b_ * g - a * h) * r1 + (a * e - b_ * d) * r2) / det
+    return np.array([x0, x1, x2])
+
+
 def conversion_maps(phi: float, twist_h, u_h: float):
     """The linear maps of the coupling (planar_arm's conversions written as matrices; a test
     checks them against those functions).
@@ -245,7 +258,9 @@ class PlanarStationPlant(LeafSystem):
     mu_s^2 f_z^2 - f_x^2 [N^2], plate_width / 2 - |u_h| [m] and v_limit_i - |v_i| [rad/s], ends
     the simulation (SimulatorStatus reached termination) naming each margin <= 0:
     `contact_lost`, `friction_cone_exceeded`, `off_plate_edge`, `joint_velocity_limit`. A state
-    that starts beyond a margin stops at initialization.
+    that starts beyond a margin stops at initialization, and one that an input jump put beyond
+    it (no crossing within a step for the witness to isolate) at the end of that step (a
+    per-step check).
 
     Raises:
         OptionsError: a bad truth field. ArmInputError (at evaluation): a non-finite input.
@@ -264,7 +279,9 @@ class PlanarStationPlant(LeafSystem):
         self._mu_s = float(truth.mu_s)
         self._home = self.arm.home_hand_position
         self._zero3 = np.zeros(3)
-        self._inputs = [[0.0, 0.0, 0.0]] + [list(e) for e in np.eye(3)]
+        # The inputs 0, e_1, e_2, e_3 as three arrays: one vectorized (numpy) evaluation of the
+        # object's model gives its affine terms.
+        self._inputs = list(np.column_stack([np.zeros(3), np.eye(3)]))
         self._memo = (None, None)
         self._kin_memo = (None, None)
         self._torque = self.DeclareVectorInputPort("torque", 3)
@@ -294,6 +311,7 @@ class PlanarStationPlant(LeafSystem):
                 )
             )
             self.DeclareInitializationPublishEvent(self._check_initial_margins)
+            self.DeclarePerStepPublishEvent(self._check_step_margins)
 
     # ---- states -------------------------------------------------------------------------------
     def consistent_state(self, s_o: float, u_h: float, q=None, v=None, ds_o: float = 0.0):
@@ -350,11 +368,11 @@ class PlanarStationPlant(LeafSystem):
         phi, u_h = terms.pose[0], xo[4]
         # The object's affine terms: rows 8, 9 of x' (dds_o, ddu_h) and the wrench.
         model = self.object_model
-        evaluations = [model.derivative_and_wrench(xo, u) for u in self._inputs]
-        d0, w0 = evaluations[0]
-        f0 = d0[8:10]
-        B = np.array([d[8:10] for d, _ in evaluations[1:]]).T - f0[:, None]
-        W = np.array([w for _, w in evaluations[1:]]).T - w0[:, None]
+        d, w = model.derivative_and_wrench(xo, self._inputs)
+        values = np.array([d[8], d[9], *np.broadcast_arrays(*w)], dtype=float)  # (5, 4)
+        f0, w0 = values[:2, 0], values[2:, 0]
+        B = values[:2, 1:] - f0[:, None]
+        W = values[2:, 1:] - w0[:, None]
         P, c, K = conversion_maps(phi, twist, u_h)
         du = self._disturbance_input(xo, disturbance) if disturbance.any() else self._zero3
         tau, flags = saturate(torque, self._limits)
@@ -362,7 +380,7 @@ class PlanarStationPlant(LeafSystem):
         KW = K @ W
         lhs = terms.M - Jt @ (KW @ P) @ J
         rhs = tau - terms.bias + Jt @ (K @ w0 + KW @ (P @ terms.Jdot_v + c + du))
-        vdot = np.linalg.solve(lhs, rhs)
+        vdot = _solve3(lhs, rhs)
         u = P @ (J @ vdot + terms.Jdot_v) + c
         u_object = u + du
         obj_acc = f0 + B @ u_object
@@ -485,12 +503,17 @@ class PlanarStationPlant(LeafSystem):
 
     def _check_initial_margins(self, context):
         # A witness only sees crossings: a run that starts beyond a margin stops at once.
-        x = self._state(context)
-        margins = self.margins(x, self._solve_context(context).contact_wrench)
-        if min(m for _, _, m in margins) <= 0.0:
-            return EventStatus.ReachedTermination(
-                self, "at the initial state: " + self._describe(context)
-            )
+        return self._check_margins(context, "at the initial state: ")
+
+    def _check_step_margins(self, context):
+        # Nor does it see a margin that an input jump (a sampled controller's new torque)
+        # crossed between two steps: such a run stops at the end of the step. (At a crossing
+        # the witness isolated, this check names the same margins.)
+        return self._check_margins(context, "")
+
+    def _check_margins(self, context, prefix: str):
+        if self._least_margin(context) <= 0.0:
+            return EventStatus.ReachedTermination(self, prefix + self._describe(context))
         return EventStatus.Succeeded()
 
     def DoGetWitnessFunctions(self, context):

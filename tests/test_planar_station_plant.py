@@ -227,3 +227,9 @@ def test_bad_truth_named(truth):
         PlanarStationPlant(dc.replace(truth, mass=-1.0))
     with pytest.raises(OptionsError, match="truth.semi_axes"):
         PlanarStationPlant(dc.replace(truth, semi_axes=(0.02, 0.0)))
+
+
+def test_float_only(truth):
+    # The arm's MultibodyPlant and the object's affine terms are float evaluations: the plant
+    # declares no scalar conversion (the controllers are designed on the planar model).
+    assert PlanarStationPlant(truth).ToAutoDiffXdMaybe() is None

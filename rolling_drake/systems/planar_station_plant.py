@@ -359,9 +359,9 @@ class PlanarStationPlant(LeafSystem):
         memo = self._memo
         if key == memo[0]:
             return memo[1]
-        if not np.all(np.isfinite(torque)):
+        if not all(map(math.isfinite, torque.tolist())):
             raise ArmInputError(f"torque: non-finite input {list(torque)}")
-        if not np.all(np.isfinite(disturbance)):
+        if not all(map(math.isfinite, disturbance.tolist())):
             raise ArmInputError(f"disturbance_wrench: non-finite input {list(disturbance)}")
         kin = self.kinematics(x)
         terms, twist, xo = kin.terms, kin.twist, kin.object_state

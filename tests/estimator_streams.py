@@ -45,7 +45,7 @@ def rocking_truth(
     duration: float = 2.5,
     rate: float = 1000.0,
     s_offset: float = 0.3,
-    plate_amplitude: float = 0.1,
+    plate_amplitude: float = 0.03,
     plate_frequency: float = 1.5,
 ) -> Truth:
     """The object rocking on a rocking plate (module docstring); s_o(0) = pi/2 + s_offset."""

@@ -11,11 +11,11 @@ rolling model's frame {s} (origin at the computed home hand position, x_s = x_T,
 y_s = -z_T) that is (x_T - x_home, y_T - y_home, -theta_T) (`object_pose_s_from_table`).
 
 The filter. State xi = (s_o, ds_o, u_h), with the hand's pose and twist known from the encoders.
-  * Prediction (every tick h = 1/rate): one Heun (RK2) step of the 10-state
-    PlanarRollingModel from the hand state measured at the previous tick under the commanded
-    hand acceleration (input `hand_acceleration_command`, zero when unconnected): ds_o'' is the
-    model's, u_h' = g(s_o) ds_o (the rolling constraint in rate form, so u_h - S(s_o) stays
-    constant: the holonomic constraint is kept by the dynamics, not imposed).
+  * Prediction (every tick h = 1/rate): one Heun (RK2) step (cubic Hermite for the positions)
+    of the 10-state PlanarRollingModel from the hand state measured at the previous tick under
+    the commanded hand acceleration (input `hand_acceleration_command`, zero when unconnected):
+    ds_o'' is the model's, u_h' = g(s_o) ds_o (the rolling constraint in rate form, so
+    u_h - S(s_o) stays constant: the holonomic constraint is kept by the dynamics).
   * Process noise: white noise of spectral density q_a [rad^2/s^3] (`process_noise`) on ds_o''
     and q_u [m^2/s] (`slip_noise`) on u_h' (model mismatch and slip), Q_c = diag(0, q_a, q_u).
   * Measurement: z = (s_o, u_h) = planar_contact_coordinates(camera pose in {s}, hand pose in
@@ -31,7 +31,8 @@ The filter. State xi = (s_o, ds_o, u_h), with the hand's pose and twist known fr
     buffer, the covariance is propagated from the previous fused capture time t_a to t_c
     (P <- Phi P Phi^T + Q_d in steps of at most one camera period, Phi = I + A d + (A d)^2 / 2
     and Q_d the second-order Van Loan series, A = d(xi')/d(xi) by forward differences of the
-    model at xi_c), the EKF update (Joseph form) gives the correction delta = xi_c+ - xi_c, and
+    model at the previous tick, where the prediction has just evaluated it), the EKF update
+    (Joseph form) gives the correction delta = xi_c+ - xi_c, and
     every later buffered estimate and the current one are re-predicted to now by
     xi_j += Phi(t_j - t_c) delta (the correction carried by the linearized model; the
     trajectory itself was already predicted through t_c with the same hand data). The
@@ -293,7 +294,11 @@ class ContactEstimator(LeafSystem):
         return [row[1], row[2], row[3], s, u, row[4], row[5], row[6], ds, g * ds]
 
     def _predict(self, row, h):
-        """One Heun step of xi = (s_o, ds_o, u_h) over h from a history row (a list).
+        """One step of xi = (s_o, ds_o, u_h) over h from a history row (a list): Heun (RK2) for
+        the rates and the cubic Hermite rule for the positions,
+        s_o+ = s_o + h (ds_o + ds_o+) / 2 + h^2 (ds_o''(0) - ds_o''(h)) / 12 (likewise u_h), so
+        that the positions' local error is O(h^4) (a filter trusting the camera reads a
+        position error e as a rate error e / (camera period)).
 
         Returns:
             (xi at the end of the step, the model's derivative at the row (k1)).
@@ -303,11 +308,13 @@ class ContactEstimator(LeafSystem):
         k1 = model.state_derivative(x0, command).tolist()
         x1 = [a + h * b for a, b in zip(x0, k1, strict=True)]
         k2 = model.state_derivative(x1, command).tolist()
-        half = 0.5 * h
+        half, twelfth = 0.5 * h, h * h / 12.0
+        ds = x0[8] + half * (k1[8] + k2[8])
+        du = x0[9] + half * (k1[9] + k2[9])
         xi = (
-            x0[3] + half * (k1[3] + k2[3]),
-            x0[8] + half * (k1[8] + k2[8]),
-            x0[4] + half * (k1[4] + k2[4]),
+            x0[3] + half * (x0[8] + ds) + twelfth * (k1[8] - k2[8]),
+            ds,
+            x0[4] + half * (x0[9] + du) + twelfth * (k1[9] - k2[9]),
         )
         return xi, k1
 

@@ -17,9 +17,10 @@ from rolling_drake.diagrams.planar_station import (
     MakePlanarStation,
     SetPlanarStationInitialState,
 )
+from rolling_drake.dynamics.station_truth import station_truth
 from rolling_drake.errors import ScenarioError
 from rolling_drake.scenarios import LoadScenario
-from rolling_drake.systems.planar_station_plant import STATION_EVENT_NAMES, station_truth
+from rolling_drake.systems.planar_station_plant import STATION_EVENT_NAMES
 
 
 @pytest.fixture(scope="module")

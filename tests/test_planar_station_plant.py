@@ -15,13 +15,10 @@ from rolling_drake.dynamics.planar_arm import (
     plate_wrench_from_contact_wrench,
     table_wrench_from_body,
 )
+from rolling_drake.dynamics.station_truth import station_truth
 from rolling_drake.errors import ArmInputError, OptionsError
 from rolling_drake.scenarios import LoadScenario
-from rolling_drake.systems.planar_station_plant import (
-    PlanarStationPlant,
-    conversion_maps,
-    station_truth,
-)
+from rolling_drake.systems.planar_station_plant import PlanarStationPlant, conversion_maps
 
 
 @pytest.fixture(scope="module")

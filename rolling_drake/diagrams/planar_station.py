@@ -25,13 +25,12 @@ from __future__ import annotations
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from rolling_drake.dynamics.station_truth import PlanarStationTruth, station_truth
 from rolling_drake.errors import ScenarioError
 from rolling_drake.systems.joint_encoders import JointEncoders
 from rolling_drake.systems.mocap_camera import MocapCamera
 from rolling_drake.systems.planar_station_plant import (
     PlanarStationPlant,
-    PlanarStationTruth,
-    station_truth,
 )
 
 # The station's exported ports, name -> size: the contract shared with the hardware station.
@@ -56,7 +55,12 @@ class HardwareStationUnavailableError(ScenarioError):
 
 
 def MakePlanarStation(
-    scenario, hardware: bool = False, *, lcm=None, truth: PlanarStationTruth | None = None
+    scenario,
+    hardware: bool = False,
+    *,
+    lcm=None,
+    truth: PlanarStationTruth | None = None,
+    sensor_seed: int | None = None,
 ) -> Diagram:
     """The simulated planar rolling station (conventions: the module docstring).
 
@@ -67,8 +71,9 @@ def MakePlanarStation(
         hardware: True is the LCM hardware station of RD-9 (not available yet: raises).
         lcm: the DrakeLcm of the hardware station (RD-9); the simulated station uses none.
         truth: the simulated truth (default station_truth(scenario)); trials pass randomized
-            copies (model mismatch). For other camera noise draws, give the scenario another
-            station.random_seed.
+            copies (PlanarStationTruth.with_draw: model mismatch).
+        sensor_seed: the camera's noise seed (default the scenario's station.random_seed);
+            trials pass their draw's seed.
 
     Input ports:
         arm.torque: joint torques (3) [N m] (clipped at the torque limits).
@@ -101,7 +106,10 @@ def MakePlanarStation(
     station = scenario.station
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", PlanarStationPlant(truth))
-    camera = builder.AddNamedSystem("camera", MocapCamera(station.camera, station.random_seed))
+    camera = builder.AddNamedSystem(
+        "camera",
+        MocapCamera(station.camera, station.random_seed if sensor_seed is None else sensor_seed),
+    )
     encoders = builder.AddNamedSystem("encoders", JointEncoders(station.encoders))
     estop = builder.AddNamedSystem("estop", ConstantVectorSource([0.0]))
     builder.Connect(plant.GetOutputPort("arm_state"), encoders.GetInputPort("arm_state"))

@@ -99,9 +99,10 @@ def run_trial(scenario, design, setup: TrialSetup, draw, *, closed_loop: bool) -
         MakePlanarStation,
         SetPlanarStationInitialState,
     )
-    from rolling_drake.scenarios.builders import make_planar_model
+    from rolling_drake.dynamics.station_truth import station_truth
 
-    station = MakePlanarStation(scenario, truth=draw)
+    truth = station_truth(scenario).with_draw(draw)
+    station = MakePlanarStation(scenario, truth=truth, sensor_seed=draw.seed)
     controller = MakePlanarController(scenario, design, closed_loop=closed_loop)
     loop = MakePlanarClosedLoop(station, controller)
     builder = DiagramBuilder()
@@ -150,7 +151,7 @@ def run_trial(scenario, design, setup: TrialSetup, draw, *, closed_loop: bool) -
         return log.sample_times().copy(), log.data().T.copy()
 
     t, x = read("truth.object_state")
-    model = make_planar_model(scenario, draw)
+    model = truth.object_model()
     angle = np.array([float(model.object_pose_planar(xi)[2]) for xi in x])
     return TrialLog(
         t=t,

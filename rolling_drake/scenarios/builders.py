@@ -182,37 +182,16 @@ def state_and_input_sizes(scenario) -> tuple[int, int]:
 
 
 def make_planar_model(scenario, draw=None):
-    """The station's object as a dynamics.PlanarRollingModel: the ellipse of pair.object
-    (x = a sin s_o, z = c cos s_o), station.object's mass, friction and rolling resistance, the
-    inertia of a uniform elliptical disk m (a^2 + c^2) / 4, and the arm's in-plane gravity
-    (g sin(incline) along -z_s).
+    """The station's object as a dynamics.PlanarRollingModel (dynamics.station_truth): the
+    ellipse of pair.object (x = a sin s_o, z = c cos s_o), station.object's mass, friction and
+    rolling resistance, the inertia of a uniform elliptical disk m (a^2 + c^2) / 4, and the
+    arm's in-plane gravity (g sin(incline) along -z_s).
 
     Args:
         scenario: a station scenario.
         draw: a config.station.TrialDraw to make the simulated truth (None: the nominal model,
             the controller's).
     """
-    from rolling_drake.dynamics.planar_curve import EllipseCurve, PlanarRollingModel
+    from rolling_drake.dynamics.station_truth import station_truth
 
-    station = scenario.station
-    if station is None:
-        raise ScenarioError(f"station: scenario {scenario.name!r} has no station")
-    a, c = float(scenario.pair.object.a), float(scenario.pair.object.c)
-    obj = station.object
-    mass, mu_s, com = obj.mass, obj.mu_s, (0.0, 0.0)
-    inertia = mass * (a * a + c * c) / 4.0
-    if draw is not None:
-        inertia *= 1.0 + draw.inertia_scale
-        a, c = a + draw.axes_delta[0], c + draw.axes_delta[1]
-        mu_s = max(0.0, mu_s + draw.mu_s_delta)
-        com = tuple(draw.com_offset)
-    g = float(station.arm.gravity_vector()[1])  # in T along y_T = z_s
-    return PlanarRollingModel(
-        EllipseCurve(a, c),
-        mass,
-        inertia,
-        gravity=(0.0, 0.0, g),
-        mu_s=mu_s,
-        rolling_resistance=obj.rolling_resistance,
-        com_offset=com,
-    )
+    return station_truth(scenario).with_draw(draw).object_model()

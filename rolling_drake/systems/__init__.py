@@ -9,11 +9,8 @@ from rolling_drake.systems.hand_acceleration_controller import (
 from rolling_drake.systems.joint_encoders import JointEncoders
 from rolling_drake.systems.kinematic_plant import KinematicRollingPlant, KinematicRollingPlant_
 from rolling_drake.systems.mocap_camera import MocapCamera, mocap_frame_draws
-from rolling_drake.systems.planar_station_plant import (
-    PlanarStationPlant,
-    PlanarStationTruth,
-    station_truth,
-)
+from rolling_drake.systems.planar_station_plant import PlanarStationPlant
+from rolling_drake.systems.rolling_controller import PlanarRollingController
 
 __all__ = [
     "ContactEstimator",
@@ -26,7 +23,6 @@ __all__ = [
     "KinematicRollingPlant_",
     "MocapCamera",
     "PlanarStationPlant",
-    "PlanarStationTruth",
+    "PlanarRollingController",
     "mocap_frame_draws",
-    "station_truth",
 ]

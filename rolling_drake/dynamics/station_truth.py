@@ -11,6 +11,12 @@ from rolling_drake.dynamics.planar_curve import EllipseCurve, PlanarRollingModel
 from rolling_drake.errors import OptionsError, ScenarioError
 
 
+def disk_inertia(mass: float, a: float, c: float) -> float:
+    """The moment of inertia of a uniform elliptical disk with semi-axes a, c about its centre
+    and the axis normal to it: m (a^2 + c^2) / 4 [kg m^2]."""
+    return mass * (a * a + c * c) / 4.0
+
+
 @dc.dataclass
 class PlanarStationTruth:
     """The simulated truth of the station: what trials randomize (model mismatch).
@@ -104,7 +110,7 @@ def station_truth(scenario) -> PlanarStationTruth:
         arm=station.arm,
         semi_axes=(a, c),
         mass=m,
-        inertia=m * (a * a + c * c) / 4.0,
+        inertia=disk_inertia(m, a, c),
         mu_s=float(station.object.mu_s),
         rolling_resistance=float(station.object.rolling_resistance),
     )

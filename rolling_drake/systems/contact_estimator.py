@@ -52,6 +52,7 @@ from pydrake.systems.framework import LeafSystem
 
 from rolling_drake.config.station import StationParams
 from rolling_drake.dynamics.planar_curve import EllipseCurve, PlanarRollingModel
+from rolling_drake.dynamics.station_truth import PlanarStationTruth, disk_inertia
 from rolling_drake.errors import ContactEstimationError, OptionsError
 from rolling_drake.estimation.planar import planar_contact_coordinates
 
@@ -68,19 +69,18 @@ _H_T, _H_WIDTH = 0, 13
 def station_rolling_model(
     station_params: StationParams, curve: EllipseCurve, *, mass: float | None = None
 ) -> PlanarRollingModel:
-    """The station's object as a PlanarRollingModel in {s}: the curve, the object's mass, the
-    uniform elliptical disk's inertia m (a^2 + c^2) / 4, the in-plane gravity
+    """The station's object as a PlanarRollingModel in {s} (dynamics.station_truth): the curve,
+    the object's mass, the uniform elliptical disk's inertia, the in-plane gravity
     (0, 0, -g sin(incline)) in {s} (y_T = z_s), mu_s and the rolling resistance."""
     m = station_params.object.mass if mass is None else mass
-    g_T = station_params.arm.gravity_vector()
-    return PlanarRollingModel(
-        curve,
+    return PlanarStationTruth(
+        arm=station_params.arm,
+        semi_axes=(curve.a, curve.c),
         mass=m,
-        inertia=m * (curve.a**2 + curve.c**2) / 4.0,
-        gravity=(float(g_T[0]), 0.0, float(g_T[1])),
+        inertia=disk_inertia(m, curve.a, curve.c),
         mu_s=station_params.object.mu_s,
         rolling_resistance=station_params.object.rolling_resistance,
-    )
+    ).object_model()
 
 
 def hand_state_from_joints(link_lengths, home_hand_position, q, v) -> tuple[tuple, tuple]:

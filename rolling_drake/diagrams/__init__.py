@@ -20,6 +20,12 @@ from rolling_drake.diagrams.kinematic_rolling import (
     MakeOmegaSource,
     SimulateKinematicScenario,
 )
+from rolling_drake.diagrams.planar_controller import (
+    CONTROLLER_INPUTS,
+    CONTROLLER_OUTPUT,
+    MakePlanarClosedLoop,
+    MakePlanarController,
+)
 from rolling_drake.diagrams.planar_station import (
     STATION_INPUTS,
     STATION_OUTPUTS,
@@ -30,6 +36,8 @@ from rolling_drake.diagrams.planar_station import (
 from rolling_drake.diagrams.simulation import AdvanceOutcome, AdvanceWithProgress
 
 __all__ = [
+    "CONTROLLER_INPUTS",
+    "CONTROLLER_OUTPUT",
     "LOG_SAMPLES",
     "STATION_INPUTS",
     "STATION_OUTPUTS",
@@ -44,6 +52,8 @@ __all__ = [
     "MakeHandAccelerationSource",
     "MakeKinematicRollingDiagram",
     "MakeOmegaSource",
+    "MakePlanarClosedLoop",
+    "MakePlanarController",
     "MakePlanarStation",
     "SetPlanarStationInitialState",
     "SimulateDynamicScenario",

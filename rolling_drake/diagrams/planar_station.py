@@ -156,5 +156,9 @@ def SetPlanarStationInitialState(station, context, scenario, s_o=None, u_h=None)
         initial.s_o if s_o is None else s_o, initial.u_h if u_h is None else u_h
     )
     plant.GetMyMutableContextFromRoot(context).SetContinuousState(x)
+    # Initialization events all read the state from before any of them: hold the initial arm
+    # sample in the encoders already, so a controller's initialization reads the true start.
+    encoders = station.GetSubsystemByName("encoders")
+    encoders.SetSample(encoders.GetMyMutableContextFromRoot(context), x[:6], context.get_time())
     if context.get_accuracy() is None:
         context.SetAccuracy(scenario.simulator.accuracy)

@@ -133,8 +133,7 @@ def run_trial(scenario, design, setup: TrialSetup, draw, *, closed_loop: bool) -
     simulator = Simulator(diagram)
     ApplySimulatorConfig(scenario.simulator, simulator)
     context = simulator.get_mutable_context()
-    station_context = station.GetMyMutableContextFromRoot(context)
-    SetPlanarStationInitialState(station, station_context, scenario, s_o=setup.s_o, u_h=setup.u_h)
+    SetPlanarStationInitialState(station, context, scenario, s_o=setup.s_o, u_h=setup.u_h)
     start = time.perf_counter()
     status = simulator.Initialize()
     if status.reason() != status.ReturnReason.kReachedTerminationCondition:
@@ -147,7 +146,7 @@ def run_trial(scenario, design, setup: TrialSetup, draw, *, closed_loop: bool) -
         event = names[0] if names else "termination"
 
     def read(name):
-        log = logs[name].FindLog(logs[name].GetMyContextFromRoot(context))
+        log = logs[name].FindLog(context)
         return log.sample_times().copy(), log.data().T.copy()
 
     t, x = read("truth.object_state")

@@ -68,6 +68,15 @@ class JointEncoders(LeafSystem):
 
         return calc
 
+    def SetSample(self, context, arm_state, t: float = 0.0) -> None:
+        """Sets the held sample (quantized angles, zero velocity estimate, time t) in this
+        system's context: what the other systems read at initialization, whose events all see
+        the state from before any of them updates."""
+        x = np.zeros(_SIZE)
+        x[_Q] = self.quantize(np.asarray(arm_state, dtype=float)[:3])
+        x[_TIME] = t
+        context.get_mutable_discrete_state(self._xd).SetFromVector(x)
+
     def _initialize(self, context, discrete_state):
         x = np.zeros(_SIZE)
         x[_Q] = self.quantize(self._arm_state.Eval(context)[:3])

@@ -4,7 +4,9 @@ success rule (RD-6 item 7).
 damping (5.9.3): the LQR about rest. Each trial starts rocking at ROCK_AMPLITUDE in the
     object's world angle (released at rest there), gets a poke (POKE_FORCE horizontal at the
     object's top for POKE_LENGTH) at POKE_TIME, and runs DAMPING_DURATION. The amplitude at time
-    t is the peak |angle - rest angle| over the preceding AMPLITUDE_WINDOW. Success: below
+    t is half the peak-to-peak world angle over the preceding AMPLITUDE_WINDOW: the truth's
+    centre-of-mass offset (up to 0.5 mm) makes the object rest up to ~0.06 rad from the model's
+    rest angle, a steady offset that is not rocking (reported as `rest_offset`). Success: below
     DAMPED_AMPLITUDE (10 % of the initial) at 2 s and at 4.5 s. Open loop: the hand holds still.
 flip_up (5.9.4): from rest with s_o = pi/2 at u_h = -(circumference)/4 to balanced on the end of
     the major axis (s_o = pi): the planned motion, TVLQR along it and the balancing LQR after it.
@@ -98,14 +100,17 @@ def _damping_setup(scenario, design, draw) -> TrialSetup:
 def _damping_judge(scenario, design, log):
     rest = rest_angle(scenario)
     amplitudes = {
-        f"amplitude_at_{t:g}s": amplitude(log.t, log.world_angle, rest, t, AMPLITUDE_WINDOW)
+        f"amplitude_at_{t:g}s": amplitude(log.t, log.world_angle, t, AMPLITUDE_WINDOW)
         for t in DAMPING_CHECKS
     }
+    done = log.t.size > 0
+    end = log.t >= log.t[-1] - AMPLITUDE_WINDOW if done else np.zeros(0, dtype=bool)
     metrics = {
         **amplitudes,
-        "initial_amplitude": float(abs(log.world_angle[0] - rest)) if log.t.size else math.nan,
+        "initial_amplitude": float(abs(log.world_angle[0] - rest)) if done else math.nan,
+        "rest_offset": float(np.mean(log.world_angle[end]) - rest) if done else math.nan,
         "max_hand_offset": float(np.max(np.hypot(log.object_state[:, 1], log.object_state[:, 2])))
-        if log.t.size
+        if done
         else math.nan,
     }
     failure = failure_of(log)

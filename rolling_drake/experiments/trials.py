@@ -177,9 +177,11 @@ def failure_of(log: TrialLog) -> str | None:
     return None
 
 
-def amplitude(t: np.ndarray, angle: np.ndarray, rest: float, at: float, window: float) -> float:
-    """max |angle - rest| over [at - window, at] (nan if the log ends before `at`)."""
+def amplitude(t: np.ndarray, angle: np.ndarray, at: float, window: float) -> float:
+    """The rocking amplitude at time `at`: half the peak-to-peak angle over [at - window, at]
+    (nan if the log ends before `at`). A steady offset (the truth's centre-of-mass offset makes
+    the object rest at another angle than the model's) is not rocking and is not counted."""
     if t.size == 0 or t[-1] < at - 1e-9:
         return math.nan
     mask = (t >= at - window - 1e-12) & (t <= at + 1e-12)
-    return float(np.max(np.abs(angle[mask] - rest)))
+    return float(0.5 * (np.max(angle[mask]) - np.min(angle[mask])))

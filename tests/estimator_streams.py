@@ -164,7 +164,8 @@ def run_estimator(estimator, truth: Truth, streams: Streams, *, connect_command:
     """Drives the estimator's periodic update tick by tick on one context.
 
     Returns:
-        (states (N, 10), quality (N, 3), tick wall times (N,) [s]) read after each tick.
+        (states (N, 10), quality (N, 3), tick times (N, 2) [s]: wall clock and this thread's CPU
+        time, which leaves out the time other processes held the core) read after each tick.
     """
     context = estimator.CreateDefaultContext()
     ports = {
@@ -180,7 +181,7 @@ def run_estimator(estimator, truth: Truth, streams: Streams, *, connect_command:
     }
     state_port, quality_port = estimator.GetOutputPort("state"), estimator.GetOutputPort("quality")
     n = len(truth.t)
-    states, quality, ticks = np.empty((n, 10)), np.empty((n, 3)), np.empty(n)
+    states, quality, ticks = np.empty((n, 10)), np.empty((n, 3)), np.empty((n, 2))
     for k, t in enumerate(truth.t):
         context.SetTime(t)
         ports["position_measured"].FixValue(context, streams.q[k])
@@ -190,10 +191,10 @@ def run_estimator(estimator, truth: Truth, streams: Streams, *, connect_command:
         ports["camera_fresh"].FixValue(context, [streams.fresh[k]])
         if connect_command:
             ports["hand_acceleration_command"].FixValue(context, streams.command[k])
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         values = estimator.EvalUniquePeriodicDiscreteUpdate(context)
         context.SetDiscreteState(values)
-        ticks[k] = time.perf_counter() - start
+        ticks[k] = time.perf_counter() - start, time.thread_time() - start_cpu
         states[k] = state_port.Eval(context)
         quality[k] = quality_port.Eval(context)
     return states, quality, ticks

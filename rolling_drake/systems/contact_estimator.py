@@ -30,9 +30,10 @@ The filter. State xi = (s_o, ds_o, u_h), with the hand's pose and twist known fr
     fused at t_c: the a-priori estimate xi_c and hand pose are read (interpolated) from the
     buffer, the covariance is propagated from the previous fused capture time t_a to t_c
     (P <- Phi P Phi^T + Q_d in steps of at most one camera period, Phi = I + A d + (A d)^2 / 2
-    and Q_d the second-order Van Loan series, A = d(xi')/d(xi) by forward differences of the
-    model at the previous tick, where the prediction has just evaluated it), the EKF update
-    (Joseph form) gives the correction delta = xi_c+ - xi_c, and
+    and Q_d by the trapezoidal rule, A = d(xi')/d(xi) by forward differences of the
+    model at a recent tick: refreshed about once per camera period, on a tick without a frame
+    where the prediction has just evaluated the model, to spread the work), the EKF update
+    (P+ = P - K S K^T) gives the correction delta = xi_c+ - xi_c, and
     every later buffered estimate and the current one are re-predicted to now by
     xi_j += Phi(t_j - t_c) delta (the correction carried by the linearized model; the
     trajectory itself was already predicted through t_c with the same hand data). The
@@ -57,10 +58,11 @@ from rolling_drake.estimation.planar import planar_contact_coordinates
 
 # Discrete state group 0 ("estimate"): [started, filtered (0 before the first frame), s_o, ds_o,
 # u_h, P at t_a (9, row-major), t_a (capture time of the last fused frame), residual,
-# hand pose (beta_sh, x_sh, z_sh), hand twist (w_sh_y, v_sh_x, v_sh_z), tick count, time].
+# hand pose (beta_sh, x_sh, z_sh), hand twist (w_sh_y, v_sh_x, v_sh_z), tick count, time,
+# the linearization A (9, row-major) and the time of the row it was taken at].
 _STARTED, _FILTERED, _XI, _P, _T_A, _RESIDUAL = 0, 1, slice(2, 5), slice(5, 14), 14, 15
-_HAND, _TWIST, _TICK, _TIME, _NUM_ESTIMATE = slice(16, 19), slice(19, 22), 22, 23, 24
-_HAND_TO_TIME = slice(16, 24)
+_HAND, _TWIST, _TICK, _TIME = slice(16, 19), slice(19, 22), 22, 23
+_HAND_TO_TIME, _A, _A_TIME, _NUM_ESTIMATE = slice(16, 24), slice(24, 33), 33, 34
 # Each history row: [t, hand pose (3), hand twist (3), command (3), s_o, ds_o, u_h].
 _H_T, _H_WIDTH = 0, 13
 
@@ -151,8 +153,13 @@ class ContactEstimator(LeafSystem):
         curve_or_model: the object's EllipseCurve (the model is then station_rolling_model) or
             a PlanarRollingModel (the controller's model of the object).
         rate: update rate [Hz].
-        process_noise: q_a, spectral density of the white noise on ds_o'' [rad^2/s^3].
-        slip_noise: q_u, spectral density of the white noise on u_h' [m^2/s].
+        process_noise: q_a, spectral density of the white noise on ds_o'' [rad^2/s^3]. The
+            default 0.05 gives the filter a bandwidth of about (q_a / r)^(1/4) = 30 rad/s for
+            the default camera (r = sigma_s^2 / 250 Hz, sigma_s ~ 3.4e-3 rad per frame), which
+            tracks the 5 % inertia error of the randomized trials and keeps the rate noise near
+            0.02 rad/s (benchmarks/estimator.py).
+        slip_noise: q_u, spectral density of the white noise on u_h' [m^2/s] (rolling is
+            nearly exact: the default 1e-8 lets u_h drift by ~0.1 mm/s^(1/2)).
         initial_rate_std: prior standard deviation of ds_o at the first frame [rad/s].
         measurement_floor: (rad, m) floors of the measurement standard deviations.
         history: length of the buffer for latency compensation [s]; frames captured earlier
@@ -217,6 +224,7 @@ class ContactEstimator(LeafSystem):
         self._var_s_floor = floor[0] ** 2
         self._var_rate0 = initial_rate_std**2
         self._camera_period = 1.0 / camera.rate
+        self._a_refresh = self._camera_period - 0.5 / rate
         self._Qc = np.diag([0.0, process_noise, slip_noise])
         self._links = tuple(float(v) for v in station_params.arm.link_lengths)
         self._home = _home_hand_position(self._links, station_params.arm.home_positions)
@@ -231,6 +239,7 @@ class ContactEstimator(LeafSystem):
         initial = station_params.initial
         estimate = np.zeros(_NUM_ESTIMATE)
         estimate[_XI] = (initial.s_o, 0.0, initial.u_h)
+        estimate[_A_TIME] = -math.inf  # no linearization yet
         self._estimate = self.DeclareDiscreteState(estimate)
         self._history = self.DeclareDiscreteState(self._num_history * _H_WIDTH)
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._update)
@@ -282,9 +291,17 @@ class ContactEstimator(LeafSystem):
         e[_XI] = xi
         e[_HAND_TO_TIME] = (*hand, *twist, tick + 1, t)
         t_c = float(self._capture_time.Eval(context)[0])
-        if t_c > e[_T_A] and self._fresh.Eval(context)[0] >= 0.5:
+        new_frame = t_c > e[_T_A] and self._fresh.Eval(context)[0] >= 0.5
+        # The linearization A is refreshed on a tick without a frame once it is a camera period
+        # old, and on a frame's tick only if it is two periods old (spreading the work).
+        age = t - e[_A_TIME]
+        if linearization is not None and age > (2.0 if new_frame else 1.0) * self._a_refresh:
+            e[_A] = [v for r in self._jacobian(*linearization) for v in r]
+            e[_A_TIME] = linearization[0][_H_T]
+        if new_frame:
             t_c = min(t_c, t) if self._compensate else t
-            self._fuse(context, e, rows, tick, t, t_c, linearization)
+            A = e[_A].reshape(3, 3).tolist() if e[_A_TIME] > -math.inf else None
+            self._fuse(context, e, rows, tick, t, t_c, A)
 
     def _full_state(self, row, xi):
         """The 10-state from a history row's hand data (a list) and an estimate
@@ -320,23 +337,32 @@ class ContactEstimator(LeafSystem):
 
     def _jacobian(self, row, base=None):
         """A = d(s_o', ds_o'', u_h') / d(s_o, ds_o, u_h) at a history row (a list) by forward
-        differences of the model (`base`: the model's derivative there, if known)."""
-        model, command, xi = self.model, row[7:10], row[10:13]
+        differences of the model (`base`: the model's derivative there, if known); rows as
+        lists."""
+        model, command, (s, ds, u) = self.model, row[7:10], row[10:13]
+        x = self._full_state(row, (s, ds, u))
         if base is None:
-            base = model.state_derivative(self._full_state(row, xi), command)
-        A = np.empty((3, 3))
+            base = model.state_derivative(x, command).tolist()
+        g = model.curve.terms(s, math).speed
+        columns = []
         for j, step in enumerate((1e-6, 1e-5, 1e-7)):
-            xj = list(xi)
-            xj[j] += step
-            d = model.state_derivative(self._full_state(row, xj), command)
-            A[:, j] = ((d[3] - base[3]) / step, (d[8] - base[8]) / step, (d[4] - base[4]) / step)
-        return A
+            if j == 0:
+                xj = self._full_state(row, (s + step, ds, u))
+            else:
+                xj = list(x)
+                xj[(8, 4)[j - 1]] += step
+                xj[9] = g * xj[8]
+            d = model.state_derivative(xj, command)
+            columns.append(
+                ((d[3] - base[3]) / step, (d[8] - base[8]) / step, (d[4] - base[4]) / step)
+            )
+        return [list(r) for r in zip(*columns, strict=True)]
 
-    def _fuse(self, context, e, rows, tick, t, t_c, linearization):
+    def _fuse(self, context, e, rows, tick, t, t_c, A):
         """Fuses the frame captured at t_c (<= t) and re-predicts the correction to now.
 
-        The model is linearized (A) at the previous tick's row, where this tick's prediction
-        already evaluated it (`linearization`: (row, derivative) or None at the first tick).
+        A: the model's linearization (rows as lists; None: taken here at the frame's row).
+        The 3x3 algebra is written in scalars: numpy's per-call cost dominates at this size.
         """
         n = self._num_history
         n_back = int(math.floor((t - t_c) * self._rate + 1e-6))
@@ -359,51 +385,58 @@ class ContactEstimator(LeafSystem):
         except ContactEstimationError:
             return  # not in contact within the tolerance: the frame is rejected
         s_m, u_m = float(s_m), float(u_m)
-        (r_ss, r_su), (_, r_uu) = R = self._measurement_covariance(s_m)
-        A = self._jacobian(row) if linearization is None else self._jacobian(*linearization)
+        r_ss, r_su, r_uu = self._measurement_covariance(s_m)
+        if A is None:
+            A = self._jacobian(row)
         if e[_FILTERED] == 0.0:
             # First frame: (s_o, u_h) from it (s_o on the branch nearest the prior).
             s_m += 2.0 * math.pi * round((xi_c[0] - s_m) / (2.0 * math.pi))
-            delta = np.array([s_m - xi_c[0], 0.0, u_m - xi_c[2]])
-            P = np.array([[r_ss, 0.0, r_su], [0.0, self._var_rate0, 0.0], [r_su, 0.0, r_uu]])
+            delta = (s_m - xi_c[0], 0.0, u_m - xi_c[2])
+            P = [r_ss, 0.0, r_su, 0.0, self._var_rate0, 0.0, r_su, 0.0, r_uu]
             e[_FILTERED] = 1.0
         else:
-            P = self._propagate_covariance(e[_P].reshape(3, 3), A, t_c - e[_T_A])
-            # EKF update with H = [[1, 0, 0], [0, 0, 1]] (z = (s_o, u_h)), in scalars.
+            P = self._propagate_covariance(e[_P].reshape(3, 3), np.array(A), t_c - e[_T_A])
+            # EKF update with H = [[1, 0, 0], [0, 0, 1]] (z = (s_o, u_h)):
+            # S = H P H^T + R, K = P H^T S^-1, P+ = P - K S K^T.
             (p00, p01, p02), (_, p11, p12), (_, _, p22) = P.tolist()
             s00, s01, s11 = p00 + r_ss, p02 + r_su, p22 + r_uu
             det = s00 * s11 - s01 * s01
             i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-            K = np.array(
-                [
-                    [p00 * i00 + p02 * i01, p00 * i01 + p02 * i11],
-                    [p01 * i00 + p12 * i01, p01 * i01 + p12 * i11],
-                    [p02 * i00 + p22 * i01, p02 * i01 + p22 * i11],
-                ]
+            K = (
+                (p00 * i00 + p02 * i01, p00 * i01 + p02 * i11),
+                (p01 * i00 + p12 * i01, p01 * i01 + p12 * i11),
+                (p02 * i00 + p22 * i01, p02 * i01 + p22 * i11),
             )
             # s_o is periodic: the innovation is taken on the nearest branch.
-            innovation = np.array([_wrap(s_m - xi_c[0]), u_m - xi_c[2]])
-            delta = K @ innovation
-            IKH = np.array(
-                [
-                    [1.0 - K[0, 0], 0.0, -K[0, 1]],
-                    [-K[1, 0], 1.0, -K[1, 1]],
-                    [-K[2, 0], 0.0, 1.0 - K[2, 1]],
-                ]
-            )
-            P = IKH @ P @ IKH.T + K @ R @ K.T
-        e[_P] = P.ravel()
+            nu_s, nu_u = _wrap(s_m - xi_c[0]), u_m - xi_c[2]
+            delta = tuple(k0 * nu_s + k1 * nu_u for k0, k1 in K)
+            KS = [(k0 * s00 + k1 * s01, k0 * s01 + k1 * s11) for k0, k1 in K]
+            flat = (p00, p01, p02, p01, p11, p12, p02, p12, p22)
+            P = [
+                flat[3 * i + j] - (K[i][0] * KS[j][0] + K[i][1] * KS[j][1])
+                for i in range(3)
+                for j in range(3)
+            ]
+        e[_P] = P
         e[_T_A], e[_RESIDUAL] = t_c, residual
-        # Carry the correction to every later buffered estimate and to now: Phi(dt) delta.
-        later = [(tick - j) % n for j in range(n_back, -1, -1)]
-        dt = rows[later, _H_T] - t_c
-        Ad = A @ delta
-        corrections = delta + np.outer(dt, Ad) + np.outer(0.5 * dt * dt, A @ Ad)
-        rows[later, 10:13] += corrections
+        # Carry the correction to every later buffered estimate and to now:
+        # xi_j += Phi(t_j - t_c) delta = delta + dt A delta + dt^2 / 2 A^2 delta.
+        Ad = [r[0] * delta[0] + r[1] * delta[1] + r[2] * delta[2] for r in A]
+        AAd = [r[0] * Ad[0] + r[1] * Ad[1] + r[2] * Ad[2] for r in A]
+        for j in range(n_back, -1, -1):
+            i = (tick - j) % n
+            dt = rows[i, _H_T] - t_c
+            half = 0.5 * dt * dt
+            rows[i, 10:13] += (
+                delta[0] + dt * Ad[0] + half * AAd[0],
+                delta[1] + dt * Ad[1] + half * AAd[1],
+                delta[2] + dt * Ad[2] + half * AAd[2],
+            )
         e[_XI] = rows[tick % n, 10:13]
 
     def _measurement_covariance(self, s):
-        """R of z = (s_o, u_h) from the camera's noise (module docstring)."""
+        """(var s_o, cov(s_o, u_h), var u_h) of z = (s_o, u_h) from the camera's noise (module
+        docstring)."""
         a, c = self.model.curve.a, self.model.curve.c
         sn, cs = math.sin(s), math.cos(s)
         g2 = a * a * cs * cs + c * c * sn * sn
@@ -411,19 +444,19 @@ class ContactEstimator(LeafSystem):
         # d_x = e / g with e = (c^2 - a^2) sin s cos s: d_x' = (e' - e^2 / g^2) / g.
         ex = (c * c - a * a) * sn * cs
         dx_prime = ((c * c - a * a) * (cs * cs - sn * sn) - ex * ex / g2) / math.sqrt(g2)
-        cross = -dx_prime * var_s
-        return np.array([[var_s, cross], [cross, self._var_position + dx_prime**2 * var_s]])
+        return var_s, -dx_prime * var_s, self._var_position + dx_prime**2 * var_s
 
     def _propagate_covariance(self, P, A, span):
-        """P over `span` in steps of at most one camera period (module docstring)."""
+        """P over `span` in steps d of at most one camera period (module docstring):
+        P <- Phi (P + Q_c d / 2) Phi^T + Q_c d / 2, the trapezoidal rule for
+        Q_d = int_0^d Phi(t) Q_c Phi(t)^T dt (second order, like Phi)."""
         steps = max(1, int(math.ceil(span / self._camera_period - 1e-9)))
         d = span / steps
         Ad = A * d
         Phi = _EYE3 + Ad + 0.5 * (Ad @ Ad)
-        AQ = A @ self._Qc
-        Qd = self._Qc * d + (0.5 * d * d) * (AQ + AQ.T) + (d**3 / 3.0) * (AQ @ A.T)
+        Qh = (0.5 * d) * self._Qc
         for _ in range(steps):
-            P = Phi @ P @ Phi.T + Qd
+            P = Phi @ (P + Qh) @ Phi.T + Qh
         return P
 
 

@@ -99,6 +99,7 @@ def sensor_streams(
     seed: int = 0,
     exact_encoders: bool = False,
     blackout: tuple[float, float] | None = None,
+    phase: float = 0.0,
 ) -> Streams:
     """The station's sensor streams for `truth` with the camera settings of station.camera.
 
@@ -107,6 +108,9 @@ def sensor_streams(
             quantizes to station.encoders.counts_per_revolution and differences the quantized
             angles through a first-order filter at station.encoders.velocity_cutoff.
         blackout: (start, end) [s] of capture times with no frames.
+        phase: the camera clock's offset [s]: frames are captured at i / rate + phase (between
+            ticks when phase is not a multiple of the tick; the truth there is integrated from
+            the tick before under its held command).
     """
     rng = np.random.default_rng(seed)
     arm = build_planar_arm(station.arm)
@@ -136,9 +140,19 @@ def sensor_streams(
     camera = station.camera
     period = 1.0 / camera.rate
     frames = []  # (capture time, pose in T)
-    for i in range(1, int(truth.t[-1] / period) + 1):
-        t_c = i * period
-        k = int(round(t_c / dt))
+    for i in range(1, int((truth.t[-1] - phase) / period) + 1):
+        t_c = i * period + phase
+        k = int(math.floor(t_c / dt + 1e-9))
+        x_c = truth.x[k]
+        if t_c - truth.t[k] > 1e-12:
+            x_c = solve_ivp(
+                lambda _, xx, uk=truth.u[k]: model.state_derivative(xx, uk),
+                (truth.t[k], t_c),
+                truth.x[k],
+                method="DOP853",
+                rtol=1e-11,
+                atol=1e-13,
+            ).y[:, -1]
         dropped = rng.random() < camera.drop_rate
         noise = rng.normal(size=3) * [
             camera.position_noise,
@@ -147,7 +161,7 @@ def sensor_streams(
         ]
         if dropped or (blackout is not None and blackout[0] <= t_c < blackout[1]):
             continue
-        px, pz, theta = model.object_pose_planar(truth.x[k])
+        px, pz, theta = model.object_pose_planar(x_c)
         frames.append((t_c, np.array([px + home[0], pz + home[1], -theta]) + noise))
     pose, capture, fresh = np.zeros((n, 3)), np.zeros(n), np.zeros(n)
     j = -1

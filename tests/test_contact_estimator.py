@@ -113,6 +113,21 @@ def test_noise_free_estimate_converges_to_the_truth(station, truth):
     assert abs(states[0, 3] - truth.x[0, 3]) == pytest.approx(0.3, abs=1e-9)
 
 
+def test_frames_between_ticks_are_placed_in_time(station, truth):
+    """Capture times off the tick grid (camera phase 0.5 ms, latency 4.5 ms): the buffered
+    estimate and hand pose are interpolated to the capture time."""
+    exact = noise_free(station)
+    exact = dc.replace(exact, camera=dc.replace(exact.camera, latency=0.0045))
+    streams = sensor_streams(exact, truth, exact_encoders=True, phase=0.0005)
+    assert np.all(np.abs(streams.capture[streams.capture > 0] * 1000.0 % 1.0 - 0.5) < 1e-9)
+    states, _, _ = run_estimator(ContactEstimator(exact, CURVE), truth, streams)
+    keep = truth.t >= 0.2
+    # Measured: 5e-7 rad and 8e-6 rad/s (linear interpolation of s_o instead: 1.7e-4 rad/s; no
+    # interpolation, the frame placed at the tick after its capture: 3.5e-3 rad).
+    assert np.abs(states[keep, 3] - truth.x[keep, 3]).max() < 1e-5
+    assert np.abs(states[keep, 8] - truth.x[keep, 8]).max() < 2e-5
+
+
 def test_blackout_is_predicted_through_and_flagged(station, truth):
     start, end = 1.75, 1.85
     streams = sensor_streams(station, truth, seed=5, blackout=(start, end))

@@ -365,17 +365,27 @@ class ContactEstimator(LeafSystem):
         The 3x3 algebra is written in scalars: numpy's per-call cost dominates at this size.
         """
         n = self._num_history
-        n_back = int(math.floor((t - t_c) * self._rate + 1e-6))
+        n_back = int(math.ceil((t - t_c) * self._rate - 1e-6))  # the row at or before t_c
         if n_back >= min(n - 1, tick + 1):
             return  # older than the buffer: cannot be placed in time
         row = rows[(tick - n_back) % n].tolist()
         tau = t_c - row[_H_T]
         xi_c, hand_c = row[10:13], row[1:4]
         if n_back > 0 and tau > 1e-9:
-            # Between two ticks: interpolate the buffered estimate and hand pose linearly.
+            # Between two ticks: interpolate the buffered estimate (s_o by the cubic Hermite
+            # rule on its rates, the rest linearly) and the hand pose (linearly).
             nxt = rows[(tick - n_back + 1) % n].tolist()
-            w = tau / (nxt[_H_T] - row[_H_T])
+            span = nxt[_H_T] - row[_H_T]
+            w = tau / span
             xi_c = [a + w * (b - a) for a, b in zip(xi_c, nxt[10:13], strict=True)]
+            (s0, ds0), (s1, ds1) = row[10:12], nxt[10:12]
+            w2, w3 = w * w, w * w * w
+            xi_c[0] = (
+                (2 * w3 - 3 * w2 + 1) * s0
+                + (w3 - 2 * w2 + w) * span * ds0
+                + (3 * w2 - 2 * w3) * s1
+                + (w3 - w2) * span * ds1
+            )
             hand_c = [a + w * (b - a) for a, b in zip(hand_c, nxt[1:4], strict=True)]
         pose_s = object_pose_s_from_table(self._object_pose.Eval(context), self._home)
         try:

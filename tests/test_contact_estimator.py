@@ -155,6 +155,24 @@ def test_blackout_is_predicted_through_and_flagged(station, truth):
     assert np.sqrt(np.mean(err_s[after] ** 2)) < TARGET_S
 
 
+def test_frames_off_the_plate_are_rejected(station, truth):
+    """Frames whose object floats 5 mm above the plate (beyond gap_tolerance) are not fused: the
+    estimate is predicted through them and flagged stale, as in a blackout."""
+    streams = sensor_streams(station, truth, seed=6)
+    lifted = (streams.capture >= 1.0) & (streams.capture < 1.05)
+    pose = streams.pose.copy()
+    pose[lifted, 1] += 0.005  # +y_T: the plate is horizontal near home
+    streams = dc.replace(streams, pose=pose)
+    states, quality, _ = run_estimator(ContactEstimator(station, CURVE), truth, streams)
+    t = truth.t
+    during = (t > 1.03) & (t < 1.05)
+    assert np.all(quality[during, 1] == 0.0)
+    assert np.all(quality[(t > 0.2) & (t < 1.0), 1] == 1.0)
+    assert np.all(quality[t > 1.06, 1] == 1.0)
+    assert np.all(quality[:, 2] < station.camera.position_noise * 6)  # only accepted frames
+    assert np.abs(states[during, 3] - truth.x[during, 3]).max() < 1e-2
+
+
 def test_latency_compensation_matters(station, fast_truth):
     streams = sensor_streams(station, fast_truth, seed=2)
     compensated = rms_errors(
@@ -244,6 +262,8 @@ def test_bad_arguments_and_inputs_raise_named_errors(station):
         ContactEstimator(station, "ellipse")
     with pytest.raises(OptionsError, match="station_params"):
         ContactEstimator(None, CURVE)
+    with pytest.raises(OptionsError, match="history"):
+        ContactEstimator(station, CURVE, history=0.004)
     with pytest.raises(OptionsError, match="process_noise"):
         ContactEstimator(station, CURVE, process_noise=-1.0)
     estimator = ContactEstimator(station, CURVE)

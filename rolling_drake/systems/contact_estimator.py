@@ -209,6 +209,12 @@ class ContactEstimator(LeafSystem):
         for name, value in (("process_noise", process_noise), ("slip_noise", slip_noise)):
             if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
                 raise OptionsError(name, f"must be a finite number >= 0, got {value!r}")
+        if history < station_params.camera.latency + 2.0 / rate:
+            raise OptionsError(
+                "history",
+                f"must exceed the camera latency by two ticks ("
+                f"{station_params.camera.latency + 2.0 / rate:g} s), got {history!r}",
+            )
         floor = np.asarray(measurement_floor, dtype=float)
         if floor.shape != (2,) or not np.all(np.isfinite(floor)) or np.any(floor <= 0):
             raise OptionsError("measurement_floor", f"must be two numbers > 0, got {floor}")

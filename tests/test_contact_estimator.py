@@ -86,7 +86,7 @@ def test_default_noise_meets_the_rd6_targets(station, truth):
     streams = sensor_streams(station, truth, seed=11)
     states, quality, _ = run_estimator(ContactEstimator(station, CURVE), truth, streams)
     rms_s, rms_ds = rms_errors(truth, states, settle=0.2)
-    # Measured: 1.4e-3 rad and 0.022 rad/s (benchmarks/estimator.py); the targets hold.
+    # Measured: 1.6e-3 rad and 0.024 rad/s (5 seeds: benchmarks/estimator.py); the targets hold.
     assert rms_s < TARGET_S
     assert rms_ds < TARGET_DS
     keep = truth.t >= 0.2
@@ -95,7 +95,7 @@ def test_default_noise_meets_the_rd6_targets(station, truth):
     assert np.all(quality[keep, 2] < 1e-3)  # the gap residual is camera noise, < 1 mm
     # u_h and du_h follow the rolling constraint; the hand part is the encoders' (quantized).
     rms_u = np.sqrt(np.mean((states[keep, 4] - truth.x[keep, 4]) ** 2))
-    assert rms_u < 2e-4
+    assert rms_u < 2e-4  # measured 6.7e-5 m
     np.testing.assert_allclose(states[keep, 0:3], truth.x[keep, 0:3], atol=1e-4)
 
 
@@ -184,7 +184,7 @@ def test_latency_compensation_matters(station, fast_truth):
             ContactEstimator(station, CURVE, compensate_latency=False), fast_truth, streams
         )[0],
     )
-    # Measured: (1.2e-3 rad, 0.022 rad/s) with, (1.9e-2 rad, 0.18 rad/s) without: fusing a
+    # Measured: (1.4e-3 rad, 0.024 rad/s) with, (1.9e-2 rad, 0.18 rad/s) without: fusing a
     # 4 ms old frame as current misplaces s_o by ds_o * 4 ms.
     assert compensated[0] < 0.2 * uncompensated[0]
     assert compensated[1] < 0.3 * uncompensated[1]

@@ -59,10 +59,13 @@ from rolling_drake.estimation.planar import planar_contact_coordinates
 # Discrete state group 0 ("estimate"): [started, filtered (0 before the first frame), s_o, ds_o,
 # u_h, P at t_a (9, row-major), t_a (capture time of the last fused frame), residual,
 # hand pose (beta_sh, x_sh, z_sh), hand twist (w_sh_y, v_sh_x, v_sh_z), tick count, time,
-# the linearization A (9, row-major) and the time of the row it was taken at].
+# the linearization A (9, row-major) and the time of the row it was taken at, the capture
+# times of the last fused frame (= t_a unless compensate_latency is off) and of the last frame
+# examined (fused or rejected)].
 _STARTED, _FILTERED, _XI, _P, _T_A, _RESIDUAL = 0, 1, slice(2, 5), slice(5, 14), 14, 15
 _HAND, _TWIST, _TICK, _TIME = slice(16, 19), slice(19, 22), 22, 23
-_HAND_TO_TIME, _A, _A_TIME, _NUM_ESTIMATE = slice(16, 24), slice(24, 33), 33, 34
+_HAND_TO_TIME, _A, _A_TIME, _CAPTURE, _SEEN = slice(16, 24), slice(24, 33), 33, 34, 35
+_NUM_ESTIMATE = 36
 # Each history row: [t, hand pose (3), hand twist (3), command (3), s_o, ds_o, u_h].
 _H_T, _H_WIDTH = 0, 13
 
@@ -265,7 +268,7 @@ class ContactEstimator(LeafSystem):
         if e[_FILTERED] == 0.0:
             output.SetFromVector([math.inf, 0.0, 0.0])
             return
-        age = context.get_time() - e[_T_A]
+        age = context.get_time() - e[_CAPTURE]
         output.SetFromVector([age, 1.0 if age <= self._stale_limit else 0.0, e[_RESIDUAL]])
 
     # ---- the tick ------------------------------------------------------------------------------
@@ -297,7 +300,7 @@ class ContactEstimator(LeafSystem):
         e[_XI] = xi
         e[_HAND_TO_TIME] = (*hand, *twist, tick + 1, t)
         t_c = float(self._capture_time.Eval(context)[0])
-        new_frame = t_c > e[_T_A] and self._fresh.Eval(context)[0] >= 0.5
+        new_frame = t_c > e[_SEEN] and self._fresh.Eval(context)[0] >= 0.5
         # The linearization A is refreshed on a tick without a frame once it is a camera period
         # old, and on a frame's tick only if it is two periods old (spreading the work).
         age = t - e[_A_TIME]
@@ -305,9 +308,10 @@ class ContactEstimator(LeafSystem):
             e[_A] = [v for r in self._jacobian(*linearization) for v in r]
             e[_A_TIME] = linearization[0][_H_T]
         if new_frame:
-            t_c = min(t_c, t) if self._compensate else t
+            e[_SEEN] = t_c
             A = e[_A].reshape(3, 3).tolist() if e[_A_TIME] > -math.inf else None
-            self._fuse(context, e, rows, tick, t, t_c, A)
+            if self._fuse(context, e, rows, tick, t, min(t_c, t) if self._compensate else t, A):
+                e[_CAPTURE] = t_c
 
     def _full_state(self, row, xi):
         """The 10-state from a history row's hand data (a list) and an estimate
@@ -364,8 +368,9 @@ class ContactEstimator(LeafSystem):
             )
         return [list(r) for r in zip(*columns, strict=True)]
 
-    def _fuse(self, context, e, rows, tick, t, t_c, A):
-        """Fuses the frame captured at t_c (<= t) and re-predicts the correction to now.
+    def _fuse(self, context, e, rows, tick, t, t_c, A) -> bool:
+        """Fuses the frame captured at t_c (<= t) and re-predicts the correction to now;
+        returns False when the frame is rejected (older than the buffer, or not in contact).
 
         A: the model's linearization (rows as lists; None: taken here at the frame's row).
         The 3x3 algebra is written in scalars: numpy's per-call cost dominates at this size.
@@ -373,7 +378,7 @@ class ContactEstimator(LeafSystem):
         n = self._num_history
         n_back = int(math.ceil((t - t_c) * self._rate - 1e-6))  # the row at or before t_c
         if n_back >= min(n - 1, tick + 1):
-            return  # older than the buffer: cannot be placed in time
+            return False  # older than the buffer: cannot be placed in time
         row = rows[(tick - n_back) % n].tolist()
         tau = t_c - row[_H_T]
         xi_c, hand_c = row[10:13], row[1:4]
@@ -399,7 +404,7 @@ class ContactEstimator(LeafSystem):
                 self.model, pose_s, hand_c, gap_tolerance=self._gap_tolerance
             )
         except ContactEstimationError:
-            return  # not in contact within the tolerance: the frame is rejected
+            return False  # not in contact within the tolerance: the frame is rejected
         s_m, u_m = float(s_m), float(u_m)
         r_ss, r_su, r_uu = self._measurement_covariance(s_m)
         if A is None:
@@ -449,6 +454,7 @@ class ContactEstimator(LeafSystem):
                 delta[2] + dt * Ad[2] + half * AAd[2],
             )
         e[_XI] = rows[tick % n, 10:13]
+        return True
 
     def _measurement_covariance(self, s):
         """(var s_o, cov(s_o, u_h), var u_h) of z = (s_o, u_h) from the camera's noise (module

@@ -99,6 +99,7 @@ def sensor_streams(
     seed: int = 0,
     exact_encoders: bool = False,
     blackout: tuple[float, float] | None = None,
+    phase: float = 0.0,
 ) -> Streams:
     """The station's sensor streams for `truth` with the camera settings of station.camera.
 
@@ -107,6 +108,9 @@ def sensor_streams(
             quantizes to station.encoders.counts_per_revolution and differences the quantized
             angles through a first-order filter at station.encoders.velocity_cutoff.
         blackout: (start, end) [s] of capture times with no frames.
+        phase: the camera clock's offset [s]: frames are captured at i / rate + phase (between
+            ticks when phase is not a multiple of the tick; the truth there is integrated from
+            the tick before under its held command).
     """
     rng = np.random.default_rng(seed)
     arm = build_planar_arm(station.arm)
@@ -136,9 +140,19 @@ def sensor_streams(
     camera = station.camera
     period = 1.0 / camera.rate
     frames = []  # (capture time, pose in T)
-    for i in range(1, int(truth.t[-1] / period) + 1):
-        t_c = i * period
-        k = int(round(t_c / dt))
+    for i in range(1, int((truth.t[-1] - phase) / period) + 1):
+        t_c = i * period + phase
+        k = int(math.floor(t_c / dt + 1e-9))
+        x_c = truth.x[k]
+        if t_c - truth.t[k] > 1e-12:
+            x_c = solve_ivp(
+                lambda _, xx, uk=truth.u[k]: model.state_derivative(xx, uk),
+                (truth.t[k], t_c),
+                truth.x[k],
+                method="DOP853",
+                rtol=1e-11,
+                atol=1e-13,
+            ).y[:, -1]
         dropped = rng.random() < camera.drop_rate
         noise = rng.normal(size=3) * [
             camera.position_noise,
@@ -147,7 +161,7 @@ def sensor_streams(
         ]
         if dropped or (blackout is not None and blackout[0] <= t_c < blackout[1]):
             continue
-        px, pz, theta = model.object_pose_planar(truth.x[k])
+        px, pz, theta = model.object_pose_planar(x_c)
         frames.append((t_c, np.array([px + home[0], pz + home[1], -theta]) + noise))
     pose, capture, fresh = np.zeros((n, 3)), np.zeros(n), np.zeros(n)
     j = -1
@@ -164,7 +178,8 @@ def run_estimator(estimator, truth: Truth, streams: Streams, *, connect_command:
     """Drives the estimator's periodic update tick by tick on one context.
 
     Returns:
-        (states (N, 10), quality (N, 3), tick wall times (N,) [s]) read after each tick.
+        (states (N, 10), quality (N, 3), tick times (N, 2) [s]: wall clock and this thread's CPU
+        time, which leaves out the time other processes held the core) read after each tick.
     """
     context = estimator.CreateDefaultContext()
     ports = {
@@ -180,7 +195,7 @@ def run_estimator(estimator, truth: Truth, streams: Streams, *, connect_command:
     }
     state_port, quality_port = estimator.GetOutputPort("state"), estimator.GetOutputPort("quality")
     n = len(truth.t)
-    states, quality, ticks = np.empty((n, 10)), np.empty((n, 3)), np.empty(n)
+    states, quality, ticks = np.empty((n, 10)), np.empty((n, 3)), np.empty((n, 2))
     for k, t in enumerate(truth.t):
         context.SetTime(t)
         ports["position_measured"].FixValue(context, streams.q[k])
@@ -190,10 +205,10 @@ def run_estimator(estimator, truth: Truth, streams: Streams, *, connect_command:
         ports["camera_fresh"].FixValue(context, [streams.fresh[k]])
         if connect_command:
             ports["hand_acceleration_command"].FixValue(context, streams.command[k])
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         values = estimator.EvalUniquePeriodicDiscreteUpdate(context)
         context.SetDiscreteState(values)
-        ticks[k] = time.perf_counter() - start
+        ticks[k] = time.perf_counter() - start, time.thread_time() - start_cpu
         states[k] = state_port.Eval(context)
         quality[k] = quality_port.Eval(context)
     return states, quality, ticks

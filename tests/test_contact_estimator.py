@@ -86,7 +86,7 @@ def test_default_noise_meets_the_rd6_targets(station, truth):
     streams = sensor_streams(station, truth, seed=11)
     states, quality, _ = run_estimator(ContactEstimator(station, CURVE), truth, streams)
     rms_s, rms_ds = rms_errors(truth, states, settle=0.2)
-    # Measured: 1.4e-3 rad and 0.022 rad/s (benchmarks/estimator.py); the targets hold.
+    # Measured: 1.6e-3 rad and 0.024 rad/s (5 seeds: benchmarks/estimator.py); the targets hold.
     assert rms_s < TARGET_S
     assert rms_ds < TARGET_DS
     keep = truth.t >= 0.2
@@ -95,7 +95,7 @@ def test_default_noise_meets_the_rd6_targets(station, truth):
     assert np.all(quality[keep, 2] < 1e-3)  # the gap residual is camera noise, < 1 mm
     # u_h and du_h follow the rolling constraint; the hand part is the encoders' (quantized).
     rms_u = np.sqrt(np.mean((states[keep, 4] - truth.x[keep, 4]) ** 2))
-    assert rms_u < 2e-4
+    assert rms_u < 2e-4  # measured 6.7e-5 m
     np.testing.assert_allclose(states[keep, 0:3], truth.x[keep, 0:3], atol=1e-4)
 
 
@@ -111,6 +111,21 @@ def test_noise_free_estimate_converges_to_the_truth(station, truth):
     assert np.all(quality[keep, 2] < 1e-9)
     # At the start the error is the prior's (s_o(0) = pi/2 + 0.3, the prior pi/2).
     assert abs(states[0, 3] - truth.x[0, 3]) == pytest.approx(0.3, abs=1e-9)
+
+
+def test_frames_between_ticks_are_placed_in_time(station, truth):
+    """Capture times off the tick grid (camera phase 0.5 ms, latency 4.5 ms): the buffered
+    estimate and hand pose are interpolated to the capture time."""
+    exact = noise_free(station)
+    exact = dc.replace(exact, camera=dc.replace(exact.camera, latency=0.0045))
+    streams = sensor_streams(exact, truth, exact_encoders=True, phase=0.0005)
+    assert np.all(np.abs(streams.capture[streams.capture > 0] * 1000.0 % 1.0 - 0.5) < 1e-9)
+    states, _, _ = run_estimator(ContactEstimator(exact, CURVE), truth, streams)
+    keep = truth.t >= 0.2
+    # Measured: 5e-7 rad and 8e-6 rad/s (linear interpolation of s_o instead: 1.7e-4 rad/s; no
+    # interpolation, the frame placed at the tick after its capture: 3.5e-3 rad).
+    assert np.abs(states[keep, 3] - truth.x[keep, 3]).max() < 1e-5
+    assert np.abs(states[keep, 8] - truth.x[keep, 8]).max() < 2e-5
 
 
 def test_blackout_is_predicted_through_and_flagged(station, truth):
@@ -140,6 +155,24 @@ def test_blackout_is_predicted_through_and_flagged(station, truth):
     assert np.sqrt(np.mean(err_s[after] ** 2)) < TARGET_S
 
 
+def test_frames_off_the_plate_are_rejected(station, truth):
+    """Frames whose object floats 5 mm above the plate (beyond gap_tolerance) are not fused: the
+    estimate is predicted through them and flagged stale, as in a blackout."""
+    streams = sensor_streams(station, truth, seed=6)
+    lifted = (streams.capture >= 1.0) & (streams.capture < 1.05)
+    pose = streams.pose.copy()
+    pose[lifted, 1] += 0.005  # +y_T: the plate is horizontal near home
+    streams = dc.replace(streams, pose=pose)
+    states, quality, _ = run_estimator(ContactEstimator(station, CURVE), truth, streams)
+    t = truth.t
+    during = (t > 1.03) & (t < 1.05)
+    assert np.all(quality[during, 1] == 0.0)
+    assert np.all(quality[(t > 0.2) & (t < 1.0), 1] == 1.0)
+    assert np.all(quality[t > 1.06, 1] == 1.0)
+    assert np.all(quality[:, 2] < station.camera.position_noise * 6)  # only accepted frames
+    assert np.abs(states[during, 3] - truth.x[during, 3]).max() < 1e-2
+
+
 def test_latency_compensation_matters(station, fast_truth):
     streams = sensor_streams(station, fast_truth, seed=2)
     compensated = rms_errors(
@@ -151,7 +184,7 @@ def test_latency_compensation_matters(station, fast_truth):
             ContactEstimator(station, CURVE, compensate_latency=False), fast_truth, streams
         )[0],
     )
-    # Measured: (1.2e-3 rad, 0.022 rad/s) with, (1.9e-2 rad, 0.18 rad/s) without: fusing a
+    # Measured: (1.4e-3 rad, 0.024 rad/s) with, (1.9e-2 rad, 0.18 rad/s) without: fusing a
     # 4 ms old frame as current misplaces s_o by ds_o * 4 ms.
     assert compensated[0] < 0.2 * uncompensated[0]
     assert compensated[1] < 0.3 * uncompensated[1]
@@ -229,6 +262,8 @@ def test_bad_arguments_and_inputs_raise_named_errors(station):
         ContactEstimator(station, "ellipse")
     with pytest.raises(OptionsError, match="station_params"):
         ContactEstimator(None, CURVE)
+    with pytest.raises(OptionsError, match="history"):
+        ContactEstimator(station, CURVE, history=0.004)
     with pytest.raises(OptionsError, match="process_noise"):
         ContactEstimator(station, CURVE, process_noise=-1.0)
     estimator = ContactEstimator(station, CURVE)

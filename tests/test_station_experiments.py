@@ -73,7 +73,7 @@ def _controller_step(design, scenario, *, status_time, estop, valid=1.0):
     context = diagram.CreateDefaultContext()
     rc_context = rc.GetMyMutableContextFromRoot(context)
     for _ in range(2):  # WAITING -> RUNNING (or SAFE), then a command
-        rc_context.SetTime(rc_context.get_time() + 1e-3)
+        context.SetTime(context.get_time() + 1e-3)
         state = rc.EvalUniquePeriodicDiscreteUpdate(rc_context)
         rc_context.SetDiscreteState(state.get_vector().value())
     return (

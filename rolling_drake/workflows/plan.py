@@ -15,8 +15,32 @@ from rolling_drake.workflows.common import (
 )
 
 
+class _PlanReportBase(WorkflowResult):
+    """What both plan reports share: the planner's status and result.json's head."""
+
+    kind = ""
+
+    @property
+    def status(self) -> str:
+        return self.plan.status
+
+    @property
+    def success(self) -> bool:
+        return bool(self.plan.success)
+
+    def _head(self) -> dict:
+        s = self.scenario
+        return {
+            "command": self.command,
+            "kind": self.kind,
+            "scenario": s.name,
+            "description": s.description,
+            **self.plan.to_json_dict(),
+        }
+
+
 @dc.dataclass
-class KinematicPlanReport(WorkflowResult):
+class KinematicPlanReport(_PlanReportBase):
     """A kinematic plan (rolling_drake.planning.PlanResult in `plan`) and its report.
 
     status: the planner's (converged, tolerance_not_met, solver_failed, solver_unavailable,
@@ -27,25 +51,10 @@ class KinematicPlanReport(WorkflowResult):
     plan: object
     options: object
     command: str = "plan"
-
-    @property
-    def status(self) -> str:
-        return self.plan.status
-
-    @property
-    def success(self) -> bool:
-        return bool(self.plan.success)
+    kind = "kinematic"
 
     def to_json_dict(self) -> dict:
-        s = self.scenario
-        return {
-            "command": self.command,
-            "kind": "kinematic",
-            "scenario": s.name,
-            "description": s.description,
-            **self.plan.to_json_dict(),
-            "planner": dc.asdict(self.options),
-        }
+        return {**self._head(), "planner": dc.asdict(self.options)}
 
     def _write_files(self, writer, animation: bool) -> dict:
         from rolling_drake.scenarios import DumpScenario
@@ -73,7 +82,7 @@ class KinematicPlanReport(WorkflowResult):
 
 
 @dc.dataclass
-class DynamicPlanReport(WorkflowResult):
+class DynamicPlanReport(_PlanReportBase):
     """A dynamic plan (rolling_drake.planning.dynamic_planner.DynamicPlanResult) and its report,
     with the contact wrench margins along it (f_z and |f_t| / (mu_s f_z) at the knots)."""
 
@@ -82,23 +91,12 @@ class DynamicPlanReport(WorkflowResult):
     margins: object = None  # (normal_force (K,), friction_ratio (K,), full states (K, 22)) or None
     model: object = None
     command: str = "plan"
-
-    @property
-    def status(self) -> str:
-        return self.plan.status
-
-    @property
-    def success(self) -> bool:
-        return bool(self.plan.success)
+    kind = "dynamic"
 
     def to_json_dict(self) -> dict:
         s = self.scenario
         return {
-            "command": self.command,
-            "kind": "dynamic",
-            "scenario": s.name,
-            "description": s.description,
-            **self.plan.to_json_dict(),
+            **self._head(),
             "dynamic_planner": dc.asdict(s.dynamic_planner) if s.dynamic_planner else None,
         }
 

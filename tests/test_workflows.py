@@ -340,3 +340,12 @@ def test_demo_cli_writes_the_api_numbers(tmp_path):
     assert cli["final_error_closed_loop"] == pytest.approx(api.final_error_closed_loop, rel=1e-6)
     assert cli["nominal"]["cost"] == pytest.approx(api.nominal_info["cost"], rel=1e-9)
     assert cli["thesis"]["final_error_closed_loop"] == 0.0004
+
+
+def test_a_nominal_that_leaves_the_chart_names_its_source(tmp_path, capsys):
+    path = tmp_path / "pole.yaml"
+    path.write_text(POLE_YAML)  # omega_rel reaches the object's pole at t = 0.52 s of 2 s
+    assert main(["stabilize", str(path), "--output-dir", str(tmp_path / "out")]) == 2
+    line = _error_line(capsys)
+    assert "the nominal from omega_rel leaves the chart" in line
+    assert "past its singular point u = 3.14159 (a pole)" in line

@@ -426,9 +426,15 @@ class Surface:
                         "point (a pole: f_u x f_v = 0 there); turn the chart (rotation_rpy) so "
                         "the motion stays away from it"
                     )
+                crossed = lo if first <= lo else hi
+                past = (
+                    f": past its singular point {label} = {crossed:.6g} (a pole)"
+                    if math.isfinite(crossed) and self.collapses_at(is_u, crossed)
+                    else ""
+                )
                 raise OutOfChartError(
                     f"surface '{self.name}': coordinate {label} = {first:.6g} is outside the "
-                    f"chart's open range ({lo:.6g}, {hi:.6g})"
+                    f"chart's open range ({lo:.6g}, {hi:.6g}){past}"
                 )
 
     def collapses_at(self, is_u: bool, bound: float) -> bool:

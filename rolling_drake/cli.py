@@ -113,6 +113,32 @@ def _cmd_experiment(args) -> int:
         return _write(args, result, out)
 
 
+def _cmd_batch(args) -> int:
+    from rolling_drake import batch
+
+    if args.list:
+        for name in batch.BuiltinStudyNames():
+            print(name)
+        return 0
+    if args.study is None:
+        raise batch.StudyError("STUDY: give a study file or a built-in study (see --list)")
+    for flag, value in (("--workers", args.workers), ("--dask-local", args.dask_local)):
+        if value is not None and value < 1:
+            raise batch.StudyError(f"{flag}: at least 1 worker, got {value}")
+    result = batch.run_study(
+        batch.LoadStudy(args.study),
+        workers=args.workers,
+        dask_local=args.dask_local,
+        scheduler=args.scheduler,
+        output_dir=args.output_dir,
+        resume=args.resume,
+        progress=batch.StudyProgress(),
+    )
+    print(result.summary())
+    print(f"wrote index.jsonl, jobs/, summary.json, summary.md to {result.output_dir}")
+    return 0 if result.success else EXIT_NOT_SUCCESSFUL
+
+
 def _cmd_kinematics(args) -> int:
     from rolling_drake.workflows.inspect import kinematics
 
@@ -252,6 +278,33 @@ def _make_parser() -> argparse.ArgumentParser:
     output_dir(experiment, "./rolling_drake_out/experiment-NAME/")
     no_animation(experiment)
     experiment.set_defaults(run=_cmd_experiment)
+
+    study = commands.add_parser(
+        "batch",
+        help="run a batch study (many jobs or trials) on a process pool or a Dask cluster",
+        description="Runs a study file (see docs/batch.md): its jobs (plan, stabilize, simulate "
+        "or experiment trials over the axes' values) on a local process pool (default), a local "
+        "Dask cluster (--dask-local N) or a Dask scheduler (--scheduler), each stored as it "
+        "finishes in DIR/index.jsonl and DIR/jobs/<id>/, then DIR/summary.json, summary.md and "
+        "plots/. Exit 0 when every job finished, 1 when some failed (or Ctrl-C), 2 on bad input.",
+    )
+    study.add_argument("study", metavar="STUDY", nargs="?", help="a study file or built-in name")
+    study.add_argument("--list", action="store_true", help="list the built-in studies")
+    study.add_argument(
+        "--workers", type=int, metavar="N", help="process-pool workers (default: the cores)"
+    )
+    where = study.add_mutually_exclusive_group()
+    where.add_argument(
+        "--dask-local", type=int, metavar="N", help="a Dask LocalCluster of N workers on 127.0.0.1"
+    )
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
+    output_dir(study, "./rolling_drake_out/batch-NAME/")
+    study.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the run in DIR: skip finished jobs, run failed ones once more",
+    )
+    study.set_defaults(run=_cmd_batch)
 
     kinematics = commands.add_parser(
         "kinematics",

@@ -13,7 +13,13 @@ from rolling_drake.scenarios.constants import (
     FRICTION_MODELS,
     SHAPE_PARAMETERS,
 )
-from rolling_drake.scenarios.loader import BuiltinScenarioNames, DumpScenario, LoadScenario
+from rolling_drake.scenarios.loader import (
+    BuiltinScenarioNames,
+    ComposeYamlText,
+    DumpScenario,
+    LoadScenario,
+    ReadYamlFile,
+)
 from rolling_drake.scenarios.schema import (
     OmegaTable,
     PairSpec,
@@ -27,10 +33,12 @@ __all__ = [
     "FRICTION_MODELS",
     "SHAPE_PARAMETERS",
     "BuiltinScenarioNames",
+    "ComposeYamlText",
     "DumpScenario",
     "LoadScenario",
     "OmegaTable",
     "PairSpec",
+    "ReadYamlFile",
     "Scenario",
     "ScenarioNotFoundError",
     "SurfaceSpec",

@@ -98,6 +98,27 @@ def DumpScenario(scenario: Scenario, filename: str | Path | None = None) -> str:
     return text
 
 
+def ReadYamlFile(path: str | Path) -> str:
+    """The text of a YAML file under LoadScenario's rules (a regular file, `stat` before `open`,
+    UTF-8 without NUL bytes, at most MAX_SCENARIO_BYTES); for other strict YAML formats (batch
+    studies). Raises ScenarioError naming the path."""
+    return _read(Path(path))
+
+
+def ComposeYamlText(text: str, source: str):
+    """LoadScenario's raw-text checks (size, depth, alias expansion, every mapping key a name
+    given once), then the composed root node (None for an empty document); for other strict
+    YAML formats (batch studies). Raises ScenarioError naming the field path and line."""
+    try:
+        _check_size_and_depth(text, source)
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        if root is not None:
+            _check_keys(root, "", source, set())
+    except yaml.YAMLError as e:
+        raise _yaml_error(e, source) from e
+    return root
+
+
 def _resolve(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.is_file():

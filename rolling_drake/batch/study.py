@@ -297,8 +297,25 @@ def _check_axes(raw_axes, base_yaml: str, ctx) -> list[Axis]:
             raise _error(ctx, path, f"{path}: {problem}")
         if not isinstance(values, list) or not values:
             raise _error(ctx, path, f"{path}: expected a non-empty list of values, got {values!r}")
+        for i, value in enumerate(values):
+            _check_value(full, name, value, f"{path}[{i}]", ctx)
         axes.append(Axis(name, values=list(values)))
     return axes
+
+
+def _check_value(full: dict, name: str, value, path: str, ctx) -> None:
+    """The base with this one axis value is a valid scenario."""
+    import copy
+
+    from rolling_drake.scenarios import LoadScenario
+
+    data = copy.deepcopy(full)
+    set_path(data, name, copy.deepcopy(value))
+    try:
+        LoadScenario(data=yaml.safe_dump(data, sort_keys=False))
+    except ScenarioError as e:
+        message = str(e).rsplit(" (<data>", 1)[0]
+        raise _error(ctx, path, f"{path}: {value!r} makes an invalid scenario: {message}") from e
 
 
 def _axis_length(axis: Axis) -> int:

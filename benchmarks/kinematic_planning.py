@@ -1,8 +1,11 @@
 """Kinematic planner benchmarks: our numbers beside the thesis's (Ch. 3.8.1, 3.8.2, Tables 3.3,
 3.4). Run: python benchmarks/kinematic_planning.py [--count 100] [--seed 20240] [--skip-random]
+[--workers N]
 
-The random goals are drawn with numpy's default_rng(seed), uniform in
-(0, -pi, 0, -pi, -pi) < q_goal < (pi, pi, pi, pi, pi), start (pi/2, 0, pi/2, 0, 0), eta = 0.1.
+Tables 3.3 and 3.4 run as the built-in batch studies table_3_3 and table_3_4 (rolling_drake.batch,
+on a process pool of --workers, stored under --output-dir): the random goals are drawn by the
+library's sampler (batch.table_3_3_goals: numpy's default_rng(seed), uniform in
+(0, -pi, 0, -pi, -pi) < q_goal < (pi, pi, pi, pi, pi)), start (pi/2, 0, pi/2, 0, 0), eta = 0.1.
 """
 
 from __future__ import annotations
@@ -10,10 +13,14 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import tempfile
 import time
 
-import numpy as np
+import yaml
 
+from rolling_drake import batch
+from rolling_drake.batch.jobs import TABLE_3_3_START, table_3_3_goals
+from rolling_drake.batch.study import BUILTIN_STUDY_DIR
 from rolling_drake.geometry import Ellipsoid, Sphere
 from rolling_drake.kinematics import RollingPair
 from rolling_drake.planning import PlannerOptions, plan_kinematic_problem
@@ -43,7 +50,9 @@ THESIS_3_4 = {
     "linear": "31 (54) s, err 0.24, cost 33, ? %",
     "stationary": "26 (29) s, err 0.21, cost 30, 91 %",
 }
-START = [PI / 2, 0.0, PI / 2, 0.0, 0.0]
+START = list(TABLE_3_3_START)
+# The Table 3.3 draw (benchmarks/evaluation_limits.py uses it too).
+random_goals = table_3_3_goals
 
 
 VARIANTS = [("trapezoidal", True), ("trapezoidal", False), ("hermite_simpson", True)]
@@ -53,23 +62,35 @@ def _variant(collocation: str, correction: bool) -> str:
     return f"{collocation}{'' if correction else ' (iDC only)'}"
 
 
-def random_goals(count: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    lo, hi = np.array([0, -PI, 0, -PI, -PI]), np.full(5, PI)
-    return rng.uniform(lo, hi, size=(count, 5))
+def study(name: str, count: int, seed: int, collocation: str, corrections=(True,)):
+    """A built-in study with count goals, the seed, the collocation and the corrections."""
+    data = yaml.safe_load((BUILTIN_STUDY_DIR / f"{name}.yaml").read_text())
+    data["seed"] = seed
+    data["axes"]["random_goals"]["count"] = count
+    data["axes"]["planner.collocation"] = [collocation]
+    data["axes"]["planner.shooting_correction"] = list(corrections)
+    return batch.LoadStudy(data=yaml.safe_dump(data, sort_keys=False))
 
 
-def run_set(pair, goals, options) -> dict:
-    times, errors, costs, ok, statuses = [], [], [], 0, {}
-    for g in goals:
-        r = plan_kinematic_problem(pair, START, g, 1.0, options)
-        times.append(r.solve_time_s)
-        statuses[r.status] = statuses.get(r.status, 0) + 1
-        if r.success:
-            ok += 1
-            errors.append(r.final_error)
-            costs.append(r.cost)
-    return {"times": times, "errors": errors, "costs": costs, "ok": ok, "statuses": statuses}
+def run_sets(s, workers: int | None, root: str) -> dict:
+    """Runs a study; its records as sets keyed by (pair or guess, correction)."""
+    result = batch.run_study(s, workers=workers, output_dir=f"{root}/{s.name}")
+    sets: dict = {}
+    for r in result.records:
+        a = r["axes"]
+        what = a.get("planner.initial_guess") or a["pair"]["object"]["shape"]
+        key = (what, a["planner.shooting_correction"])
+        d = sets.setdefault(key, {"times": [], "errors": [], "costs": [], "ok": 0, "n": 0,
+                                  "statuses": {}})  # fmt: skip
+        m = r["metrics"]
+        d["n"] += 1
+        d["times"].append(m.get("solve_time_s") or math.nan)
+        d["statuses"][r["status"]] = d["statuses"].get(r["status"], 0) + 1
+        if r["success"]:
+            d["ok"] += 1
+            d["errors"].append(m["final_error"])
+            d["costs"].append(m["cost"])
+    return sets
 
 
 def fmt_set(s, n) -> str:
@@ -89,6 +110,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=20240)
     parser.add_argument("--skip-random", action="store_true")
     parser.add_argument("--collocation", default="trapezoidal")
+    parser.add_argument("--workers", type=int, help="process-pool workers (default: the cores)")
+    parser.add_argument("--output-dir", help="where the studies are stored (default: a temp dir)")
     args = parser.parse_args()
 
     print("Worked examples (Table 3.1 settings; ours | thesis); 'iDC only': without the")
@@ -106,21 +129,20 @@ def main() -> None:
             )
     if args.skip_random:
         return
-    goals = random_goals(args.count, args.seed)
-    print(f"\nTable 3.3: {args.count} random goals, seed {args.seed}, eta 0.1, {args.collocation}")
-    for name, pair in (("spheres", SPHERES), ("ellipsoids", ELLIPSOIDS)):
+    root = args.output_dir or tempfile.mkdtemp(prefix="rolling_drake_kinematic_planning_")
+    n, seed, colloc = args.count, args.seed, args.collocation
+    print(f"\nTable 3.3: {n} random goals, seed {seed}, eta 0.1, {colloc} (studies in {root})")
+    sets = run_sets(study("table_3_3", n, seed, colloc, (True, False)), args.workers, root)
+    for name, shape in (("spheres", "sphere"), ("ellipsoids", "ellipsoid")):
         for correction in (True, False):
-            options = PlannerOptions(
-                goal_tolerance=0.1, collocation=args.collocation, shooting_correction=correction
-            )
-            s = run_set(pair, goals, options)
             label = f"{name} {'' if correction else '(iDC only)'}"
-            print(f"  {label:21s} {fmt_set(s, len(goals))} | thesis {THESIS_3_3[name]}")
-    print(f"\nTable 3.4: initial guesses, ellipsoids, same {args.count} goals")
+            s = sets[(shape, correction)]
+            print(f"  {label:21s} {fmt_set(s, s['n'])} | thesis {THESIS_3_3[name]}")
+    print(f"\nTable 3.4: initial guesses, ellipsoids, same {n} goals")
+    sets = run_sets(study("table_3_4", n, seed, colloc), args.workers, root)
     for guess in ("tsc_object", "tsc_hand", "linear", "stationary"):
-        opts = PlannerOptions(goal_tolerance=0.1, initial_guess=guess, collocation=args.collocation)
-        s = run_set(ELLIPSOIDS, goals, opts)
-        print(f"  {guess:10s} {fmt_set(s, len(goals))} | thesis {THESIS_3_4[guess]}")
+        s = sets[(guess, True)]
+        print(f"  {guess:10s} {fmt_set(s, s['n'])} | thesis {THESIS_3_4[guess]}")
 
 
 if __name__ == "__main__":

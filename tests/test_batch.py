@@ -249,7 +249,9 @@ def test_a_dying_worker_loses_no_record_and_resume_completes_the_study(tmp_path)
     states = {r["index"]: r["state"] for r in first.records}
     assert states[0] == "worker_died" and first.status == "some_failed"
     assert "died" in first.records[0]["error"]
-    # Jobs in flight when the pool broke were re-queued and finished.
+    # It died alone MAX_REQUEUES + 1 times; the jobs in flight with it were re-queued, run
+    # alone, and finished (an innocent job is never blamed).
+    assert first.records[0]["attempt"] >= batch.MAX_REQUEUES + 1
     assert all(states[i] == "finished" for i in range(1, 5))
     before = (out / "index.jsonl").read_text()
     second = batch.run_study(study, workers=2, output_dir=out, resume=True)
@@ -319,3 +321,18 @@ def test_pool_workers_run_one_blas_and_openmp_thread(tmp_path):
     result = batch.run_study(study, workers=1, output_dir=out, job_function=report_environment)
     data = json.loads((out / "jobs" / result.records[0]["id"] / "result.json").read_text())
     assert data["threads"] == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+
+
+def test_random_perturbations_have_the_norm_and_no_preferred_direction(tmp_path):
+    text = (
+        "name: p\nbase: ellipsoid_on_ellipsoid\ncommand: stabilize\nseed: 5\naxes:\n"
+        "  random_perturbations: {count: 400, norm: 0.158}\n"
+    )
+    jobs = batch.expand_jobs(batch.LoadStudy(data=text))
+    eps = np.array([LoadScenario(data=j.scenario_yaml).perturbation for j in jobs[:400:40]])
+    np.testing.assert_allclose(np.linalg.norm(eps, axis=1), 0.158, rtol=1e-12)
+    all_eps = batch.random_perturbations(400, 0.158, 5, 5)
+    np.testing.assert_array_equal(eps, all_eps[::40])
+    # Uniform directions: mean ~ 0 (|mean| ~ 0.158 / sqrt(5 * 400) = 0.0035), E[x_i^2] = n^2/5.
+    assert np.abs(all_eps.mean(axis=0)).max() < 5 * 0.158 / math.sqrt(5 * 400)
+    np.testing.assert_allclose((all_eps**2).mean(axis=0), 0.158**2 / 5, rtol=0.25)

@@ -2,12 +2,13 @@
 
 Rules: a job that raises is recorded `failed` with its error and the study goes on; a plan that
 does not converge is a finished job with its status. A worker that dies breaks a process pool:
-the pool is recreated and each job that was in flight is re-queued, at most MAX_REQUEUES times,
-then recorded `worker_died` (on Dask, which re-runs such tasks itself, KilledWorker is recorded
-`worker_died`). `resume` skips finished jobs, runs each failed, interrupted or dead one once
-more, and starts no workers when nothing is left (it only rewrites the summary). Ctrl-C stops
-submitting; the jobs in flight are interrupted (recorded `interrupted`, run again by a
-resume) and the finished records stay.
+the pool is recreated and the jobs that were in flight are re-queued, each then run alone (so
+that an innocent job is never blamed); a job whose worker dies while it runs alone is re-queued
+at most MAX_REQUEUES times, then recorded `worker_died` (on Dask, which re-runs such tasks
+itself, KilledWorker is recorded `worker_died`). `resume` skips finished jobs, runs each
+failed, interrupted or dead one once more, and starts no workers when nothing is left (it only
+rewrites the summary). Ctrl-C stops submitting; the jobs in flight are interrupted (recorded
+`interrupted`, run again by a resume) and the finished records stay.
 """
 
 from __future__ import annotations
@@ -59,10 +60,14 @@ class BatchResult:
     def summary(self) -> str:
         n = len(self.records)
         ok = sum(bool(r.get("success")) for r in self.records)
-        failed = n - self.finished
+        states: dict[str, int] = {}
+        for r in self.records:
+            if r["state"] != "finished":
+                states[r["state"]] = states.get(r["state"], 0) + 1
+        others = "".join(f", {k} {states[k]}" for k in sorted(states))
         text = (
-            f"batch {self.study.name}: {self.finished}/{n} jobs finished ({ok} successful, "
-            f"{failed} failed), {self.ran} run now on {self.executor} in {self.wall_time_s:.1f} s"
+            f"batch {self.study.name}: {self.finished}/{n} jobs finished ({ok} successful"
+            f"{others}), {self.ran} run now on {self.executor} in {self.wall_time_s:.1f} s"
         )
         if self.interrupted:
             text += "; interrupted: the finished jobs are kept, --resume runs the rest"
@@ -153,6 +158,8 @@ def _missing(job) -> dict:
 def _run_jobs(executor, todo, store, study, counts, progress, job_function) -> tuple[int, bool]:
     queue = list(reversed(todo))  # pop() takes the next job
     attempts = {j.id: 0 for j in todo}
+    deaths = dict.fromkeys(attempts, 0)  # deaths of a worker running this job alone
+    suspects: set[str] = set()  # in flight when a pool broke: run alone until cleared
     in_flight: dict = {}
     capacity = executor.workers * QUEUE_AHEAD
     ran, interrupted = 0, False
@@ -161,28 +168,35 @@ def _run_jobs(executor, todo, store, study, counts, progress, job_function) -> t
         nonlocal ran
         rec = store.store(job, outcome, attempts[job.id], study.metrics)
         ran += 1
+        suspects.discard(job.id)
         counts["done" if rec["state"] == "finished" else "failed"] += 1
         counts["running"] = len(in_flight)
         if progress:
             progress("record", rec, counts)
 
+    def submit(job):
+        attempts[job.id] += 1
+        in_flight[executor.executor.submit(job_function, job.payload())] = job
+
     try:
         while queue or in_flight:
-            while queue and len(in_flight) < capacity:
-                job = queue.pop()
-                attempts[job.id] += 1
-                in_flight[executor.executor.submit(job_function, job.payload())] = job
+            solo = any(j.id in suspects for j in in_flight.values())
+            while queue and len(in_flight) < capacity and not solo:
+                if queue[-1].id in suspects:
+                    if not in_flight:  # a suspect runs alone, so that a death is its own
+                        submit(queue.pop())
+                    break
+                submit(queue.pop())
             counts["running"] = min(len(in_flight), executor.workers)
             done, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-            broken = False
+            broken = []
             for future in done:
                 job = in_flight.pop(future)
                 try:
                     outcome = future.result()
                 except executor.broken_errors as e:
-                    if executor.kind == "process pool" and attempts[job.id] <= MAX_REQUEUES:
-                        broken = True
-                        queue.append(job)
+                    if executor.kind == "process pool":
+                        broken.append(job)
                         continue
                     outcome = _died(e)
                 except Exception as e:  # noqa: BLE001 - e.g. a result that does not pickle
@@ -190,13 +204,19 @@ def _run_jobs(executor, todo, store, study, counts, progress, job_function) -> t
                                "error": f"{type(e).__name__}: {e}".splitlines()[0]}  # fmt: skip
                 record(job, outcome)
             if broken:
-                # Every job still in flight in a broken pool fails the same way: re-queue them.
-                for future, job in list(in_flight.items()):
-                    in_flight.pop(future)
-                    if attempts[job.id] <= MAX_REQUEUES:
-                        queue.append(job)
-                    else:
+                # A dead worker breaks the whole pool: every job in flight failed with it.
+                broken += [in_flight.pop(f) for f in list(in_flight)]
+                if len(broken) == 1:  # it ran alone: the death is its own
+                    (job,) = broken
+                    deaths[job.id] += 1
+                    if deaths[job.id] > MAX_REQUEUES:
                         record(job, _died(None))
+                    else:
+                        suspects.add(job.id)
+                        queue.append(job)
+                else:  # which one killed it is unknown: run each alone next
+                    suspects.update(j.id for j in broken)
+                    queue.extend(reversed(broken))
                 if progress:
                     progress("note", None, counts | {"note": "a worker died: pool restarted"})
                 executor.restart()

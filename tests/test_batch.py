@@ -315,10 +315,14 @@ def report_environment(payload):
     return out
 
 
-def test_pool_workers_run_one_blas_and_openmp_thread(tmp_path):
+@pytest.mark.parametrize("executor", ["workers", "dask_local"])
+def test_workers_run_one_blas_and_openmp_thread(tmp_path, executor):
+    if executor == "dask_local" and not batch.dask_available():
+        pytest.skip("dask[distributed] is not installed")
     study = batch.LoadStudy(write(tmp_path, tiny(count=1)))
     out = tmp_path / "out"
-    result = batch.run_study(study, workers=1, output_dir=out, job_function=report_environment)
+    result = batch.run_study(study, output_dir=out, job_function=report_environment,
+                             **{executor: 1})  # fmt: skip
     data = json.loads((out / "jobs" / result.records[0]["id"] / "result.json").read_text())
     assert data["threads"] == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 

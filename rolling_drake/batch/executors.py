@@ -11,7 +11,7 @@ import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
 
-from rolling_drake.batch.worker import initialize, worker_environment
+from rolling_drake.batch.worker import initialize, set_environment, worker_environment
 from rolling_drake.errors import RollingDrakeError
 
 
@@ -106,7 +106,7 @@ class DaskExecutor:
                 self.cluster.close()
             raise ExecutorError(f"--scheduler {address}: cannot connect: {e}") from e
         # Workers started by someone else: set the variables now (for what loads later).
-        self.client.run(os.environ.update, env)
+        self.client.run(set_environment, env)
         self.workers = len(self.client.scheduler_info()["workers"])
         self.executor = self.client.get_executor(pure=False)
 

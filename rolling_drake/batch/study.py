@@ -18,6 +18,7 @@ the field and its line.
 
 import dataclasses as dc
 import hashlib
+import re
 import typing
 from pathlib import Path
 
@@ -146,7 +147,7 @@ def _load_text(text: str, source: str, folder: Path) -> Study:
     try:
         root = ComposeYamlText(text, source)
     except ScenarioError as e:
-        raise StudyError(str(e).replace("scenario", "study")) from e
+        raise StudyError(str(e)) from e
     if not isinstance(root, yaml.MappingNode):
         raise StudyError(f"{source}: a study is a mapping of fields (name, base, command, axes)")
     raw = yaml.safe_load(text)
@@ -155,7 +156,7 @@ def _load_text(text: str, source: str, folder: Path) -> Study:
     try:
         check_schema(StudyHeader, header, "", ctx)
     except ScenarioError as e:
-        raise StudyError(str(e).replace("scenario:", "study:")) from e
+        raise StudyError(re.sub(r"^scenario:", "study:", str(e))) from e
     for required in ("name", "base", "command"):
         if not header.get(required):
             raise StudyError(f"{required}: a study needs a `{required}` ({source})")

@@ -43,6 +43,11 @@ def initialize(env: dict[str, str]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def set_environment(env: dict[str, str]) -> None:
+    """Sets env in this process (on the workers of a Dask cluster started elsewhere)."""
+    os.environ.update(env)
+
+
 def empty_job(payload: dict) -> dict:
     """A job that does nothing (the per-job overhead of an executor: benchmarks/batch.py)."""
     return {"id": payload["id"], "state": "finished", "status": "empty", "success": True,
@@ -135,6 +140,7 @@ def _npz_of(result) -> bytes | None:
 def _run_trial(name: str, scenario, payload: dict):
     """One experiment trial (experiments.run_single_trial), closed and open loop with the same
     draw, which comes from the job's seed (experiments.trial_draws' scheme)."""
+    import dataclasses as dc
     import io
 
     import numpy as np
@@ -154,8 +160,6 @@ def _run_trial(name: str, scenario, payload: dict):
     draw = TrialDraw.sample(scenario.station.randomization, np.random.default_rng(seed))
     closed, log = run_single_trial(name, scenario, design, draw, closed_loop=True)
     opened, open_log = run_single_trial(name, scenario, design, draw, closed_loop=False)
-    import dataclasses as dc
-
     result = {
         "command": payload["command"],
         "experiment": name,

@@ -72,6 +72,9 @@ class StudyStore:
     def _check(self) -> None:
         stored = self.path / STUDY_NAME
         others = [p.name for p in self.path.iterdir() if p.name != LOCK_NAME]
+        if stored.is_file() and not (self.path / INDEX_NAME).exists():
+            others = []  # a run that recorded no job (e.g. its executor did not start): redo it
+            stored.unlink()
         if stored.is_file():
             data = json.loads(stored.read_text())
             if not self.resume:

@@ -278,6 +278,10 @@ def test_a_failing_job_is_recorded_with_its_error_and_the_study_goes_on(tmp_path
 
 
 def test_two_workers_compiling_one_new_geometry_at_once_both_succeed(tmp_path, monkeypatch):
+    from rolling_drake.compiled import fast_path_available
+
+    if not fast_path_available():
+        pytest.skip("no C compiler: nothing is compiled")
     cache = tmp_path / "cache"
     monkeypatch.setenv("ROLLING_DRAKE_CACHE_DIR", str(cache))
     extra = "  pair.object.radius: [2.0]\n"

@@ -208,6 +208,63 @@ class StationInitialState:
 
 
 @dc.dataclass
+class LcmChannels:
+    """The station's LCM channel names (docs/hardware.md).
+
+    Attributes:
+        arm_command: controller -> arm driver (arm_command_t).
+        arm_status: arm driver -> controller (arm_status_t, 1 kHz).
+        mocap_frame: camera -> controller (mocap_frame_t, one per frame).
+        experiment_control: operator -> station (experiment_control_t).
+    """
+
+    arm_command: str = "PLANAR_ARM_COMMAND"
+    arm_status: str = "PLANAR_ARM_STATUS"
+    mocap_frame: str = "PLANAR_MOCAP_FRAME"
+    experiment_control: str = "PLANAR_EXPERIMENT_CONTROL"
+
+
+@dc.dataclass
+class LcmParams:
+    """The hardware station's LCM bus (RD-9).
+
+    Attributes:
+        url: the LCM URL; "" uses the caller's default (memq:// for the Python API,
+            udpm://239.255.76.67:7667?ttl=0 for the hardware CLI commands).
+        channels: the channel names.
+        X_TC: the camera calibration, the camera frame C's planar pose (x [m], y [m],
+            theta [rad]) in the table frame T: the camera's bridge maps its poses into T with
+            it before publishing mocap_frame_t (whose poses are in T).
+        command_timeout: the driver damps the arm to rest when no command was accepted for
+            this long, and rejects commands older than this [s].
+        hold_damping: the driver's joint damping while holding [N m s/rad].
+    """
+
+    url: str = ""
+    channels: LcmChannels = dc.field(default_factory=LcmChannels)
+    X_TC: list[float] = _default([0.0, 0.0, 0.0])
+    command_timeout: float = 0.010
+    hold_damping: float = 2.0
+
+    def validate(self, path: str = "station.lcm") -> None:
+        if not isinstance(self.url, str):
+            raise OptionsError(f"{path}.url", f"must be a string, got {self.url!r}")
+        if self.url and "://" not in self.url:
+            raise OptionsError(f"{path}.url", f"must be an LCM URL like memq://, got {self.url!r}")
+        names = [getattr(self.channels, f.name) for f in dc.fields(self.channels)]
+        for field, name in zip(dc.fields(self.channels), names, strict=True):
+            if not isinstance(name, str) or not name:
+                raise OptionsError(
+                    f"{path}.channels.{field.name}", f"must be a non-empty string, got {name!r}"
+                )
+        if len(set(names)) != len(names):
+            raise OptionsError(f"{path}.channels", f"must be distinct, got {names}")
+        arm_vector(self.X_TC, 3, f"{path}.X_TC")
+        _positive(path, "command_timeout", self.command_timeout)
+        _positive(path, "hold_damping", self.hold_damping)
+
+
+@dc.dataclass
 class StationParams:
     """The planar rolling station (RD-6): a 3R arm with a plate hand on an inclined air table,
     an object rolling on the plate, a camera and joint encoders.
@@ -222,6 +279,7 @@ class StationParams:
         status_stale_limit: arm status older than this is stale [s].
         camera_stale_limit: camera data older than this is stale [s].
         random_seed: the seed of every random draw (noise, drops, trials).
+        lcm: the hardware station's LCM bus, channels and camera calibration (RD-9).
     """
 
     arm: PlanarArmParams = dc.field(default_factory=PlanarArmParams)
@@ -234,6 +292,7 @@ class StationParams:
     status_stale_limit: float = 0.005
     camera_stale_limit: float = 0.02
     random_seed: int = 0
+    lcm: LcmParams = dc.field(default_factory=LcmParams)
 
     def validate(self, path: str = "station") -> None:
         """Raises OptionsError (ArmInputError for the arm) naming the first bad field."""
@@ -242,6 +301,7 @@ class StationParams:
         self.camera.validate(f"{path}.camera")
         self.encoders.validate(f"{path}.encoders")
         self.randomization.validate(f"{path}.randomization")
+        self.lcm.validate(f"{path}.lcm")
         for name in ("controller_rate", "status_stale_limit", "camera_stale_limit"):
             _positive(path, name, getattr(self, name))
         for name in ("s_o", "u_h"):

@@ -1,0 +1,174 @@
+"""The station's LCM messages (rolling_drake_lcm, docs/hardware.md): sealing with a checksum,
+and the receiver's checks.
+
+Integrity: every message carries `checksum`, the CRC-32 (zlib.crc32) of the message encoded
+with checksum = 0, stored as a signed int32. A receiver accepts a message only if it decodes
+(LCM fingerprint, length, canonical bytes), its checksum matches, and every field is valid
+(finite numbers, known enum codes, non-negative counters); `decode_checked` names the first
+failure. The sequence order (a key that must strictly increase) is the receiver's to check:
+`order_key`.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import zlib
+
+from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
+    arm_command_t,
+    arm_status_t,
+    experiment_control_t,
+    mocap_frame_t,
+)
+
+MESSAGE_TYPES = (arm_command_t, arm_status_t, mocap_frame_t, experiment_control_t)
+
+# Why a message was dropped (the receivers' counters, in this order after `accepted`).
+MALFORMED, BAD_CHECKSUM, INVALID, OUT_OF_SEQUENCE = (
+    "malformed",
+    "bad_checksum",
+    "invalid",
+    "out_of_sequence",
+)
+DROP_REASONS = (MALFORMED, BAD_CHECKSUM, INVALID, OUT_OF_SEQUENCE)
+
+
+class MessageRejected(Exception):
+    """A received message that must be dropped; `reason` is one of DROP_REASONS."""
+
+    def __init__(self, reason: str, detail: str):
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+def _crc(message) -> int:
+    saved = message.checksum
+    message.checksum = 0
+    try:
+        crc = zlib.crc32(message.encode())
+    finally:
+        message.checksum = saved
+    return crc - (1 << 32) if crc >= (1 << 31) else crc
+
+
+def seal(message) -> bytes:
+    """Sets message.checksum and returns the encoded bytes (what a sender publishes)."""
+    message.checksum = _crc(message)
+    return message.encode()
+
+
+def _finite(values, name: str) -> None:
+    for v in values if isinstance(values, list | tuple) else (values,):
+        if not math.isfinite(v):
+            raise MessageRejected(INVALID, f"{name} must be finite, got {v!r}")
+
+
+def _non_negative(value, name: str) -> None:
+    if value < 0:
+        raise MessageRejected(INVALID, f"{name} must be >= 0, got {value}")
+
+
+def _one_of(value, allowed, name: str) -> None:
+    if value not in allowed:
+        raise MessageRejected(INVALID, f"{name} must be one of {sorted(allowed)}, got {value}")
+
+
+def _check_arm_command(m) -> None:
+    _non_negative(m.utime, "utime")
+    if m.sequence < 1:
+        raise MessageRejected(INVALID, f"sequence must be >= 1, got {m.sequence}")
+    _one_of(m.mode, {arm_command_t.MODE_TORQUE, arm_command_t.MODE_HOLD}, "mode")
+    _finite(m.joint_torque, "joint_torque")
+
+
+_DRIVER_STATES = {
+    arm_status_t.STATE_RUNNING,
+    arm_status_t.STATE_HOLDING,
+    arm_status_t.STATE_FAULTED,
+}
+_REASONS = {
+    arm_status_t.REASON_NONE,
+    arm_status_t.REASON_NO_COMMAND,
+    arm_status_t.REASON_COMMAND_TIMEOUT,
+    arm_status_t.REASON_HOLD_REQUESTED,
+    arm_status_t.REASON_ESTOP,
+    arm_status_t.REASON_PLANT_STOPPED,
+}
+
+
+def _check_arm_status(m) -> None:
+    _non_negative(m.utime, "utime")
+    for name in ("joint_position", "joint_velocity", "joint_torque"):
+        _finite(getattr(m, name), name)
+    _non_negative(m.last_command_sequence, "last_command_sequence")
+    _non_negative(m.commands_rejected, "commands_rejected")
+    _one_of(m.driver_state, _DRIVER_STATES, "driver_state")
+    _one_of(m.reason, _REASONS, "reason")
+
+
+def _check_mocap_frame(m) -> None:
+    _non_negative(m.capture_utime, "capture_utime")
+    _non_negative(m.frame_number, "frame_number")
+    if m.tracking_valid:
+        _finite([m.x_T, m.y_T, m.theta_T], "pose")
+
+
+def _check_experiment_control(m) -> None:
+    _non_negative(m.utime, "utime")
+    if m.sequence < 1:
+        raise MessageRejected(INVALID, f"sequence must be >= 1, got {m.sequence}")
+    _one_of(
+        m.command,
+        {
+            experiment_control_t.START_TRIAL,
+            experiment_control_t.STOP,
+            experiment_control_t.ESTOP,
+        },
+        "command",
+    )
+    _non_negative(m.trial_number, "trial_number")
+    _non_negative(m.seed, "seed")
+
+
+_CHECKS = {
+    arm_command_t: _check_arm_command,
+    arm_status_t: _check_arm_status,
+    mocap_frame_t: _check_mocap_frame,
+    experiment_control_t: _check_experiment_control,
+}
+_ORDER = {
+    arm_command_t: lambda m: m.sequence,
+    arm_status_t: lambda m: m.utime,
+    mocap_frame_t: lambda m: m.frame_number,
+    experiment_control_t: lambda m: m.sequence,
+}
+
+
+def decode_checked(message_type, data: bytes):
+    """Decodes `data` as `message_type` and checks it (module docstring).
+
+    Raises:
+        MessageRejected: with reason malformed (wrong type, truncated, trailing bytes),
+            bad_checksum or invalid (a field out of range or non-finite).
+    """
+    try:
+        message = message_type.decode(bytes(data))
+    except (ValueError, struct.error, TypeError) as e:
+        raise MessageRejected(MALFORMED, f"{message_type.__name__}: {e}") from None
+    encoded = message.encode()
+    if len(encoded) != len(data):
+        raise MessageRejected(MALFORMED, f"{len(data)} bytes, expected {len(encoded)}")
+    if encoded != bytes(data):  # e.g. a boolean byte other than 0 / 1
+        raise MessageRejected(MALFORMED, f"{message_type.__name__}: not canonically encoded")
+    if _crc(message) != message.checksum:
+        raise MessageRejected(BAD_CHECKSUM, f"{message_type.__name__}: checksum mismatch")
+    _CHECKS[message_type](message)
+    return message
+
+
+def order_key(message) -> int:
+    """The message's sequence key (must strictly increase from one accepted message to the
+    next): arm_command_t and experiment_control_t `sequence`, arm_status_t `utime`,
+    mocap_frame_t `frame_number`."""
+    return _ORDER[type(message)](message)

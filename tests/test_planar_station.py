@@ -13,7 +13,6 @@ from pydrake.trajectories import PiecewisePolynomial
 from rolling_drake.diagrams.planar_station import (
     STATION_INPUTS,
     STATION_OUTPUTS,
-    HardwareStationUnavailableError,
     MakePlanarStation,
     SetPlanarStationInitialState,
 )
@@ -225,7 +224,7 @@ def test_truth_parameters_and_errors(scenario):
     f_z = station.GetOutputPort("truth.contact_wrench").Eval(context)[2]
     assert f_z == pytest.approx(0.2 * 9.81 * math.sin(math.radians(24.0)), rel=1e-12)
     assert x0[6] == pytest.approx(scenario.station.initial.s_o)
-    with pytest.raises(HardwareStationUnavailableError, match=r"not available yet \(RD-9\)"):
-        MakePlanarStation(scenario, hardware=True)
+    with pytest.raises(ScenarioError, match="simulation only"):
+        MakePlanarStation(scenario, hardware=True, truth=heavy)
     with pytest.raises(ScenarioError, match="station"):
         MakePlanarStation(LoadScenario("sphere_on_plane"))

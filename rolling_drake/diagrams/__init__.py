@@ -26,10 +26,13 @@ from rolling_drake.diagrams.planar_controller import (
     MakePlanarClosedLoop,
     MakePlanarController,
 )
+from rolling_drake.diagrams.planar_hardware_station import (
+    MakePlanarHardwareStation,
+    station_lcm,
+)
 from rolling_drake.diagrams.planar_station import (
     STATION_INPUTS,
     STATION_OUTPUTS,
-    HardwareStationUnavailableError,
     MakePlanarStation,
     SetPlanarStationInitialState,
 )
@@ -45,7 +48,6 @@ __all__ = [
     "AdvanceWithProgress",
     "ClosedLoopLog",
     "DynamicRun",
-    "HardwareStationUnavailableError",
     "KinematicRun",
     "MakeClosedLoopDiagram",
     "MakeDynamicRollingDiagram",
@@ -54,9 +56,11 @@ __all__ = [
     "MakeOmegaSource",
     "MakePlanarClosedLoop",
     "MakePlanarController",
+    "MakePlanarHardwareStation",
     "MakePlanarStation",
     "SetPlanarStationInitialState",
     "SimulateDynamicScenario",
     "SimulateKinematicScenario",
     "simulate_closed_loop",
+    "station_lcm",
 ]

@@ -25,6 +25,7 @@ from __future__ import annotations
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
+from rolling_drake.diagrams.planar_hardware_station import MakePlanarHardwareStation
 from rolling_drake.dynamics.station_truth import PlanarStationTruth, station_truth
 from rolling_drake.errors import ScenarioError
 from rolling_drake.systems.joint_encoders import JointEncoders
@@ -50,10 +51,6 @@ STATION_OUTPUTS = {
 }
 
 
-class HardwareStationUnavailableError(ScenarioError):
-    """MakePlanarStation(hardware=True): the LCM hardware station does not exist yet (RD-9)."""
-
-
 def MakePlanarStation(
     scenario,
     hardware: bool = False,
@@ -62,14 +59,18 @@ def MakePlanarStation(
     truth: PlanarStationTruth | None = None,
     sensor_seed: int | None = None,
 ) -> Diagram:
-    """The simulated planar rolling station (conventions: the module docstring).
+    """The simulated planar rolling station (conventions: the module docstring), or with
+    hardware=True the LCM hardware station (RD-9: diagrams.planar_hardware_station), which
+    exports the same ports minus `truth.*`.
 
     Args:
         scenario: a station scenario (LoadScenario("planar_station")): its `station` gives the
             arm, the object's mass and friction, the sensors and the camera's seed; its
             `pair.object` the ellipse.
-        hardware: True is the LCM hardware station of RD-9 (not available yet: raises).
-        lcm: the DrakeLcm of the hardware station (RD-9); the simulated station uses none.
+        hardware: True makes the LCM hardware station (MakePlanarHardwareStation): arm status
+            and mocap frames from LCM, arm.torque published as arm commands (docs/hardware.md).
+        lcm: the hardware station's DrakeLcm (default: from the scenario's station.lcm.url,
+            else memq://); the simulated station uses none.
         truth: the simulated truth (default station_truth(scenario)); trials pass randomized
             copies (PlanarStationTruth.with_draw: model mismatch).
         sensor_seed: the camera's noise seed (default the scenario's station.random_seed);
@@ -84,7 +85,8 @@ def MakePlanarStation(
         arm.velocity_estimated: filtered encoder velocities (3) [rad/s].
         arm.torque_measured: the torque applied after saturation (3) [N m].
         arm.status_time: when the latest arm status was sampled (1) [s].
-        operator.estop: 1.0 once an e-stop was requested, else 0.0 (1; 0 in simulation).
+        operator.estop: 1.0 once an e-stop was requested, else 0.0 (1; 0 in simulation; on
+            hardware latched by an experiment_control_t ESTOP).
         camera.object_pose: (x_T, y_T [m], theta_T [rad]) of the object in T (3).
         camera.capture_time: when that frame was captured (1) [s] (-inf before the first).
         camera.fresh: 1.0 when that frame is at most two camera periods old, else 0.0 (1).
@@ -96,11 +98,16 @@ def MakePlanarStation(
     friction_cone_exceeded, off_plate_edge, joint_velocity_limit), never an exception.
 
     Raises:
-        HardwareStationUnavailableError: hardware=True.
-        ScenarioError: the scenario has no station (or its object is not a spheroid).
+        ScenarioError: the scenario has no station (or its object is not a spheroid), or
+            hardware=True with the simulation-only `truth` or `sensor_seed`, or an LCM URL
+            that cannot be opened.
     """
     if hardware:
-        raise HardwareStationUnavailableError("hardware station: not available yet (RD-9)")
+        if scenario.station is None:
+            raise ScenarioError("station: the hardware station needs a station scenario")
+        if truth is not None or sensor_seed is not None:
+            raise ScenarioError("truth, sensor_seed: simulation only (hardware=True)")
+        return MakePlanarHardwareStation(scenario, lcm=lcm)
     del lcm  # the simulated station talks to no LCM
     truth = station_truth(scenario) if truth is None else truth
     station = scenario.station

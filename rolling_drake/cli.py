@@ -113,6 +113,20 @@ def _cmd_experiment(args) -> int:
         return _write(args, result, out)
 
 
+def _cmd_hardware_sim(args) -> int:
+    from rolling_drake.scenarios import LoadScenario
+    from rolling_drake.workflows.hardware_sim import hardware_sim
+
+    result = hardware_sim(
+        LoadScenario(args.scenario),
+        lcm_url=args.lcm_url,
+        duration=args.duration,
+        progress=_progress,
+    )
+    print(result.summary())
+    return 0 if result.success else EXIT_NOT_SUCCESSFUL
+
+
 def _cmd_kinematics(args) -> int:
     from rolling_drake.workflows.inspect import kinematics
 
@@ -252,6 +266,36 @@ def _make_parser() -> argparse.ArgumentParser:
     output_dir(experiment, "./rolling_drake_out/experiment-NAME/")
     no_animation(experiment)
     experiment.set_defaults(run=_cmd_experiment)
+
+    hardware_sim = commands.add_parser(
+        "hardware-sim",
+        help="run the simulated station behind its LCM channels (a stand-in for the real arm "
+        "and camera), paced to the wall clock",
+        description="Runs the planar station's hardware simulator: the simulated arm, object, "
+        "camera and encoders behind the LCM channels of the scenario's station.lcm block "
+        "(docs/hardware.md): subscribes to arm commands and experiment control, publishes arm "
+        "status at 1 kHz and mocap frames at 250 Hz, with the real driver's safety (commands "
+        "stopping for 10 ms: hold; out-of-limit, stale, out-of-sequence or early commands "
+        "rejected). Runs until --duration, SIGINT or SIGTERM (exit 0), or until the plant "
+        "stops by a named event (exit 1). Writes no files.",
+    )
+    hardware_sim.add_argument(
+        "scenario",
+        metavar="SCENARIO",
+        nargs="?",
+        default="planar_station",
+        help="the station scenario (default the built-in planar_station)",
+    )
+    hardware_sim.add_argument(
+        "--lcm-url",
+        metavar="URL",
+        help="the LCM URL (default the scenario's station.lcm.url, else "
+        "udpm://239.255.76.67:7667?ttl=0)",
+    )
+    hardware_sim.add_argument(
+        "--duration", type=float, metavar="S", help="simulated seconds to run (default: forever)"
+    )
+    hardware_sim.set_defaults(run=_cmd_hardware_sim)
 
     kinematics = commands.add_parser(
         "kinematics",

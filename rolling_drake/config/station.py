@@ -207,6 +207,19 @@ class StationInitialState:
     u_h: float = 0.0
 
 
+LCM_URL_SCHEMES = ("memq", "udpm", "mpudpm", "file", "tcpq")
+
+
+def check_lcm_url(url, name: str) -> None:
+    """Raises OptionsError naming `name` unless url looks like an LCM URL (scheme://...)."""
+    scheme = url.split("://", 1)[0] if isinstance(url, str) and "://" in url else None
+    if scheme not in LCM_URL_SCHEMES:
+        raise OptionsError(
+            name,
+            f"must be an LCM URL ({', '.join(s + '://' for s in LCM_URL_SCHEMES)}), got {url!r}",
+        )
+
+
 @dc.dataclass
 class LcmChannels:
     """The station's LCM channel names (docs/hardware.md).
@@ -237,20 +250,21 @@ class LcmParams:
             it before publishing mocap_frame_t (whose poses are in T).
         command_timeout: the driver damps the arm to rest when no command was accepted for
             this long, and rejects commands older than this [s].
-        hold_damping: the driver's joint damping while holding [N m s/rad].
+        hold_frequency: the natural frequency of the driver's hold about the pose where
+            holding began [Hz] (its PD acts through the arm's mass matrix).
+        hold_damping_ratio: that hold's damping ratio.
     """
 
     url: str = ""
     channels: LcmChannels = dc.field(default_factory=LcmChannels)
     X_TC: list[float] = _default([0.0, 0.0, 0.0])
     command_timeout: float = 0.010
-    hold_damping: float = 2.0
+    hold_frequency: float = 4.0
+    hold_damping_ratio: float = 1.0
 
     def validate(self, path: str = "station.lcm") -> None:
-        if not isinstance(self.url, str):
-            raise OptionsError(f"{path}.url", f"must be a string, got {self.url!r}")
-        if self.url and "://" not in self.url:
-            raise OptionsError(f"{path}.url", f"must be an LCM URL like memq://, got {self.url!r}")
+        if self.url != "":
+            check_lcm_url(self.url, f"{path}.url")
         names = [getattr(self.channels, f.name) for f in dc.fields(self.channels)]
         for field, name in zip(dc.fields(self.channels), names, strict=True):
             if not isinstance(name, str) or not name:
@@ -261,7 +275,8 @@ class LcmParams:
             raise OptionsError(f"{path}.channels", f"must be distinct, got {names}")
         arm_vector(self.X_TC, 3, f"{path}.X_TC")
         _positive(path, "command_timeout", self.command_timeout)
-        _positive(path, "hold_damping", self.hold_damping)
+        _positive(path, "hold_frequency", self.hold_frequency)
+        _positive(path, "hold_damping_ratio", self.hold_damping_ratio)
 
 
 @dc.dataclass

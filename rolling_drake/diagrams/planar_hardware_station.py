@@ -14,6 +14,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import PassThrough
 
+from rolling_drake.config.station import check_lcm_url
 from rolling_drake.errors import ScenarioError
 from rolling_drake.hardware.interface import (
     ArmCommandSender,
@@ -38,6 +39,7 @@ def station_lcm(scenario, lcm=None, url: str | None = None, default: str = DEFAU
     if lcm is not None:
         return lcm
     chosen = url or scenario.station.lcm.url or default
+    check_lcm_url(chosen, "lcm_url" if url else "station.lcm.url")
     try:
         return DrakeLcm(chosen)
     except RuntimeError as e:

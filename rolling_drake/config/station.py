@@ -207,6 +207,78 @@ class StationInitialState:
     u_h: float = 0.0
 
 
+LCM_URL_SCHEMES = ("memq", "udpm", "mpudpm", "file", "tcpq")
+
+
+def check_lcm_url(url, name: str) -> None:
+    """Raises OptionsError naming `name` unless url looks like an LCM URL (scheme://...)."""
+    scheme = url.split("://", 1)[0] if isinstance(url, str) and "://" in url else None
+    if scheme not in LCM_URL_SCHEMES:
+        raise OptionsError(
+            name,
+            f"must be an LCM URL ({', '.join(s + '://' for s in LCM_URL_SCHEMES)}), got {url!r}",
+        )
+
+
+@dc.dataclass
+class LcmChannels:
+    """The station's LCM channel names (docs/hardware.md).
+
+    Attributes:
+        arm_command: controller -> arm driver (arm_command_t).
+        arm_status: arm driver -> controller (arm_status_t, 1 kHz).
+        mocap_frame: camera -> controller (mocap_frame_t, one per frame).
+        experiment_control: operator -> station (experiment_control_t).
+    """
+
+    arm_command: str = "PLANAR_ARM_COMMAND"
+    arm_status: str = "PLANAR_ARM_STATUS"
+    mocap_frame: str = "PLANAR_MOCAP_FRAME"
+    experiment_control: str = "PLANAR_EXPERIMENT_CONTROL"
+
+
+@dc.dataclass
+class LcmParams:
+    """The hardware station's LCM bus (RD-9).
+
+    Attributes:
+        url: the LCM URL; "" uses the caller's default (memq:// for the Python API,
+            udpm://239.255.76.67:7667?ttl=0 for the hardware CLI commands).
+        channels: the channel names.
+        X_TC: the camera calibration, the camera frame C's planar pose (x [m], y [m],
+            theta [rad]) in the table frame T: the camera's bridge maps its poses into T with
+            it before publishing mocap_frame_t (whose poses are in T).
+        command_timeout: the driver damps the arm to rest when no command was accepted for
+            this long, and rejects commands older than this [s].
+        hold_frequency: the natural frequency of the driver's hold about the pose where
+            holding began [Hz] (its PD acts through the arm's mass matrix).
+        hold_damping_ratio: that hold's damping ratio.
+    """
+
+    url: str = ""
+    channels: LcmChannels = dc.field(default_factory=LcmChannels)
+    X_TC: list[float] = _default([0.0, 0.0, 0.0])
+    command_timeout: float = 0.010
+    hold_frequency: float = 4.0
+    hold_damping_ratio: float = 1.0
+
+    def validate(self, path: str = "station.lcm") -> None:
+        if self.url != "":
+            check_lcm_url(self.url, f"{path}.url")
+        names = [getattr(self.channels, f.name) for f in dc.fields(self.channels)]
+        for field, name in zip(dc.fields(self.channels), names, strict=True):
+            if not isinstance(name, str) or not name:
+                raise OptionsError(
+                    f"{path}.channels.{field.name}", f"must be a non-empty string, got {name!r}"
+                )
+        if len(set(names)) != len(names):
+            raise OptionsError(f"{path}.channels", f"must be distinct, got {names}")
+        arm_vector(self.X_TC, 3, f"{path}.X_TC")
+        _positive(path, "command_timeout", self.command_timeout)
+        _positive(path, "hold_frequency", self.hold_frequency)
+        _positive(path, "hold_damping_ratio", self.hold_damping_ratio)
+
+
 @dc.dataclass
 class StationParams:
     """The planar rolling station (RD-6): a 3R arm with a plate hand on an inclined air table,
@@ -222,6 +294,7 @@ class StationParams:
         status_stale_limit: arm status older than this is stale [s].
         camera_stale_limit: camera data older than this is stale [s].
         random_seed: the seed of every random draw (noise, drops, trials).
+        lcm: the hardware station's LCM bus, channels and camera calibration (RD-9).
     """
 
     arm: PlanarArmParams = dc.field(default_factory=PlanarArmParams)
@@ -234,6 +307,7 @@ class StationParams:
     status_stale_limit: float = 0.005
     camera_stale_limit: float = 0.02
     random_seed: int = 0
+    lcm: LcmParams = dc.field(default_factory=LcmParams)
 
     def validate(self, path: str = "station") -> None:
         """Raises OptionsError (ArmInputError for the arm) naming the first bad field."""
@@ -242,6 +316,7 @@ class StationParams:
         self.camera.validate(f"{path}.camera")
         self.encoders.validate(f"{path}.encoders")
         self.randomization.validate(f"{path}.randomization")
+        self.lcm.validate(f"{path}.lcm")
         for name in ("controller_rate", "status_stale_limit", "camera_stale_limit"):
             _positive(path, name, getattr(self, name))
         for name in ("s_o", "u_h"):

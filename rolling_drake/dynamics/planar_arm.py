@@ -49,8 +49,10 @@ s / (s^2 + lambda^2); with max_damping >= threshold / sqrt(2) (the defaults are 
 exceeds 1 / threshold, so |J^-1 r| <= |r| / threshold for every J, singular or not: never NaN.
 """
 
+import contextlib
 import dataclasses as dc
 import math
+import os
 from importlib import resources
 
 import numpy as np
@@ -188,6 +190,23 @@ class PlanarArm:
     home_hand_position: np.ndarray
 
 
+@contextlib.contextmanager
+def _parser_package_map_allowed():
+    """Lets Parser() register Drake's remote `drake_models` package under a DRAKE_ALLOW_NETWORK
+    that names other services only (e.g. lcm:meshcat in the tests): the constructor refuses
+    otherwise, though the arm's model uses no package:// URI and nothing is downloaded."""
+    allowed = os.environ.get("DRAKE_ALLOW_NETWORK")
+    if allowed is None or "package_map" in allowed.split(":"):
+        yield
+        return
+    others = [name for name in allowed.split(":") if name and name != "none"]
+    os.environ["DRAKE_ALLOW_NETWORK"] = ":".join([*others, "package_map"])
+    try:
+        yield
+    finally:
+        os.environ["DRAKE_ALLOW_NETWORK"] = allowed
+
+
 def build_planar_arm(params: PlanarArmParams | None = None, builder=None) -> PlanarArm:
     """Builds the arm's MultibodyPlant from the SDFormat model and finalizes it.
 
@@ -206,7 +225,8 @@ def build_planar_arm(params: PlanarArmParams | None = None, builder=None) -> Pla
         plant, scene_graph = MultibodyPlant(time_step=0.0), None
     else:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=0.0)
-    parser = Parser(plant)
+    with _parser_package_map_allowed():
+        parser = Parser(plant)
     if p == PlanarArmParams():
         (model_instance,) = parser.AddModels(shipped_sdf_path())
     else:

@@ -147,3 +147,22 @@ def test_the_damping_experiment_writes_the_contract(tmp_path):
     assert {"world_angle.png", "filmstrip.png", "trials.npz", "result.json"} <= set(
         result["artifacts"]
     )
+
+
+@pytest.mark.meshcat
+def test_the_station_animation_is_standalone_html(scenario, tmp_path):
+    import os
+
+    if os.environ.get("DRAKE_ALLOW_NETWORK", "meshcat") not in ("", None) and "meshcat" not in (
+        os.environ.get("DRAKE_ALLOW_NETWORK", "meshcat").split(":")
+    ):
+        pytest.skip("DRAKE_ALLOW_NETWORK does not allow meshcat")
+    from rolling_drake.visualization.station_animation import ExportStationAnimation
+
+    t = np.linspace(0.0, 1.0, 11)
+    arm = np.tile(np.r_[scenario.station.arm.home_positions, 0, 0, 0], (t.size, 1))
+    x = np.zeros((t.size, 10))
+    x[:, 3] = np.linspace(np.pi / 2, np.pi, t.size)  # rolling up on the plate
+    path = ExportStationAnimation(tmp_path / "a.html", scenario, t, arm, x)
+    html = path.read_text()
+    assert "<html" in html[:1000].lower() and len(html) > 100_000

@@ -17,7 +17,7 @@ import numpy as np
 from rolling_drake.errors import ScenarioError
 from rolling_drake.experiments.definitions import EXPERIMENTS
 from rolling_drake.experiments.trials import run_trial
-from rolling_drake.workflows.common import Progress, WorkflowResult
+from rolling_drake.workflows.common import ExportAnimation, Progress, WorkflowResult
 
 DEFAULT_SCENARIO = "planar_station"
 DEFAULT_TRIALS = 10
@@ -171,7 +171,19 @@ class ExperimentResult(WorkflowResult):
                     p, self.scenario, log.t, log.arm_state, log.object_state, FILMSTRIP_PERIOD
                 ),
             )
-        return {"animation": {"written": False, "reason": "not available for the station yet"}}
+        if not self.logs["closed_loop"]:
+            return {"animation": {"written": False, "reason": "no trial ran"}}
+        from rolling_drake.visualization.station_animation import ExportStationAnimation
+
+        log = self.logs["closed_loop"][0]
+        status = ExportAnimation(
+            writer,
+            animation,
+            lambda p: ExportStationAnimation(
+                p, self.scenario, log.t, log.arm_state, log.object_state
+            ),
+        )
+        return {"animation": status}
 
     def summary(self) -> str:
         c, o = self.rate("closed_loop"), self.rate("open_loop")

@@ -153,9 +153,8 @@ def test_the_damping_experiment_writes_the_contract(tmp_path):
 def test_the_station_animation_is_standalone_html(scenario, tmp_path):
     import os
 
-    if os.environ.get("DRAKE_ALLOW_NETWORK", "meshcat") not in ("", None) and "meshcat" not in (
-        os.environ.get("DRAKE_ALLOW_NETWORK", "meshcat").split(":")
-    ):
+    allowed = os.environ.get("DRAKE_ALLOW_NETWORK")
+    if allowed is not None and "meshcat" not in allowed.split(":"):
         pytest.skip("DRAKE_ALLOW_NETWORK does not allow meshcat")
     from rolling_drake.visualization.station_animation import ExportStationAnimation
 

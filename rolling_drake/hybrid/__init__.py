@@ -1,0 +1,27 @@
+"""Contact modes, guards, resets and transition maps (thesis Ch. 2.4.1), as plain data and
+functions: `framework` (Mode, Guard, TransitionMap) and `planar` (the native planar model's
+rolling / sliding / flight / impact modes). Drake systems that simulate them are in systems/."""
+
+from rolling_drake.hybrid.framework import (
+    DIRECTIONS,
+    GUARD_KINDS,
+    TRANSITIONS,
+    Edge,
+    Guard,
+    HybridError,
+    Mode,
+    TransitionMap,
+    identity_reset,
+)
+
+__all__ = [
+    "DIRECTIONS",
+    "GUARD_KINDS",
+    "TRANSITIONS",
+    "Edge",
+    "Guard",
+    "HybridError",
+    "Mode",
+    "TransitionMap",
+    "identity_reset",
+]

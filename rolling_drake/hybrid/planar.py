@@ -1,0 +1,778 @@
+"""Rolling, sliding, free flight and impact of a convex curve on the planar hand's finite plate.
+
+The hybrid extension of dynamics.planar_curve.PlanarRollingModel (same frames, curve, input and
+hand kinematics). Motion is in the xz-plane of {s}; R(t) = [[cos t, sin t], [-sin t, cos t]] acts on
+(x, z) for a rotation by t about y, and J (x, z) = (z, -x), so w x r = w J r for w along y.
+
+State (16, the superset of the modes; HYBRID_STATE_NAMES):
+  hand (6): beta_sh, x_sh, z_sh [rad, m], w_sh_y, v_sh_x, v_sh_z (body twist in {h}), integrated
+      from the input u = (alpha_y, a_x, a_z) in every mode, as PlanarRollingModel does;
+  object (6): x_o, z_o, theta_o, their rates in {s}: the free body ({o}'s origin = the centre of
+      mass, theta_o as in object_pose_planar), integrated in `flight`, held in the contact modes;
+  contact (4): s_o, u_h, ds_o, du_h (as PlanarRollingModel), integrated in the contact modes,
+      held in `flight`.
+Every reset refreshes the held part from the integrated one, so at a mode's entry both describe
+the same object; in between, read the object with object_pose_planar(mode, x).
+
+Modes and guards (transition_map; witnesses > 0 inside the domain):
+  rolling (PlanarRollingModel, exact): friction_cone_exceeded mu_s^2 f_z^2 - f_x^2 -> sliding
+      against the required friction; contact_lost f_z -> flight; off_plate_edge W/2 - |u_h| -> edge.
+  sliding_forward / sliding_backward (slip velocity w_s = du_h - g ds_o > 0 / < 0: the velocity
+      along x_h of the object's material contact point relative to the plate): Coulomb friction
+      f_x = -mu_k f_z sign(w_s). slip_stopped sign(w_s) w_s -> rolling if the rolling wrench
+      fits in the mu_s cone (reset: du_h = g ds_o), else the other sliding mode; contact_lost,
+      off_plate_edge.
+  flight (free body under gravity): touchdown, the signed distance from the curve to the plate's
+      top surface |x_h| <= W/2 (past the edge: the distance to the edge corner) -> impact.
+  impact (instantaneous): the impulse (below) at the touch-down point, then, in order: edge_contact
+      -> edge if the touch-down point is the plate's corner; bounce -> flight if the normal
+      separation speed exceeds capture_speed; stick -> rolling if no slip remains and the rolling
+      wrench fits the cone with f_z > 0; slip_forward / slip_backward -> sliding with f_z > 0;
+      released -> flight otherwise (the hand accelerates away).
+  edge (terminal): the contact reached the plate's edge (rolling on the corner is not modelled).
+
+Sliding dynamics (derived here, checked in tests against maximal-coordinate Newton-Euler). With d
+the contact-to-centre vector and phi(s_o) the object's angle relative to the plate, the centre r =
+(u_h, 0) + d(s_o) in {h} moves relative to the plate as r' = phi' J d + (w_s, 0), and
+    r'' = phi'' J d - phi'^2 d + phi' g ds_o e_z + (w_s', 0)
+(d' = phi' J d - (g ds_o, 0) for every ds_o). With the centre's acceleration in {h}
+A = a + w J v + alpha J r - w^2 r + 2 w J r' + r'' and B = A|_{phi'' = w_s' = 0} - g_h,
+Newton-Euler m (A - g_h) = f, I (alpha + phi'') = -(J d) . f + tau_y, with f_x = -mu_k sigma_s f_z
+and the rolling resistance tau_y = -mu_r sigma f_z of the rolling model, give
+(L = mu_k sigma_s d_z + d_x - mu_r sigma)
+    phi'' (I + L m d_x) = L m B_z - I alpha,   f_z = m (B_z - phi'' d_x),
+    w_s' = f_x / m - B_x - phi'' d_z,
+then s_o'' = (phi'' - k_s ds_o^2) / k, u_h'' = w_s' + g s_o'' + g_s ds_o^2. I + L m d_x <= 0 is
+Painleve's paradox (no consistent sliding motion): PainleveError.
+
+Impact (infinitely heavy hand: the hand's velocity does not jump). With the impulse P at the
+contact point c, r = c - G, the object's velocity relative to the hand's rigid motion jumps by
+P / m and its relative angular rate by (J r) . P / I, so the relative velocity of the contact point
+jumps by K P, K = I_2 / m + (J r)(J r)^T / I. The impulse follows Routh's method, piecewise
+linear in the normal impulse p_n: while slipping the impulse is on the friction cone's edge
+(dP_t = -mu_k sign(v_t) dp_n); when the slip stops it sticks if the sticking ratio -K_tn / K_tt
+fits in mu_s, else
+it slips the other way; compression ends at v_n = 0, and Poisson's restitution adds e times the
+compression's normal impulse. Plastic (e = 0) with the slip stopped during compression gives
+P = -K^-1 v_rel (the relative velocity at the contact zeroed: the object's angular momentum about
+the contact point, relative to the hand, conserved); otherwise a sliding impact on the cone edge.
+Friction never does positive work in a phase and the restitution phase returns at most e^2 of
+the compression's normal work, so the relative kinetic energy never increases (Poisson's law
+with friction is energy consistent in the plane; Newton's is not).
+
+Zeno policy (capture rule): after the impulse, a normal separation speed <= capture_speed becomes
+contact (the normal relative velocity is set to zero), so a bouncing object settles after
+finitely many impacts instead of an infinite sequence of ever smaller bounces.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from rolling_drake.dynamics.guards import (
+    CONTACT_LOST,
+    FRICTION_CONE_EXCEEDED,
+    contact_loss_witness,
+    friction_cone_witness,
+)
+from rolling_drake.dynamics.planar_curve import (
+    PlanarModelError,
+    PlanarRollingModel,
+    object_pose_from_contact,
+)
+from rolling_drake.estimation.planar import planar_contact_coordinates
+from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
+
+HYBRID_STATE_NAMES = (
+    "beta_sh",
+    "x_sh",
+    "z_sh",
+    "w_sh_y",
+    "v_sh_x",
+    "v_sh_z",
+    "x_o",
+    "z_o",
+    "theta_o",
+    "dx_o",
+    "dz_o",
+    "dtheta_o",
+    "s_o",
+    "u_h",
+    "ds_o",
+    "du_h",
+)
+HAND = slice(0, 6)
+OBJECT = slice(6, 12)
+CONTACT = slice(12, 16)
+
+ROLLING = "rolling"
+SLIDING_FORWARD = "sliding_forward"
+SLIDING_BACKWARD = "sliding_backward"
+FLIGHT = "flight"
+IMPACT = "impact"
+EDGE = "edge"
+CONTACT_MODES = (ROLLING, SLIDING_FORWARD, SLIDING_BACKWARD)
+SLIDE_DIRECTION = {SLIDING_FORWARD: 1.0, SLIDING_BACKWARD: -1.0}
+
+SLIP_STOPPED = "slip_stopped"
+OFF_PLATE_EDGE = "off_plate_edge"
+TOUCHDOWN = "touchdown"
+
+# The rolling model's 10-state from the hybrid state's hand and contact parts.
+_ROLLING_FROM_HYBRID = (0, 1, 2, 12, 13, 3, 4, 5, 14, 15)
+
+
+class PainleveError(HybridError):
+    """Coulomb sliding has no consistent motion at the state (Painleve's paradox)."""
+
+
+class Impulse(NamedTuple):
+    """An impact's result, in {h} (t = x_h, n = z_h for the plate; the corner's own basis there).
+
+    impulse: (P_t, P_n) [N s] on the object; v_before, v_after: the contact point's velocity
+    relative to the hand (v_t, v_n) [m/s]; stuck: no slip at the end; x: the state after it.
+    """
+
+    impulse: np.ndarray
+    v_before: np.ndarray
+    v_after: np.ndarray
+    stuck: bool
+    x: np.ndarray
+
+
+class PlateContact(NamedTuple):
+    """The curve's nearest approach to the plate's top surface, in {h}.
+
+    distance [m] (< 0: penetrating); on_plate: the nearest point is on the top (else the corner);
+    point: the curve's point (x_h, z_h) nearest the plate; normal: the unit normal from the plate
+    into the object (+z_h on the top).
+    """
+
+    distance: float
+    on_plate: bool
+    point: np.ndarray
+    normal: np.ndarray
+
+
+def _rot(t: float) -> np.ndarray:
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, s], [-s, c]])
+
+
+def _jay(v) -> np.ndarray:
+    return np.array([v[1], -v[0]])
+
+
+class PlanarHybridModel:
+    """The planar object on the plate, through rolling, sliding, flight and impacts.
+
+    Args:
+        rolling: the rolling model (curve, mass, inertia, gravity, mu_s, rolling resistance); its
+            com_offset must be zero (the free body's pose is {o}'s).
+        mu_k: the kinetic friction coefficient (default rolling.mu_s).
+        restitution: Poisson's coefficient e in [0, 1] (default 0: plastic).
+        capture_speed: normal separation speeds <= this after an impact become contact [m/s].
+        plate_width: the plate's width W along x_h, centred on {h}'s origin [m].
+        slip_tolerance: a slip speed below this after an impact counts as none [m/s].
+
+    Raises:
+        HybridError: a bad argument (named).
+    """
+
+    num_states = 16
+    num_inputs = 3
+    state_names = HYBRID_STATE_NAMES
+
+    def __init__(
+        self,
+        rolling: PlanarRollingModel,
+        *,
+        mu_k: float | None = None,
+        restitution: float = 0.0,
+        capture_speed: float = 0.05,
+        plate_width: float = 0.4,
+        slip_tolerance: float = 1e-9,
+    ):
+        if not isinstance(rolling, PlanarRollingModel):
+            raise HybridError(
+                f"PlanarHybridModel: rolling must be a PlanarRollingModel, got {rolling!r}"
+            )
+        if np.any(rolling.com_offset != 0.0):
+            raise HybridError("PlanarHybridModel: rolling.com_offset must be (0, 0)")
+        mu_k = rolling.mu_s if mu_k is None else mu_k
+        for label, value, ok in (
+            ("mu_k", mu_k, lambda v: v >= 0),
+            ("restitution", restitution, lambda v: 0 <= v <= 1),
+            ("capture_speed", capture_speed, lambda v: v >= 0),
+            ("plate_width", plate_width, lambda v: v > 0),
+            ("slip_tolerance", slip_tolerance, lambda v: v > 0),
+        ):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and ok(value)):
+                raise HybridError(f"PlanarHybridModel: bad {label} {value!r}")
+        self.rolling = rolling
+        self.curve = rolling.curve
+        self.mass, self.inertia = rolling.mass, rolling.inertia
+        self.gravity = np.array([rolling.gravity[0], rolling.gravity[2]])
+        self.mu_s, self.mu_k = rolling.mu_s, float(mu_k)
+        self.restitution = float(restitution)
+        self.capture_speed = float(capture_speed)
+        self.plate_width = float(plate_width)
+        self.slip_tolerance = float(slip_tolerance)
+        self.transition_map = self._build_map()
+
+    def __repr__(self) -> str:
+        return (
+            f"PlanarHybridModel({self.rolling}, mu_k={self.mu_k:g}, e={self.restitution:g}, "
+            f"capture_speed={self.capture_speed:g}, plate_width={self.plate_width:g})"
+        )
+
+    # ---- state conversions ---------------------------------------------------------------------
+    def check_state(self, x) -> np.ndarray:
+        """x as a float array of 16 finite numbers (HybridError otherwise)."""
+        try:
+            x = np.asarray(x, dtype=float).ravel()
+        except (TypeError, ValueError) as err:
+            raise HybridError(f"hybrid state must be 16 numbers, got {x!r}") from err
+        if x.size != 16 or not np.all(np.isfinite(x)):
+            raise HybridError(f"hybrid state must be 16 finite numbers, got {x.tolist()}")
+        return x
+
+    @staticmethod
+    def rolling_state(x) -> np.ndarray:
+        """The PlanarRollingModel 10-state (hand and contact parts) of a hybrid state."""
+        return np.asarray(x, dtype=float)[list(_ROLLING_FROM_HYBRID)]
+
+    def from_rolling_state(self, x10) -> np.ndarray:
+        """The hybrid state of a PlanarRollingModel 10-state (the free body filled in)."""
+        x10 = np.asarray(x10, dtype=float)
+        x = np.zeros(16)
+        x[list(_ROLLING_FROM_HYBRID)] = x10
+        return self.free_body_from_contact(x)
+
+    def from_free_body(self, hand: Sequence, body: Sequence) -> np.ndarray:
+        """The hybrid state of a hand (beta, x, z, w, v_x, v_z) and a free body (x, z, theta and
+        rates); the contact part zero (held in flight)."""
+        x = np.zeros(16)
+        x[HAND], x[OBJECT] = np.asarray(hand, float), np.asarray(body, float)
+        return self.check_state(x)
+
+    def slip_velocity(self, x) -> float:
+        """w_s = du_h - g(s_o) ds_o [m/s]: the object's contact point's velocity along x_h
+        relative to the plate (zero when rolling)."""
+        return float(x[15] - self.curve.terms(x[12], math).speed * x[14])
+
+    def free_body_from_contact(self, x) -> np.ndarray:
+        """x with its object part set from its contact part (pose and velocity in {s})."""
+        x = np.array(x, dtype=float)
+        beta, w, vh = x[0], x[3], x[4:6]
+        s, uh, ds = x[12], x[13], x[14]
+        t = self.curve.terms(s, math)
+        px, pz, theta = object_pose_from_contact(self.curve, x[0:3], s, uh)
+        d = np.array([t.offset_x, t.offset_z])
+        r = np.array([uh, 0.0]) + d
+        dphi = t.turn * ds
+        rdot = dphi * _jay(d) + np.array([self.slip_velocity(x), 0.0])
+        v = _rot(beta) @ (vh + w * _jay(r) + rdot)
+        x[OBJECT] = [px, pz, theta, v[0], v[1], w + dphi]
+        return x
+
+    def relative_motion(self, x):
+        """(r, u, Omega) of the free body in {h}: its centre, its velocity relative to the
+        hand's rigid motion, and its angular rate relative to the hand."""
+        beta, xh, zh, w = x[0], x[1], x[2], x[3]
+        R = _rot(beta)
+        r = R.T @ (np.array([x[6], x[7]]) - np.array([xh, zh]))
+        u = R.T @ np.array([x[9], x[10]]) - (x[4:6] + w * _jay(r))
+        return r, u, x[11] - w
+
+    def contact_from_free_body(self, x, *, gap_tolerance: float = 1e-3) -> np.ndarray:
+        """x with its contact part from its free body touching the plate (planar_contact_
+        coordinates at the pose; the rates from the relative velocity, whose normal component at
+        the contact is dropped), then the free body re-placed exactly in contact."""
+        x = np.array(x, dtype=float)
+        (s, uh), _ = planar_contact_coordinates(
+            self.curve, x[6:9], x[0:3], gap_tolerance=gap_tolerance
+        )
+        t = self.curve.terms(s, math)
+        _, u, omega = self.relative_motion(x)
+        ds = omega / t.turn
+        d = np.array([t.offset_x, t.offset_z])
+        slip = u[0] - omega * _jay(d)[0]  # the contact point's velocity along x_h
+        if abs(slip) <= self.slip_tolerance:
+            slip = 0.0
+        x[12:16] = [s, uh, ds, slip + t.speed * ds]
+        return self.free_body_from_contact(x)
+
+    # ---- continuous dynamics -------------------------------------------------------------------
+    def hand_derivative(self, x, u) -> np.ndarray:
+        """The hand part's derivative (6): beta' = w, p' = R(beta) v, twist' = u."""
+        cb, sb = math.cos(x[0]), math.sin(x[0])
+        vx, vz = x[4], x[5]
+        return np.array([x[3], cb * vx + sb * vz, -sb * vx + cb * vz, u[0], u[1], u[2]])
+
+    def sliding_derivative_and_wrench(self, x10, u, direction: float):
+        """(x', (tau_y, f_x, f_z)) of the rolling model's 10-state while sliding with
+        sign(w_s) = direction (module docstring); the wrench in {h} about the contact point.
+
+        Raises:
+            PainleveError: I + L m d_x <= 0 (no consistent sliding motion).
+        """
+        beta, _, _, s, uh, w, vx, vz, ds, duh = (float(v) for v in x10)
+        alpha, ax, az = (float(v) for v in u)
+        t = self.curve.terms(s, math)
+        mass, inertia, model = self.mass, self.inertia, self.rolling
+        cb, sb = math.cos(beta), math.sin(beta)
+        dx, dz = t.offset_x, t.offset_z
+        rx, rz = uh + dx, dz
+        dphi = t.turn * ds
+        slip = duh - t.speed * ds
+        rdx, rdz = dphi * dz + slip, -dphi * dx
+        ghx = cb * model.gravity[0] - sb * model.gravity[2]
+        ghz = sb * model.gravity[0] + cb * model.gravity[2]
+        bx = ax + w * vz + alpha * rz - w * w * rx + 2.0 * w * rdz - dphi * dphi * dx - ghx
+        bz = (
+            az
+            - w * vx
+            - alpha * rx
+            - w * w * rz
+            - 2.0 * w * rdx
+            - dphi * dphi * dz
+            + dphi * t.speed * ds
+            - ghz
+        )
+        mu_sigma = 0.0
+        if model.rolling_resistance > 0.0:
+            mu_sigma = model.rolling_resistance * math.tanh(dphi / model.rolling_resistance_rate)
+        lever = self.mu_k * direction * dz + dx - mu_sigma
+        denominator = inertia + lever * mass * dx
+        if denominator <= 1e-12 * inertia:
+            raise PainleveError(
+                f"sliding: I + L m d_x = {denominator:.4g} <= 0 at s_o = {s:.6g} "
+                f"(Painleve's paradox: mu_k = {self.mu_k:g} too large for this contact)"
+            )
+        ddphi = (lever * mass * bz - inertia * alpha) / denominator
+        fz = mass * (bz - ddphi * dx)
+        fx = -self.mu_k * direction * fz
+        dslip = fx / mass - bx - ddphi * dz
+        dds = (ddphi - t.dturn * ds * ds) / t.turn
+        dduh = dslip + t.speed * dds + t.dspeed * ds * ds
+        xdot = [w, cb * vx + sb * vz, -sb * vx + cb * vz, ds, duh, alpha, ax, az, dds, dduh]
+        return np.array(xdot), np.array([-mu_sigma * fz, fx, fz])
+
+    def contact_derivative_and_wrench(self, mode: str, x, u):
+        """(x' (16), (tau_y, f_x, f_z)) in a contact mode; the free body's part of x' is zero."""
+        x10 = self.rolling_state(x)
+        if mode == ROLLING:
+            xdot10, wrench = self.rolling.derivative_and_wrench(x10, u)
+        elif mode in SLIDE_DIRECTION:
+            xdot10, wrench = self.sliding_derivative_and_wrench(x10, u, SLIDE_DIRECTION[mode])
+        else:
+            raise HybridError(f"contact_derivative_and_wrench: {mode!r} is not a contact mode")
+        xdot = np.zeros(16)
+        xdot[list(_ROLLING_FROM_HYBRID)] = np.asarray(xdot10, dtype=float)
+        return xdot, np.asarray(wrench, dtype=float)
+
+    def contact_wrench(self, mode: str, x, u) -> np.ndarray:
+        """(tau_y, f_x, f_z) of the plate on the object in {h} [N m, N] in a contact mode."""
+        return self.contact_derivative_and_wrench(mode, x, u)[1]
+
+    def flight_derivative(self, x, u) -> np.ndarray:
+        """x' in flight: the hand integrated, the free body under gravity, the contact held."""
+        xdot = np.zeros(16)
+        xdot[HAND] = self.hand_derivative(x, u)
+        xdot[6:9] = x[9:12]
+        xdot[9:11] = self.gravity
+        return xdot
+
+    def derivative(self, mode: str, x, u) -> np.ndarray:
+        """x' (16) in the continuous mode `mode`."""
+        if mode == FLIGHT:
+            return self.flight_derivative(x, u)
+        return self.contact_derivative_and_wrench(mode, x, u)[0]
+
+    # ---- poses and energy -----------------------------------------------------------------------
+    def object_state(self, mode: str, x) -> np.ndarray:
+        """(x, z, theta, x', z', theta') of the object in {s}, from the part `mode` integrates."""
+        if mode in CONTACT_MODES:
+            return self.free_body_from_contact(x)[OBJECT]
+        return np.asarray(x, dtype=float)[OBJECT]
+
+    def object_pose_planar(self, mode: str, x) -> np.ndarray:
+        """(x, z, theta) of the object in {s} [m, m, rad]."""
+        return self.object_state(mode, x)[0:3]
+
+    def energy(self, mode: str, x) -> float:
+        """The object's kinetic plus gravitational potential energy [J]."""
+        b = self.object_state(mode, x)
+        kinetic = 0.5 * self.mass * (b[3] ** 2 + b[4] ** 2) + 0.5 * self.inertia * b[5] ** 2
+        return float(kinetic - self.mass * (self.gravity @ b[0:2]))
+
+    def relative_kinetic_energy(self, x) -> float:
+        """The free body's kinetic energy relative to the hand's rigid motion [J] (the object's
+        kinetic energy when the hand is at rest); impacts never increase it."""
+        _, u, omega = self.relative_motion(x)
+        return float(0.5 * self.mass * (u @ u) + 0.5 * self.inertia * omega**2)
+
+    # ---- the plate and impacts ------------------------------------------------------------------
+    def plate_contact(self, x) -> PlateContact:
+        """The free body's nearest approach to the plate's top surface (edges included)."""
+        x = np.asarray(x, dtype=float)
+        r, _, _ = self.relative_motion(x)
+        s = self.curve.parameter_from_angle(x[8] - x[0])
+        t = self.curve.terms(s, math)
+        lowest = r - np.array([t.offset_x, t.offset_z])
+        half = 0.5 * self.plate_width
+        if abs(lowest[0]) <= half:
+            return PlateContact(float(lowest[1]), True, lowest, np.array([0.0, 1.0]))
+        corner = np.array([math.copysign(half, lowest[0]), 0.0])
+        # The corner in {o}'s (x_o, z_o): p_h = r + R(phi) (x_o, -z_o), phi = theta - beta.
+        local = _rot(x[8] - x[0]).T @ (corner - r)
+        q = np.array([local[0], -local[1]])
+        distance, nearest = _ellipse_distance(self.curve.a, self.curve.c, q)
+        point = r + _rot(x[8] - x[0]) @ np.array([nearest[0], -nearest[1]])
+        gap = point - corner
+        normal = gap / np.linalg.norm(gap) if np.linalg.norm(gap) > 1e-12 else None
+        if normal is None or distance < 0.0:
+            # At or inside the corner: the normal is the curve's inward normal at `point`.
+            tn = np.array([nearest[0] / self.curve.a**2, nearest[1] / self.curve.c**2])
+            out = _rot(x[8] - x[0]) @ np.array([tn[0], -tn[1]])
+            normal = -out / np.linalg.norm(out)
+        return PlateContact(distance, False, point, normal)
+
+    def signed_distance(self, x) -> float:
+        """The touchdown witness: the curve's signed distance to the plate's top surface [m]."""
+        return self.plate_contact(x).distance
+
+    def impact(self, x) -> Impulse:
+        """The impact of the free body at its nearest point to the plate (module docstring):
+        Routh's method with Coulomb friction and Poisson's restitution, then the capture rule.
+
+        Returns:
+            Impulse with the free body's velocities after the impact (contact part untouched).
+        """
+        x = np.array(x, dtype=float)
+        contact = self.plate_contact(x)
+        r_h, u, omega = self.relative_motion(x)
+        n = contact.normal
+        tangent = _jay(n)  # (n_z, -n_x): t = +x_h for n = +z_h
+        basis = np.column_stack([tangent, n])
+        arm = contact.point - r_h
+        jr = _jay(arm)
+        K = np.eye(2) / self.mass + np.outer(jr, jr) / self.inertia
+        v_rel = u + omega * _jay(contact.point - r_h)
+        Ktn = basis.T @ K @ basis
+        v0 = basis.T @ v_rel
+        P, v1, stuck = routh_impulse(Ktn, v0, self.mu_s, self.mu_k, self.restitution)
+        if 0.0 < v1[1] <= self.capture_speed:
+            # Capture rule: a slow bounce becomes contact, the impact taken as plastic.
+            P, v1, stuck = routh_impulse(Ktn, v0, self.mu_s, self.mu_k, 0.0)
+        P_h = basis @ P
+        u_new = u + P_h / self.mass
+        omega_new = omega + (jr @ P_h) / self.inertia
+        beta, w = x[0], x[3]
+        v_s = _rot(beta) @ (u_new + x[4:6] + w * _jay(r_h))
+        x[9:11] = v_s
+        x[11] = omega_new + w
+        stuck = stuck and abs(v1[0]) <= self.slip_tolerance
+        return Impulse(P, v0, v1, bool(stuck), x)
+
+    # ---- the transition map --------------------------------------------------------------------
+    def _rolling_fits(self, x, u) -> bool:
+        _, fx, fz = self.contact_wrench(ROLLING, x, u)
+        return fz > 0.0 and abs(fx) <= self.mu_s * fz
+
+    def _edge_witness(self, x, u) -> float:
+        return 0.5 * self.plate_width - abs(x[13])
+
+    def _witness_fz(self, mode):
+        def witness(x, u):
+            tau, fx, fz = self.contact_wrench(mode, x, u)
+            return float(contact_loss_witness((0.0, tau, 0.0, fx, 0.0, fz)).value)
+
+        return witness
+
+    def _witness_cone(self, x, u) -> float:
+        tau, fx, fz = self.contact_wrench(ROLLING, x, u)
+        return float(friction_cone_witness((0.0, tau, 0.0, fx, 0.0, fz), self.mu_s).value)
+
+    def _to_flight(self, x, u):
+        return self.free_body_from_contact(x)
+
+    def _stick(self, x, u):
+        x = np.array(x, dtype=float)
+        x[15] = self.curve.terms(x[12], math).speed * x[14]
+        return self.free_body_from_contact(x)
+
+    def _to_contact(self, x, u):
+        return self.contact_from_free_body(x)
+
+    def _impact_reset(self, x, u):
+        return self.impact(x).x
+
+    def _normal_speed(self, x) -> float:
+        contact = self.plate_contact(x)
+        r_h, v, omega = self.relative_motion(x)
+        return float(contact.normal @ (v + omega * _jay(contact.point - r_h)))
+
+    def _captured(self, x) -> bool:
+        return self.plate_contact(x).on_plate and self._normal_speed(x) <= self.capture_speed
+
+    def _entry_fz(self, mode, x, u) -> float:
+        try:
+            return float(self.contact_wrench(mode, self.contact_from_free_body(x), u)[2])
+        except PainleveError:
+            return -math.inf
+
+    def _slip_after(self, x) -> float:
+        contact = self.plate_contact(x)
+        r_h, v, omega = self.relative_motion(x)
+        return float((v + omega * _jay(contact.point - r_h))[0])
+
+    def _impact_stick(self, x, u) -> bool:
+        if not self._captured(x) or abs(self._slip_after(x)) > self.slip_tolerance:
+            return False
+        return self._rolling_fits(self.contact_from_free_body(x), u)
+
+    def _impact_slip(self, direction):
+        def condition(x, u):
+            if not self._captured(x):
+                return False
+            slip = self._slip_after(x)
+            if abs(slip) <= self.slip_tolerance:
+                # No slip but the rolling friction leaves the cone: slip against it.
+                _, fx, _ = self.contact_wrench(ROLLING, self.contact_from_free_body(x), u)
+                slip = -fx
+            mode = SLIDING_FORWARD if direction > 0 else SLIDING_BACKWARD
+            return slip * direction > 0.0 and self._entry_fz(mode, x, u) > 0.0
+
+        return condition
+
+    def _slide_from_roll(self, direction):
+        def condition(x, u):
+            return -self.contact_wrench(ROLLING, x, u)[1] * direction > 0.0
+
+        return condition
+
+    def _slip_witness(self, direction):
+        def witness(x, u):
+            return direction * self.slip_velocity(x)
+
+        return witness
+
+    def _build_map(self) -> TransitionMap:
+        edge = Guard(OFF_PLATE_EDGE, self._edge_witness, EDGE, self._to_flight)
+        roll_guards = (
+            Guard(
+                FRICTION_CONE_EXCEEDED,
+                self._witness_cone,
+                SLIDING_FORWARD,
+                kind="partially_controlled",
+                condition=self._slide_from_roll(1.0),
+            ),
+            Guard(
+                FRICTION_CONE_EXCEEDED,
+                self._witness_cone,
+                SLIDING_BACKWARD,
+                kind="partially_controlled",
+                condition=self._slide_from_roll(-1.0),
+            ),
+            Guard(CONTACT_LOST, self._witness_fz(ROLLING), FLIGHT, self._to_flight, "controlled"),
+            edge,
+        )
+        modes = [
+            Mode(
+                ROLLING,
+                lambda x, u: self.derivative(ROLLING, x, u),
+                roll_guards,
+                description="rolling without slip (PlanarRollingModel)",
+            )
+        ]
+        for mode, other, direction in (
+            (SLIDING_FORWARD, SLIDING_BACKWARD, 1.0),
+            (SLIDING_BACKWARD, SLIDING_FORWARD, -1.0),
+        ):
+            slip = self._slip_witness(direction)
+            modes.append(
+                Mode(
+                    mode,
+                    (lambda m: lambda x, u: self.derivative(m, x, u))(mode),
+                    (
+                        Guard(
+                            SLIP_STOPPED,
+                            slip,
+                            ROLLING,
+                            self._stick,
+                            condition=lambda x, u: self._rolling_fits(self._stick(x, u), u),
+                        ),
+                        Guard(SLIP_STOPPED, slip, other, self._stick),
+                        Guard(
+                            CONTACT_LOST,
+                            self._witness_fz(mode),
+                            FLIGHT,
+                            self._to_flight,
+                            "controlled",
+                        ),  # fmt: skip
+                        edge,
+                    ),
+                    description=f"Coulomb sliding, slip velocity sign {direction:+g}",
+                )
+            )
+        modes.append(
+            Mode(
+                FLIGHT,
+                self.flight_derivative,
+                (
+                    Guard(
+                        TOUCHDOWN,
+                        lambda x, u: self.signed_distance(x),
+                        IMPACT,
+                        self._impact_reset,
+                        transition="impact",
+                    ),
+                ),
+                description="free rigid body under gravity",
+            )
+        )
+        modes.append(
+            Mode(
+                IMPACT,
+                None,
+                (
+                    Guard(
+                        "edge_contact",
+                        None,
+                        EDGE,
+                        condition=lambda x, u: not self.plate_contact(x).on_plate,
+                    ),
+                    Guard(
+                        "bounce",
+                        None,
+                        FLIGHT,
+                        condition=lambda x, u: self._normal_speed(x) > self.capture_speed,
+                    ),
+                    Guard("stick", None, ROLLING, self._to_contact, condition=self._impact_stick),
+                    Guard(
+                        "slip_forward",
+                        None,
+                        SLIDING_FORWARD,
+                        self._to_contact,
+                        condition=self._impact_slip(1.0),
+                    ),
+                    Guard(
+                        "slip_backward",
+                        None,
+                        SLIDING_BACKWARD,
+                        self._to_contact,
+                        condition=self._impact_slip(-1.0),
+                    ),
+                    Guard("released", None, FLIGHT),
+                ),
+                instantaneous=True,
+                description="impulse at the touch-down point (Routh, Poisson, capture rule)",
+            )
+        )
+        modes.append(Mode(EDGE, None, description="the contact reached the plate's edge"))
+        return TransitionMap(modes, initial=(ROLLING, SLIDING_FORWARD, SLIDING_BACKWARD, FLIGHT))
+
+
+def routh_impulse(K, v0, mu_s: float, mu_k: float, restitution: float):
+    """Routh's planar impact: the impulse (P_t, P_n), the final relative velocity (v_t, v_n) and
+    whether it ends stuck, for the contact compliance K (2x2, in (t, n)) and the approach
+    velocity v0 (v0_n < 0), with Coulomb friction (stick test mu_s, sliding mu_k) and Poisson's
+    restitution (the restitution phase's normal impulse is e times the compression's).
+
+    Raises:
+        HybridError: the normal impulse does not reduce the approach speed (K's response).
+    """
+    K = np.asarray(K, dtype=float)
+    v = np.array(v0, dtype=float)
+    P = np.zeros(2)
+    if v[1] >= 0.0:
+        return P, v, v[0] == 0.0
+    compression_end = None
+    stuck = False
+    for _ in range(8):
+        if abs(v[0]) <= 1e-14:
+            v[0] = 0.0
+            ratio = -K[0, 1] / K[0, 0]
+            if abs(ratio) <= mu_s:
+                stuck, tau = True, ratio
+            else:
+                stuck, tau = False, math.copysign(mu_k, ratio)
+        else:
+            stuck, tau = False, -math.copysign(mu_k, v[0])
+        rate = K @ np.array([tau, 1.0])
+        if rate[1] <= 0.0:
+            raise HybridError(
+                f"impact: the normal impulse does not stop the approach (dv_n/dp_n = {rate[1]:.4g})"
+            )
+        steps = []
+        if compression_end is None:
+            steps.append((-v[1] / rate[1], "compression"))
+        else:
+            steps.append(((1.0 + restitution) * compression_end - P[1], "restitution"))
+        if not stuck and v[0] * rate[0] < 0.0:
+            steps.append((-v[0] / rate[0], "slip_stops"))
+        dp, event = min(steps)
+        dp = max(dp, 0.0)
+        v = v + dp * rate
+        P = P + dp * np.array([tau, 1.0])
+        if event == "slip_stops":
+            v[0] = 0.0
+            continue
+        if event == "compression":
+            v[1] = 0.0
+            compression_end = P[1]
+            if restitution == 0.0:
+                break
+            continue
+        break
+    return P, v, stuck and abs(v[0]) <= 1e-12
+
+
+def _ellipse_distance(a: float, c: float, q) -> tuple[float, np.ndarray]:
+    """(signed distance, nearest point) from q = (x, z) to the ellipse x = a sin s, z = c cos s
+    (negative inside): a coarse scan of s, then Newton on (p(s) - q) . p'(s) = 0."""
+    s = np.linspace(-math.pi, math.pi, 73)
+    gaps = (a * np.sin(s) - q[0]) ** 2 + (c * np.cos(s) - q[1]) ** 2
+    sk = float(s[int(np.argmin(gaps))])
+    for _ in range(30):
+        sn, cs = math.sin(sk), math.cos(sk)
+        ex, ez = a * sn - q[0], c * cs - q[1]
+        f = ex * a * cs - ez * c * sn
+        df = (a * cs) ** 2 + (c * sn) ** 2 - ex * a * sn - ez * c * cs
+        if df <= 0.0:
+            break
+        step = f / df
+        sk -= step
+        if abs(step) < 1e-14:
+            break
+    point = np.array([a * math.sin(sk), c * math.cos(sk)])
+    distance = float(np.linalg.norm(point - q))
+    inside = (q[0] / a) ** 2 + (q[1] / c) ** 2 < 1.0
+    return (-distance if inside else distance), point
+
+
+__all__ = [
+    "CONTACT_MODES",
+    "EDGE",
+    "FLIGHT",
+    "HYBRID_STATE_NAMES",
+    "IMPACT",
+    "OFF_PLATE_EDGE",
+    "ROLLING",
+    "SLIDING_BACKWARD",
+    "SLIDING_FORWARD",
+    "SLIP_STOPPED",
+    "TOUCHDOWN",
+    "Impulse",
+    "PainleveError",
+    "PlanarHybridModel",
+    "PlanarModelError",
+    "PlateContact",
+    "routh_impulse",
+]

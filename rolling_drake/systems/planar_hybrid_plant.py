@@ -1,0 +1,239 @@
+"""PlanarHybridPlant: the planar object on the acceleration-controlled plate through rolling,
+sliding, flight and impacts (rolling_drake.hybrid.planar), as one Drake system.
+
+The continuous state is the model's fixed 16-vector (hand, free body, contact); the current mode
+is a discrete state (its index in the transition map); each continuous mode's guards are witness
+functions (one per guard name, kPositiveThenNonPositive), returned by DoGetWitnessFunctions only
+for the current mode; a crossing runs an unrestricted update that takes the first guard of that
+name whose condition holds, applies its reset, and, through an instantaneous mode (the impact),
+the first of that mode's guards that holds. Entering a terminal mode (the plate's edge) ends the
+simulation (the update returns ReachedTermination naming it). The mode history (mode, entry
+time, entry state) is abstract state, read with mode_history(context) or the `mode_history`
+output port.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (
+    BasicVector,
+    EventStatus,
+    LeafSystem,
+    UnrestrictedUpdateEvent,
+    WitnessFunctionDirection,
+)
+
+from rolling_drake.hybrid.framework import HybridError
+from rolling_drake.hybrid.planar import PlanarHybridModel
+
+_DIRECTIONS = {
+    "positive_then_non_positive": WitnessFunctionDirection.kPositiveThenNonPositive,
+    "crosses_zero": WitnessFunctionDirection.kCrossesZero,
+}
+
+
+class ModeRecord(NamedTuple):
+    """One entry of the mode history: the mode entered, the time [s], the guard taken (empty for
+    the initial mode) and the hybrid state (16) just after the reset."""
+
+    mode: str
+    time: float
+    guard: str
+    state: tuple
+
+
+class PlanarHybridPlant(LeafSystem):
+    """The hybrid planar object on the plate (module docstring).
+
+    Args:
+        model: the PlanarHybridModel (mu_s, mu_k, restitution, capture_speed, rolling
+            resistance, plate width).
+        initial_mode: the default context's mode (a continuous mode of the map).
+        max_transitions_per_event: a guard chain longer than this in one update is an error
+            (an instantaneous loop).
+
+    State: continuous (16): model.state_names; discrete (1): the mode's index in
+    model.transition_map.names; abstract: the mode history (a tuple of ModeRecord).
+
+    Input ports:
+        hand_acceleration: (alpha_y [rad/s^2], a_x, a_z [m/s^2]) (3), the hand body twist's
+            derivative in {h}.
+    Output ports:
+        object_pose: (x, z [m], theta [rad]) of the object in {s} (3).
+        object_state: (x, z, theta, x', z', theta') in {s} (6).
+        hybrid_state: the continuous state (16).
+        mode: the mode's index (1).
+        mode_history: the tuple of ModeRecord (abstract).
+    """
+
+    def __init__(
+        self,
+        model: PlanarHybridModel,
+        *,
+        initial_mode: str = "rolling",
+        max_transitions_per_event: int = 8,
+    ):
+        super().__init__()
+        if not isinstance(model, PlanarHybridModel):
+            raise HybridError(
+                f"PlanarHybridPlant: model must be a PlanarHybridModel, got {model!r}"
+            )
+        self.model = model
+        self.transition_map = model.transition_map
+        if initial_mode not in self.transition_map.initial:
+            raise HybridError(
+                f"PlanarHybridPlant: initial_mode must be one of {self.transition_map.initial}, "
+                f"got {initial_mode!r}"
+            )
+        self._max_chain = int(max_transitions_per_event)
+        self._names = self.transition_map.names
+        self._u = self.DeclareVectorInputPort("hand_acceleration", 3)
+        self.DeclareContinuousState(16)
+        self._mode_index = self.DeclareDiscreteState(
+            np.array([float(self.transition_map.index(initial_mode))])
+        )
+        self._history = self.DeclareAbstractState(AbstractValue.Make(()))
+        state = {self.all_state_ticket()}
+        self.DeclareVectorOutputPort("object_pose", 3, self._calc_pose, prerequisites_of_calc=state)
+        self.DeclareVectorOutputPort(
+            "object_state", 6, self._calc_object_state, prerequisites_of_calc=state
+        )
+        self.DeclareVectorOutputPort(
+            "hybrid_state", 16, self._calc_hybrid_state, prerequisites_of_calc=state
+        )
+        self.DeclareVectorOutputPort(
+            "mode", BasicVector(1), self._calc_mode, prerequisites_of_calc=state
+        )
+        self.DeclareAbstractOutputPort(
+            "mode_history",
+            lambda: AbstractValue.Make(()),
+            self._calc_history,
+            prerequisites_of_calc=state,
+        )
+        self._witnesses = {}
+        for mode in self.transition_map.modes.values():
+            if mode.dynamics is None:
+                continue
+            seen = []
+            for guard in mode.guards:
+                if guard.name in seen:
+                    continue
+                seen.append(guard.name)
+                self._witnesses.setdefault(mode.name, []).append(
+                    self.MakeWitnessFunction(
+                        f"{mode.name}:{guard.name}",
+                        _DIRECTIONS[guard.direction],
+                        self._witness_calc(guard.witness),
+                        UnrestrictedUpdateEvent(
+                            system_callback=self._transition_callback(mode.name, guard.name)
+                        ),
+                    )
+                )
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_history)
+
+    # ---- context helpers ----------------------------------------------------------------------
+    def mode(self, context) -> str:
+        """The current mode's name."""
+        return self._names[int(round(context.get_discrete_state(self._mode_index).GetAtIndex(0)))]
+
+    def state(self, context) -> np.ndarray:
+        return context.get_continuous_state_vector().CopyToVector()
+
+    def set_state(self, context, mode: str, x) -> None:
+        """Set the mode and the continuous state (16; the model's conversions build one); the
+        history restarts with this entry at the context's time."""
+        if mode not in self.transition_map.initial:
+            raise HybridError(
+                f"PlanarHybridPlant: mode must be one of {self.transition_map.initial}, "
+                f"got {mode!r}"
+            )
+        x = self.model.check_state(x)
+        context.SetContinuousState(x)
+        context.SetDiscreteState(
+            self._mode_index, np.array([float(self.transition_map.index(mode))])
+        )
+        record = ModeRecord(mode, float(context.get_time()), "", tuple(x))
+        context.SetAbstractState(self._history, (record,))
+
+    def mode_history(self, context) -> tuple:
+        """The tuple of ModeRecord (mode, time, guard, state) since the initial state."""
+        return context.get_abstract_state(self._history).get_value()
+
+    # ---- Drake callbacks ----------------------------------------------------------------------
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        mode = self.transition_map[self.mode(context)]
+        if mode.dynamics is None:
+            derivatives.SetFromVector(np.zeros(16))
+            return
+        derivatives.SetFromVector(mode.dynamics(self.state(context), self._u.Eval(context)))
+
+    def DoGetWitnessFunctions(self, context):
+        return self._witnesses.get(self.mode(context), [])
+
+    def _witness_calc(self, witness):
+        def calc(context):
+            return float(witness(self.state(context), self._u.Eval(context)))
+
+        return calc
+
+    def _initialize_history(self, context, state):
+        if not context.get_abstract_state(self._history).get_value():
+            record = ModeRecord(
+                self.mode(context), float(context.get_time()), "", tuple(self.state(context))
+            )
+            state.get_mutable_abstract_state(self._history).set_value((record,))
+        return EventStatus.Succeeded()
+
+    def _transition_callback(self, mode_name: str, guard_name: str):
+        def callback(system, context, event, state):
+            return self._apply_transition(context, state, mode_name, guard_name)
+
+        return callback
+
+    def _apply_transition(self, context, state, mode_name, guard_name):
+        x, u = self.state(context), self._u.Eval(context)
+        mode = self.transition_map[mode_name]
+        guard = next((g for g in mode.guards if g.name == guard_name and g.enabled(x, u)), None)
+        if guard is None:
+            return EventStatus.DidNothing()
+        t = float(context.get_time())
+        records = list(self.mode_history(context))
+        for _ in range(self._max_chain):
+            x = np.asarray(guard.reset(x, u), dtype=float)
+            target = self.transition_map[guard.target]
+            records.append(ModeRecord(target.name, t, guard.name, tuple(x)))
+            if not target.instantaneous:
+                break
+            guard = target.select_guard(x, u)
+        else:
+            raise HybridError(
+                f"PlanarHybridPlant: more than {self._max_chain} transitions at t = {t:.6g} s"
+            )
+        state.get_mutable_continuous_state().SetFromVector(x)
+        state.get_mutable_discrete_state(self._mode_index).SetAtIndex(
+            0, float(self.transition_map.index(target.name))
+        )
+        state.get_mutable_abstract_state(self._history).set_value(tuple(records))
+        if target.terminal:
+            return EventStatus.ReachedTermination(
+                self, f"{target.name} at t = {t:.6g} s ({target.description}; guard {guard.name})"
+            )
+        return EventStatus.Succeeded()
+
+    def _calc_pose(self, context, output):
+        output.SetFromVector(self.model.object_pose_planar(self.mode(context), self.state(context)))
+
+    def _calc_object_state(self, context, output):
+        output.SetFromVector(self.model.object_state(self.mode(context), self.state(context)))
+
+    def _calc_hybrid_state(self, context, output):
+        output.SetFromVector(self.state(context))
+
+    def _calc_mode(self, context, output):
+        output.SetAtIndex(0, float(self.transition_map.index(self.mode(context))))
+
+    def _calc_history(self, context, output):
+        output.set_value(self.mode_history(context))

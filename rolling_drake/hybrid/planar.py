@@ -706,17 +706,20 @@ def routh_impulse(K, v0, mu_s: float, mu_k: float, restitution: float):
         else:
             stuck, tau = False, -math.copysign(mu_k, v[0])
         rate = K @ np.array([tau, 1.0])
-        if rate[1] <= 0.0:
+        steps = []
+        if not stuck and v[0] * rate[0] < 0.0:
+            steps.append((-v[0] / rate[0], "slip_stops"))
+        if compression_end is None:
+            # While slipping the approach can even speed up (dv_n/dp_n < 0, mu K_tn > K_nn):
+            # then the slip stops first (K is positive definite), and compression goes on.
+            if rate[1] > 0.0:
+                steps.append((-v[1] / rate[1], "compression"))
+        else:
+            steps.append(((1.0 + restitution) * compression_end - P[1], "restitution"))
+        if not steps:
             raise HybridError(
                 f"impact: the normal impulse does not stop the approach (dv_n/dp_n = {rate[1]:.4g})"
             )
-        steps = []
-        if compression_end is None:
-            steps.append((-v[1] / rate[1], "compression"))
-        else:
-            steps.append(((1.0 + restitution) * compression_end - P[1], "restitution"))
-        if not stuck and v[0] * rate[0] < 0.0:
-            steps.append((-v[0] / rate[0], "slip_stops"))
         dp, event = min(steps)
         dp = max(dp, 0.0)
         v = v + dp * rate

@@ -319,8 +319,8 @@ def test_plate_distance_includes_the_edge():
     inside = (0.05 / A) ** 2 + (C / C) ** 2 < 1.0
     assert contact.distance == pytest.approx(-brute if inside else brute, abs=1e-9)
     # Continuous where the lowest point passes the edge.
-    x_edge = h.from_free_body(np.zeros(6), [0.1, C + 0.01, 0.3, 0.0, 0.0, 0.0])
-    r = h.plate_contact(x_edge).point[0]
+    x_edge = h.from_free_body(np.zeros(6), [0.0, C + 0.01, 0.3, 0.0, 0.0, 0.0])
+    r = h.plate_contact(x_edge).point[0]  # the lowest point's x_h
     x_edge[6] += 0.1 - r - 1e-9
     below = h.plate_contact(x_edge)
     x_edge[6] += 2e-9

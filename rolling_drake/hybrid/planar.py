@@ -23,7 +23,8 @@ Modes and guards (transition_map; witnesses > 0 inside the domain):
       fits in the mu_s cone (reset: du_h = g ds_o), else the other sliding mode; contact_lost,
       off_plate_edge.
   flight (free body under gravity): touchdown, the signed distance from the curve to the plate's
-      top surface |x_h| <= W/2 (past the edge: the distance to the edge corner) -> impact.
+      top surface |x_h| <= W/2 (past the edge: the distance to the edge corner), plus a 1 nm
+      touchdown_margin -> impact.
   impact (instantaneous): the impulse (below) at the touch-down point, then, in order: edge_contact
       -> edge if the touch-down point is the plate's corner; bounce -> flight if the normal
       separation speed exceeds capture_speed; stick -> rolling if no slip remains and the rolling
@@ -178,6 +179,11 @@ class PlanarHybridModel:
         capture_speed: normal separation speeds <= this after an impact become contact [m/s].
         plate_width: the plate's width W along x_h, centred on {h}'s origin [m].
         slip_tolerance: a slip speed below this after an impact counts as none [m/s].
+        touchdown_margin: the touchdown witness is the signed distance plus this [m], so that a
+            flight starting in contact (after a bounce or a release, at distance 0) starts with a
+            positive witness, and an integration step spanning a whole short flight still sees
+            the crossing; touchdown is detected at a penetration of this margin, and the impact
+            puts the object back at distance 0.
 
     Raises:
         HybridError: a bad argument (named).
@@ -196,6 +202,7 @@ class PlanarHybridModel:
         capture_speed: float = 0.05,
         plate_width: float = 0.4,
         slip_tolerance: float = 1e-9,
+        touchdown_margin: float = 1e-9,
     ):
         if not isinstance(rolling, PlanarRollingModel):
             raise HybridError(
@@ -210,6 +217,7 @@ class PlanarHybridModel:
             ("capture_speed", capture_speed, lambda v: v >= 0),
             ("plate_width", plate_width, lambda v: v > 0),
             ("slip_tolerance", slip_tolerance, lambda v: v > 0),
+            ("touchdown_margin", touchdown_margin, lambda v: v > 0),
         ):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and ok(value)):
                 raise HybridError(f"PlanarHybridModel: bad {label} {value!r}")
@@ -222,6 +230,7 @@ class PlanarHybridModel:
         self.capture_speed = float(capture_speed)
         self.plate_width = float(plate_width)
         self.slip_tolerance = float(slip_tolerance)
+        self.touchdown_margin = float(touchdown_margin)
         self.transition_map = self._build_map()
 
     def __repr__(self) -> str:
@@ -456,6 +465,11 @@ class PlanarHybridModel:
         """
         x = np.array(x, dtype=float)
         contact = self.plate_contact(x)
+        # Back to distance 0 along the normal (the touchdown is detected within a margin).
+        x[6:8] -= _rot(x[0]) @ (contact.distance * contact.normal)
+        contact = contact._replace(
+            distance=0.0, point=contact.point - contact.distance * contact.normal
+        )
         r_h, u, omega = self.relative_motion(x)
         n = contact.normal
         tangent = _jay(n)  # (n_z, -n_x): t = +x_h for n = +z_h
@@ -628,7 +642,7 @@ class PlanarHybridModel:
                 (
                     Guard(
                         TOUCHDOWN,
-                        lambda x, u: self.signed_distance(x),
+                        lambda x, u: self.signed_distance(x) + self.touchdown_margin,
                         IMPACT,
                         self._impact_reset,
                         transition="impact",

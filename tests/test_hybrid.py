@@ -23,6 +23,7 @@ from rolling_drake.hybrid.planar import (
     SLIDING_FORWARD,
     PainleveError,
     PlanarHybridModel,
+    plastic_impulse,
     routh_impulse,
 )
 
@@ -91,6 +92,8 @@ def test_bad_arguments_are_named():
         PlanarHybridModel(rolling)
     with pytest.raises(HybridError, match="restitution"):
         _model(restitution=1.5)
+    with pytest.raises(HybridError, match="impact_law 'algebraic' is plastic"):
+        _model(restitution=0.5, impact_law="algebraic")
     with pytest.raises(HybridError, match="plate_width"):
         _model(plate_width=0.0)
     with pytest.raises(HybridError, match="16 finite"):
@@ -234,10 +237,17 @@ def test_plastic_impact_loses_the_analytic_energy(s_o):
 def test_no_energy_gained_at_any_impact():
     rng = np.random.default_rng(3)
     count = {"stuck": 0, "slid": 0}
-    for i in range(300):
-        e = (0.0, 0.4, 1.0)[i % 3]
+    for i in range(400):
+        e = (0.0, 0.4, 1.0, 0.0)[i % 4]
+        law = "routh" if i % 4 == 3 else "auto"  # plastic: both laws
         mu = rng.uniform(0.0, 1.5)
-        h = _model(mu_s=mu, mu_k=mu * rng.uniform(0.5, 1.0), restitution=e, capture_speed=0.0)
+        h = _model(
+            mu_s=mu,
+            mu_k=mu * rng.uniform(0.5, 1.0),
+            restitution=e,
+            capture_speed=0.0,
+            impact_law=law,
+        )
         moving = i % 2 == 1
         twist = rng.uniform(-1, 1, 3) if moving else np.zeros(3)
         hand = rng.uniform(-0.5, 0.5, 3)
@@ -264,6 +274,35 @@ def test_no_energy_gained_at_any_impact():
             assert h.energy(FLIGHT, result.x) <= h.energy(FLIGHT, x) * (1 + 1e-12) + 1e-15
         count["stuck" if result.stuck else "slid"] += 1
     assert count["stuck"] > 20 and count["slid"] > 20  # both impact laws exercised
+
+
+def test_plastic_laws_agree_when_the_slip_keeps_its_direction():
+    """Routh's plastic impact equals the algebraic rule (P* in the cone: stick; else the cone's
+    edge) unless the slip stops and reverses within the impact (then only Routh's follows
+    Coulomb's law at every instant)."""
+    rng = np.random.default_rng(5)
+    agree = 0
+    for _ in range(2000):
+        L = rng.normal(size=(2, 2))
+        K = L @ L.T + 0.05 * np.eye(2)
+        v = rng.normal(size=2)
+        v[1] = -abs(v[1])
+        mu = rng.uniform(0.0, 2.0)
+        P_r, v_r, stuck_r = routh_impulse(K, v, mu, mu, 0.0)
+        P_a, v_a, stuck_a = plastic_impulse(K, v, mu, mu)
+        P_star = -np.linalg.solve(K, v)
+        if stuck_a:
+            np.testing.assert_allclose(P_a, P_star, rtol=1e-12, atol=1e-14)
+        else:
+            assert abs(P_a[0]) == pytest.approx(mu * P_a[1], rel=1e-12)
+        assert v_a[1] == 0.0 and v_r[1] == pytest.approx(0.0, abs=1e-12)
+        reversed_slip = v[0] * v_r[0] < 0.0 or (stuck_r != stuck_a)
+        if not reversed_slip:
+            np.testing.assert_allclose(P_r, P_a, rtol=1e-9, atol=1e-12)
+            agree += 1
+        for P, w in ((P_r, v_r), (P_a, v_a)):  # no energy gained
+            assert P @ (v + w) / 2 <= 1e-12 * (v @ np.linalg.solve(K, v))
+    assert agree > 1300  # 1464 of 2000 on this seed
 
 
 def test_frictionless_poisson_is_newton():

@@ -49,20 +49,24 @@ Painleve's paradox (no consistent sliding motion): PainleveError.
 Impact (infinitely heavy hand: the hand's velocity does not jump). With the impulse P at the
 contact point c, r = c - G, the object's velocity relative to the hand's rigid motion jumps by
 P / m and its relative angular rate by (J r) . P / I, so the relative velocity of the contact point
-jumps by K P, K = I_2 / m + (J r)(J r)^T / I. The impulse follows Routh's method, piecewise
-linear in the normal impulse p_n: while slipping the impulse is on the friction cone's edge
-(dP_t = -mu_k sign(v_t) dp_n); when the slip stops it sticks if the sticking ratio -K_tn / K_tt
-fits in mu_s, else
-it slips the other way; compression ends at v_n = 0, and Poisson's restitution adds e times the
-compression's normal impulse. Plastic (e = 0) with the slip stopped during compression gives
-P = -K^-1 v_rel (the relative velocity at the contact zeroed: the object's angular momentum about
-the contact point, relative to the hand, conserved); otherwise a sliding impact on the cone edge.
-Friction never does positive work in a phase and the restitution phase returns at most e^2 of
-the compression's normal work, so the relative kinetic energy never increases (Poisson's law
-with friction is energy consistent in the plane; Newton's is not).
+jumps by K P, K = I_2 / m + (J r)(J r)^T / I. Two impact laws (impact_law):
+  * plastic (restitution 0, the default, "algebraic"): the no-slip impulse P* = -K^-1 v_rel (the
+    relative contact velocity zeroed: the object's angular momentum about the contact point,
+    relative to the hand, conserved) if |P*_t| <= mu_s P*_n, else the sliding impulse on the
+    mu_k cone's edge, P = p_n (sign(P*_t) mu_k, 1), with p_n making v_n = 0;
+  * Poisson's restitution e > 0 ("routh"): Routh's method, piecewise linear in the normal impulse
+    p_n: while slipping dP_t = -mu_k sign(v_t) dp_n; when the slip stops it sticks if the
+    sticking ratio -K_tn / K_tt fits in mu_s, else it slips the other way; compression ends at
+    v_n = 0 and restitution adds e times the compression's normal impulse. With a slip that keeps
+    its direction (or stops and sticks) it gives the plastic law's impulse for e = 0.
+Neither law gains relative kinetic energy (tested at random approach states): friction does no
+positive work within a Routh phase and the restitution returns at most e^2 of the compression's
+normal work. (Poisson's law with friction is energy consistent in the plane; Newton's,
+v_n+ = -e v_n-, is not. The algebraic rule's compression followed by a Poisson restitution was
+not: it gained energy at e = 1 when sticking cannot hold through the restitution.)
 
-Zeno policy (capture rule): after the impulse, a normal separation speed <= capture_speed becomes
-contact (the normal relative velocity is set to zero), so a bouncing object settles after
+Zeno policy (capture rule): an impact whose normal separation speed would be <= capture_speed
+is taken as plastic (the object is captured into contact), so a bouncing object settles after
 finitely many impacts instead of an infinite sequence of ever smaller bounces.
 """
 
@@ -179,6 +183,10 @@ class PlanarHybridModel:
         capture_speed: normal separation speeds <= this after an impact become contact [m/s].
         plate_width: the plate's width W along x_h, centred on {h}'s origin [m].
         slip_tolerance: a slip speed below this after an impact counts as none [m/s].
+        impact_law: "algebraic" (plastic only: plastic_impulse, the no-slip impulse if it is in
+            the mu_s cone, else on the mu_k cone's edge), "routh" (Routh's method: Coulomb's law
+            at every instant of the impact, with Poisson's restitution), or "auto" (default:
+            "algebraic" when restitution is 0, else "routh").
         touchdown_margin: the touchdown witness is the signed distance plus this [m], so that a
             flight starting in contact (after a bounce or a release, at distance 0) starts with a
             positive witness, and an integration step spanning a whole short flight still sees
@@ -203,6 +211,7 @@ class PlanarHybridModel:
         plate_width: float = 0.4,
         slip_tolerance: float = 1e-9,
         touchdown_margin: float = 1e-9,
+        impact_law: str = "auto",
     ):
         if not isinstance(rolling, PlanarRollingModel):
             raise HybridError(
@@ -231,6 +240,19 @@ class PlanarHybridModel:
         self.plate_width = float(plate_width)
         self.slip_tolerance = float(slip_tolerance)
         self.touchdown_margin = float(touchdown_margin)
+        if impact_law == "auto":
+            impact_law = "algebraic" if self.restitution == 0.0 else "routh"
+        if impact_law not in ("algebraic", "routh"):
+            raise HybridError(
+                "PlanarHybridModel: impact_law must be 'auto', 'algebraic' or 'routh', "
+                f"got {impact_law!r}"
+            )
+        if impact_law == "algebraic" and self.restitution != 0.0:
+            raise HybridError(
+                "PlanarHybridModel: impact_law 'algebraic' is plastic: restitution must be 0 "
+                f"(got {self.restitution:g}; use 'routh')"
+            )
+        self.impact_law = impact_law
         self.transition_map = self._build_map()
 
     def __repr__(self) -> str:
@@ -480,10 +502,10 @@ class PlanarHybridModel:
         v_rel = u + omega * _jay(contact.point - r_h)
         Ktn = basis.T @ K @ basis
         v0 = basis.T @ v_rel
-        P, v1, stuck = routh_impulse(Ktn, v0, self.mu_s, self.mu_k, self.restitution)
+        P, v1, stuck = self.impulse(Ktn, v0, self.restitution)
         if 0.0 < v1[1] <= self.capture_speed:
             # Capture rule: a slow bounce becomes contact, the impact taken as plastic.
-            P, v1, stuck = routh_impulse(Ktn, v0, self.mu_s, self.mu_k, 0.0)
+            P, v1, stuck = self.impulse(Ktn, v0, 0.0)
         P_h = basis @ P
         u_new = u + P_h / self.mass
         omega_new = omega + (jr @ P_h) / self.inertia
@@ -493,6 +515,13 @@ class PlanarHybridModel:
         x[11] = omega_new + w
         stuck = stuck and abs(v1[0]) <= self.slip_tolerance
         return Impulse(P, v0, v1, bool(stuck), x)
+
+    def impulse(self, K, v0, restitution: float):
+        """(P, v after, stuck) by the model's impact_law for the compliance K and the approach
+        v0 in (t, n)."""
+        if self.impact_law == "routh":
+            return routh_impulse(K, v0, self.mu_s, self.mu_k, restitution)
+        return plastic_impulse(K, v0, self.mu_s, self.mu_k)
 
     # ---- the transition map --------------------------------------------------------------------
     def _rolling_fits(self, x, u) -> bool:
@@ -693,11 +722,43 @@ class PlanarHybridModel:
         return TransitionMap(modes, initial=(ROLLING, SLIDING_FORWARD, SLIDING_BACKWARD, FLIGHT))
 
 
+def plastic_impulse(K, v0, mu_s: float, mu_k: float):
+    """The algebraic plastic impulse (P_t, P_n) that ends the approach (v_n = 0), for the contact
+    compliance K (2x2, in (t, n)) and the approach velocity v0 (v0_n < 0): the no-slip impulse
+    P* = -K^-1 v0 (the relative contact velocity zeroed: angular momentum about the contact
+    conserved) if it is in the mu_s cone, else the sliding impulse on the mu_k cone's edge,
+    P = p_n (sign(P*_t) mu_k, 1) with p_n from v_n = 0.
+
+    Returns:
+        (P, v after, stuck).
+
+    Raises:
+        HybridError: the sliding impulse cannot stop the approach (K_nn + mu_k K_nt sign <= 0).
+    """
+    K, v0 = np.asarray(K, dtype=float), np.asarray(v0, dtype=float)
+    if v0[1] >= 0.0:
+        return np.zeros(2), v0.copy(), v0[0] == 0.0
+    P = -np.linalg.solve(K, v0)
+    if P[1] >= 0.0 and abs(P[0]) <= mu_s * P[1]:
+        return P, np.zeros(2), True
+    q = np.array([math.copysign(mu_k, P[0]), 1.0])
+    rate = K[1] @ q
+    if rate <= 0.0:
+        raise HybridError(
+            f"impact: the sliding impulse does not stop the approach (dv_n/dp_n = {rate:.4g})"
+        )
+    P = q * (-v0[1] / rate)
+    v = v0 + K @ P
+    v[1] = 0.0
+    return P, v, False
+
+
 def routh_impulse(K, v0, mu_s: float, mu_k: float, restitution: float):
     """Routh's planar impact: the impulse (P_t, P_n), the final relative velocity (v_t, v_n) and
     whether it ends stuck, for the contact compliance K (2x2, in (t, n)) and the approach
-    velocity v0 (v0_n < 0), with Coulomb friction (stick test mu_s, sliding mu_k) and Poisson's
-    restitution (the restitution phase's normal impulse is e times the compression's).
+    velocity v0 (v0_n < 0), with Coulomb friction at every instant (stick test mu_s, sliding
+    mu_k) and Poisson's restitution (the restitution phase's normal impulse is e times the
+    compression's).
 
     Raises:
         HybridError: the normal impulse does not reduce the approach speed (K's response).
@@ -791,5 +852,6 @@ __all__ = [
     "PlanarHybridModel",
     "PlanarModelError",
     "PlateContact",
+    "plastic_impulse",
     "routh_impulse",
 ]

@@ -194,6 +194,12 @@ class PlanarHybridPlant(LeafSystem):
         return callback
 
     def _apply_transition(self, context, state, mode_name, guard_name):
+        # Two witnesses that trigger together run their updates on one State: the first one
+        # taken wins (the others see the mode already changed and do nothing).
+        if state.get_discrete_state().get_vector(self._mode_index).GetAtIndex(0) != float(
+            self.transition_map.index(mode_name)
+        ):
+            return EventStatus.DidNothing()
         x, u = self.state(context), self._u.Eval(context)
         mode = self.transition_map[mode_name]
         guard = next((g for g in mode.guards if g.name == guard_name and g.enabled(x, u)), None)

@@ -202,7 +202,9 @@ def test_plate_turning_over_loses_the_contact_where_f_z_vanishes():
     simulator.AdvanceTo(1.2)
     history = plant.mode_history(context)
     guards = [rec.guard for rec in history]
-    assert "contact_lost" in guards
+    # The Coriolis force of the disk rolling down the turning plate unloads it: the cone is
+    # left first (f_z -> 0 with f_x finite), then the normal force vanishes while sliding.
+    assert [rec.mode for rec in history] == [ROLLING, SLIDING_FORWARD, FLIGHT]
     lost = history[guards.index("contact_lost")]
     source = history[guards.index("contact_lost") - 1].mode
     _, _, fz = model.contact_wrench(source, model.contact_from_free_body(np.array(lost.state)),
@@ -210,11 +212,37 @@ def test_plate_turning_over_loses_the_contact_where_f_z_vanishes():
     assert abs(fz) < 1e-6 * model.mass * G
     assert _assert_guards_fire_at_domain_ends(model, plant, context, np.zeros(3)) >= 2
     # In flight the centre of mass moves as a projectile from the release.
-    if plant.mode(context) == FLIGHT:
-        body = model.object_state(FLIGHT, plant.state(context))
-        release = np.array(lost.state)
-        dt = context.get_time() - lost.time
-        assert body[4] == pytest.approx(release[10] - G * dt, rel=1e-9, abs=1e-9)
+    body = model.object_state(FLIGHT, plant.state(context))
+    release = np.array(lost.state)
+    dt = context.get_time() - lost.time
+    assert body[3] == pytest.approx(release[9], rel=1e-12)
+    assert body[4] == pytest.approx(release[10] - G * dt, rel=1e-9, abs=1e-9)
+    assert body[5] == pytest.approx(release[11], rel=1e-12)
+
+
+@pytest.mark.parametrize("mu", [0.05, 2.0])
+def test_landing_with_forward_speed_rolls_at_five_sevenths(mu):
+    """A sphere-like disk dropped without spin at v_x onto a level plate: every impulse acts at
+    the contact point and gravity through it, so the angular momentum about the contact is
+    m r v_x from the landing on, and rolling (I + m r^2) omega = m r v_x gives 5/7 v_x, through
+    a sticking impact (mu = 2) or a sliding impact and a slide that stops (mu = 0.05)."""
+    model = _disk(mu=mu, plate_width=4.0)
+    r = model.curve.a
+    x = model.from_free_body(np.zeros(6), [0.0, r + 0.1, 0.0, 1.0, 0.0, 0.0])
+    plant, simulator, context = _simulate(model, FLIGHT, x)
+    simulator.AdvanceTo(1.0)
+    history = plant.mode_history(context)
+    expected = [FLIGHT, IMPACT, ROLLING] if mu > 1 else [FLIGHT, IMPACT, SLIDING_FORWARD, ROLLING]
+    assert [rec.mode for rec in history] == expected
+    assert history[1].time == pytest.approx(math.sqrt(2 * 0.1 / G), rel=1e-7)
+    body = model.object_state(ROLLING, plant.state(context))
+    assert body[3] == pytest.approx(5.0 / 7.0, rel=1e-8)
+    assert body[5] * r == pytest.approx(5.0 / 7.0, rel=1e-8)
+    if mu < 1:  # the slide: friction mu g decelerates from the impact's exit speed to 5/7
+        entry = model.object_state(SLIDING_FORWARD, np.array(history[2].state))
+        slide = history[3].time - history[2].time
+        assert slide == pytest.approx((entry[3] - 5.0 / 7.0) / (mu * G), rel=1e-7)
+    assert _assert_guards_fire_at_domain_ends(model, plant, context, np.zeros(3)) >= 1
 
 
 def test_rolling_off_the_edge_ends_the_run():
@@ -230,3 +258,24 @@ def test_rolling_off_the_edge_ends_the_run():
     assert history[-1].mode == EDGE
     assert history[-1].time == pytest.approx(0.1 / 0.5, rel=1e-8)
     assert np.array(history[-1].state)[13] == pytest.approx(0.2, abs=1e-9)
+
+
+def test_a_uniformly_moving_hand_changes_nothing_relative_to_it():
+    """Galilean invariance through flight, a sliding impact, sliding and rolling: a hand moving
+    at a constant velocity sees the same motion as a hand at rest."""
+    model = _disk(mu=0.05, plate_width=4.0)
+    r = model.curve.a
+    runs = []
+    for hand_velocity in ((0.0, 0.0), (0.3, -0.2)):
+        hand = [0.0, 0.0, 0.0, 0.0, *hand_velocity]
+        body = [0.0, r + 0.1, 0.0, 1.0 + hand_velocity[0], hand_velocity[1], 0.0]
+        plant, simulator, context = _simulate(model, FLIGHT, model.from_free_body(hand, body))
+        simulator.AdvanceTo(0.8)
+        x = model.free_body_from_contact(plant.state(context))
+        history = plant.mode_history(context)
+        runs.append(([rec.mode for rec in history], [rec.time for rec in history], x))
+    (modes0, times0, x0), (modes1, times1, x1) = runs
+    assert modes0 == modes1 == [FLIGHT, IMPACT, SLIDING_FORWARD, ROLLING]
+    np.testing.assert_allclose(times1, times0, rtol=1e-7)
+    np.testing.assert_allclose(x1[12:16], x0[12:16], rtol=1e-7, atol=1e-9)  # contact motion
+    np.testing.assert_allclose(x1[9:11] - [0.3, -0.2], x0[9:11], atol=1e-8)

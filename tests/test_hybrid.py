@@ -370,3 +370,22 @@ def test_plate_distance_includes_the_edge():
 
 def test_contact_modes_are_listed():
     assert CONTACT_MODES == (ROLLING, SLIDING_FORWARD, SLIDING_BACKWARD)
+
+
+def test_touchdown_witness_sees_the_corner_even_past_it():
+    h = _model(plate_width=0.2)
+    margin = h.touchdown_margin
+    on = h.from_free_body(np.zeros(6), [0.0, C + 0.03, 0.4, 0.0, 0.0, 0.0])
+    assert h.touchdown_witness(on) == pytest.approx(h.signed_distance(on) + margin, abs=1e-15)
+    # A circle of radius C centred 0.03 past the edge: the corner's vertical line meets its
+    # lower boundary sqrt(C^2 - 0.03^2) below the centre; the witness is that point's height
+    # above the corner (zero at the touch, negative inside and after passing below).
+    circle = PlanarHybridModel(
+        PlanarRollingModel(EllipseCurve(C, C), MASS, INERTIA), plate_width=0.2
+    )
+    for z in (0.2, 0.04, 0.0, -0.3):
+        x = circle.from_free_body(np.zeros(6), [0.13, z, 0.0, 0.0, 0.0, 0.0])
+        lower = z - math.sqrt(C * C - 0.03**2)  # the boundary's height above the corner
+        assert circle.touchdown_witness(x) == pytest.approx(lower + margin, abs=1e-12)
+    far = circle.from_free_body(np.zeros(6), [0.2, -0.3, 0.0, 0.0, 0.0, 0.0])
+    assert circle.touchdown_witness(far) > 0.0  # passing beside the plate: no touch

@@ -279,3 +279,29 @@ def test_a_uniformly_moving_hand_changes_nothing_relative_to_it():
     np.testing.assert_allclose(times1, times0, rtol=1e-7)
     np.testing.assert_allclose(x1[12:16], x0[12:16], rtol=1e-7, atol=1e-9)  # contact motion
     np.testing.assert_allclose(x1[9:11] - [0.3, -0.2], x0[9:11], atol=1e-8)
+
+
+def test_landing_on_the_plate_corner_ends_the_run():
+    """Dropped past the plate's edge, the circle meets the corner (0.1, 0) when its centre is r
+    from it: at z = sqrt(r^2 - 0.03^2); the run ends there (corner contact is not modelled)."""
+    model = _disk(mu=0.5, plate_width=0.2)
+    r, z0 = model.curve.a, 0.2
+    x = model.from_free_body(np.zeros(6), [0.13, z0, 0.0, 0.0, 0.0, 0.0])
+    plant, simulator, context = _simulate(model, FLIGHT, x)
+    status = simulator.AdvanceTo(1.0)
+    assert status.reason() == status.ReturnReason.kReachedTerminationCondition
+    history = plant.mode_history(context)
+    assert [rec.mode for rec in history] == [FLIGHT, IMPACT, EDGE]
+    assert history[-1].guard == "edge_contact"
+    z_hit = math.sqrt(r * r - 0.03**2)
+    assert history[1].time == pytest.approx(math.sqrt(2 * (z0 - z_hit) / G), rel=1e-7)
+
+
+def test_non_finite_input_is_named():
+    model = _disk()
+    plant, simulator, context = _simulate(
+        model, FLIGHT, model.from_free_body(np.zeros(6), [0.0, 0.2, 0.0, 0.0, 0.0, 0.0])
+    )
+    plant.GetInputPort("hand_acceleration").FixValue(context, [0.0, math.nan, 0.0])
+    with pytest.raises(HybridError, match="hand_acceleration is not finite"):
+        simulator.AdvanceTo(0.1)

@@ -84,11 +84,7 @@ from rolling_drake.dynamics.guards import (
     contact_loss_witness,
     friction_cone_witness,
 )
-from rolling_drake.dynamics.planar_curve import (
-    PlanarModelError,
-    PlanarRollingModel,
-    object_pose_from_contact,
-)
+from rolling_drake.dynamics.planar_curve import PlanarRollingModel, object_pose_from_contact
 from rolling_drake.estimation.planar import planar_contact_coordinates
 from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
 
@@ -452,10 +448,7 @@ class PlanarHybridModel:
     def plate_contact(self, x) -> PlateContact:
         """The free body's nearest approach to the plate's top surface (edges included)."""
         x = np.asarray(x, dtype=float)
-        r, _, _ = self.relative_motion(x)
-        s = self.curve.parameter_from_angle(x[8] - x[0])
-        t = self.curve.terms(s, math)
-        lowest = r - np.array([t.offset_x, t.offset_z])
+        r, lowest = self._lowest_point(x)
         half = 0.5 * self.plate_width
         if abs(lowest[0]) <= half:
             return PlateContact(float(lowest[1]), True, lowest, np.array([0.0, 1.0]))
@@ -474,9 +467,43 @@ class PlanarHybridModel:
             normal = -out / np.linalg.norm(out)
         return PlateContact(distance, False, point, normal)
 
+    def _lowest_point(self, x):
+        """(r, the curve's lowest point) in {h}: the point whose outward normal is -z_h."""
+        r, _, _ = self.relative_motion(x)
+        t = self.curve.terms(self.curve.parameter_from_angle(x[8] - x[0]), math)
+        return r, r - np.array([t.offset_x, t.offset_z])
+
     def signed_distance(self, x) -> float:
-        """The touchdown witness: the curve's signed distance to the plate's top surface [m]."""
+        """The curve's signed distance to the plate's top surface [m] (plate_contact)."""
         return self.plate_contact(x).distance
+
+    def touchdown_witness(self, x) -> float:
+        """The flight mode's touchdown witness [m], zero exactly where the curve touches the
+        plate's top surface or its corner, negative past it (minus touchdown_margin).
+
+        Over the plate it is the signed distance (the lowest point's height). Past the edge it
+        is the height of the curve's lower boundary above the corner along z_h, where the
+        corner's vertical line meets the curve (negative once the corner is inside or above the
+        curve, so a step that carries the object past the corner still sees the crossing, as
+        the Euclidean distance, positive again after, would not); the Euclidean distance where
+        the line misses the curve.
+        """
+        x = np.asarray(x, dtype=float)
+        contact = self.plate_contact(x)
+        if contact.on_plate:
+            return contact.distance + self.touchdown_margin
+        r, lowest = self._lowest_point(x)
+        corner = np.array([math.copysign(0.5 * self.plate_width, lowest[0]), 0.0])
+        R = _rot(x[8] - x[0])
+        q0, d = R.T @ (corner - r), R.T @ np.array([0.0, 1.0])  # in (x_o, -z_o)
+        a2, c2 = self.curve.a**2, self.curve.c**2
+        qa = d[0] ** 2 / a2 + d[1] ** 2 / c2
+        qb = 2.0 * (q0[0] * d[0] / a2 + q0[1] * d[1] / c2)
+        qc = q0[0] ** 2 / a2 + q0[1] ** 2 / c2 - 1.0
+        disc = qb * qb - 4.0 * qa * qc
+        if disc < 0.0:
+            return contact.distance + self.touchdown_margin
+        return (-qb - math.sqrt(disc)) / (2.0 * qa) + self.touchdown_margin
 
     def impact(self, x) -> Impulse:
         """The impact of the free body at its nearest point to the plate (module docstring):
@@ -671,7 +698,7 @@ class PlanarHybridModel:
                 (
                     Guard(
                         TOUCHDOWN,
-                        lambda x, u: self.signed_distance(x) + self.touchdown_margin,
+                        lambda x, u: self.touchdown_witness(x),
                         IMPACT,
                         self._impact_reset,
                         transition="impact",
@@ -850,7 +877,6 @@ __all__ = [
     "Impulse",
     "PainleveError",
     "PlanarHybridModel",
-    "PlanarModelError",
     "PlateContact",
     "plastic_impulse",
     "routh_impulse",

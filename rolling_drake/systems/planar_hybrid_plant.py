@@ -158,6 +158,13 @@ class PlanarHybridPlant(LeafSystem):
         record = ModeRecord(mode, float(context.get_time()), "", tuple(x))
         context.SetAbstractState(self._history, (record,))
 
+    def hand_acceleration(self, context) -> np.ndarray:
+        """The input (3), checked finite (HybridError naming the port otherwise)."""
+        u = self._u.Eval(context)
+        if not np.all(np.isfinite(u)):
+            raise HybridError(f"PlanarHybridPlant: hand_acceleration is not finite: {list(u)}")
+        return u
+
     def mode_history(self, context) -> tuple:
         """The tuple of ModeRecord (mode, time, guard, state) since the initial state."""
         return context.get_abstract_state(self._history).get_value()
@@ -168,14 +175,15 @@ class PlanarHybridPlant(LeafSystem):
         if mode.dynamics is None:
             derivatives.SetFromVector(np.zeros(16))
             return
-        derivatives.SetFromVector(mode.dynamics(self.state(context), self._u.Eval(context)))
+        u = self.hand_acceleration(context)
+        derivatives.SetFromVector(mode.dynamics(self.state(context), u))
 
     def DoGetWitnessFunctions(self, context):
         return self._witnesses.get(self.mode(context), [])
 
     def _witness_calc(self, witness):
         def calc(context):
-            return float(witness(self.state(context), self._u.Eval(context)))
+            return float(witness(self.state(context), self.hand_acceleration(context)))
 
         return calc
 
@@ -200,7 +208,7 @@ class PlanarHybridPlant(LeafSystem):
             self.transition_map.index(mode_name)
         ):
             return EventStatus.DidNothing()
-        x, u = self.state(context), self._u.Eval(context)
+        x, u = self.state(context), self.hand_acceleration(context)
         mode = self.transition_map[mode_name]
         guard = next((g for g in mode.guards if g.name == guard_name and g.enabled(x, u)), None)
         if guard is None:

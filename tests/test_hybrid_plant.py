@@ -165,6 +165,16 @@ def test_bounces_are_captured_after_finitely_many_impacts():
     body = model.object_state(ROLLING, plant.state(context))
     np.testing.assert_allclose(body[3:], 0.0, atol=1e-9)
     assert _assert_guards_fire_at_domain_ends(model, plant, context, np.zeros(3)) == impacts
+    # Energy: conserved in flight, each impact keeps e^2 of the kinetic energy at arrival.
+    energies = [
+        model.energy(rec.mode if rec.mode == ROLLING else FLIGHT, np.array(rec.state))
+        for rec in history
+    ]
+    assert np.all(np.diff(energies) <= 1e-12)
+    rest = model.mass * G * r
+    kinetic = [energies[i] - rest for i, rec in enumerate(history) if rec.guard == "touchdown"]
+    np.testing.assert_allclose(kinetic[:-1], [0.5 * model.mass * (e**k * v0) ** 2
+                                              for k in range(1, impacts)], rtol=1e-6)  # fmt: skip
 
 
 def test_tilting_plate_rolls_slides_and_sticks_where_the_guards_say():

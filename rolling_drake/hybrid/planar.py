@@ -22,9 +22,9 @@ Modes and guards (transition_map; witnesses > 0 inside the domain):
       f_x = -mu_k f_z sign(w_s). slip_stopped sign(w_s) w_s -> rolling if the rolling wrench
       fits in the mu_s cone (reset: du_h = g ds_o), else the other sliding mode; contact_lost,
       off_plate_edge.
-  flight (free body under gravity): touchdown, the signed distance from the curve to the plate's
-      top surface |x_h| <= W/2 (past the edge: the distance to the edge corner), plus a 1 nm
-      touchdown_margin -> impact.
+  flight (free body under gravity): touchdown (touchdown_witness: over the plate's top
+      surface |x_h| <= W/2 the signed distance; past the edge the height above the corner of the
+      curve's lower boundary along z_h) plus a 1 nm touchdown_margin -> impact.
   impact (instantaneous): the impulse (below) at the touch-down point, then, in order: edge_contact
       -> edge if the touch-down point is the plate's corner; bounce -> flight if the normal
       separation speed exceeds capture_speed; stick -> rolling if no slip remains and the rolling

@@ -13,15 +13,31 @@ from rolling_drake.hybrid.framework import (
     TransitionMap,
     identity_reset,
 )
+from rolling_drake.hybrid.planar import (
+    HYBRID_STATE_NAMES,
+    Impulse,
+    PainleveError,
+    PlanarHybridModel,
+    PlateContact,
+    plastic_impulse,
+    routh_impulse,
+)
 
 __all__ = [
     "DIRECTIONS",
     "GUARD_KINDS",
     "TRANSITIONS",
+    "HYBRID_STATE_NAMES",
     "Edge",
     "Guard",
     "HybridError",
+    "Impulse",
     "Mode",
+    "PainleveError",
+    "PlanarHybridModel",
+    "PlateContact",
     "TransitionMap",
     "identity_reset",
+    "plastic_impulse",
+    "routh_impulse",
 ]

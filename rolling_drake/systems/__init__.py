@@ -9,6 +9,7 @@ from rolling_drake.systems.hand_acceleration_controller import (
 from rolling_drake.systems.joint_encoders import JointEncoders
 from rolling_drake.systems.kinematic_plant import KinematicRollingPlant, KinematicRollingPlant_
 from rolling_drake.systems.mocap_camera import MocapCamera, mocap_frame_draws
+from rolling_drake.systems.planar_hybrid_plant import PlanarHybridPlant
 from rolling_drake.systems.planar_station_plant import PlanarStationPlant
 from rolling_drake.systems.rolling_controller import PlanarRollingController
 
@@ -23,6 +24,7 @@ __all__ = [
     "KinematicRollingPlant_",
     "MocapCamera",
     "PlanarStationPlant",
+    "PlanarHybridPlant",
     "PlanarRollingController",
     "mocap_frame_draws",
 ]

@@ -19,6 +19,7 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
     mocap_frame_t,
 )
 from rolling_drake.hardware.messages import seal
+from rolling_drake.hardware.watchdog import STALE_ARM_STATUS, StreamWatchdog, wait_for_streams
 from rolling_drake.scenarios import LoadScenario
 from rolling_drake.workflows.hardware_sim import MakeHardwareSimulator, hardware_sim
 
@@ -194,11 +195,14 @@ def test_hardware_sim_process_over_udp(scenario):
         stderr=subprocess.PIPE,
         text=True,
     )
+    # The start gate, with CI's relaxed limits (two Python processes on 2 shared cores; the
+    # real limits are 5 ms and 20 ms): refuses until both streams are fresh.
+    watchdog = StreamWatchdog(status_limit=0.05, camera_limit=0.1).subscribe(lcm, channels)
     try:
-        deadline = time.monotonic() + 60
-        while not statuses and time.monotonic() < deadline and process.poll() is None:
-            lcm.HandleSubscriptions(50)
-        assert statuses, f"no arm status from the hardware-sim: {process.communicate()}"
+        assert watchdog.check(time.monotonic()).reason == STALE_ARM_STATUS
+        check = wait_for_streams(lcm, watchdog, timeout=60)
+        assert check.ready, f"{check}: {process.poll()}"
+        assert statuses and check.driver_time == statuses[-1][1].utime / 1e6
         # Command the wrist 0.002 N m above the held torque, one command per status received.
         tau = np.array(statuses[-1][1].joint_torque) + [0.0, 0.0, 0.002]
         sent = {}
@@ -234,4 +238,5 @@ def test_hardware_sim_process_over_udp(scenario):
         out, err = process.communicate(timeout=30)
     assert process.returncode == 0, err
     assert "hardware-sim stopped" in out
+    assert wait_for_streams(lcm, watchdog, timeout=0.2).reason == STALE_ARM_STATUS
     print(out.strip().splitlines()[-1])

@@ -121,6 +121,7 @@ def _cmd_hardware_sim(args) -> int:
         LoadScenario(args.scenario),
         lcm_url=args.lcm_url,
         duration=args.duration,
+        log=args.log,
         progress=_progress,
     )
     print(result.summary())
@@ -294,6 +295,12 @@ def _make_parser() -> argparse.ArgumentParser:
     )
     hardware_sim.add_argument(
         "--duration", type=float, metavar="S", help="simulated seconds to run (default: forever)"
+    )
+    hardware_sim.add_argument(
+        "--log",
+        metavar="FILE",
+        help="write every message on the bus to this LCM log (lcm-logplayer reads it; the "
+        "scenario is its first event, channel ROLLING_DRAKE_SCENARIO); needs the lcm package",
     )
     hardware_sim.set_defaults(run=_cmd_hardware_sim)
 

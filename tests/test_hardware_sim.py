@@ -21,7 +21,11 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
 from rolling_drake.hardware.messages import seal
 from rolling_drake.hardware.watchdog import STALE_ARM_STATUS, StreamWatchdog, wait_for_streams
 from rolling_drake.scenarios import LoadScenario
-from rolling_drake.workflows.hardware_sim import MakeHardwareSimulator, hardware_sim
+from rolling_drake.workflows.hardware_sim import (
+    SCENARIO_CHANNEL,
+    MakeHardwareSimulator,
+    hardware_sim,
+)
 
 
 @pytest.fixture(scope="module")
@@ -149,6 +153,30 @@ def test_workflow_runs_and_reports(scenario):
     assert result.sim_time == pytest.approx(0.05)
     assert result.wall_time >= 0.05 * 0.99  # paced: never faster than the wall clock
     assert "50 statuses" in result.summary()
+
+
+def test_the_run_is_logged_self_contained(scenario, tmp_path):
+    lcm_package = pytest.importorskip("lcm", reason="the hardware extra (lcm) writes logs")
+    path = tmp_path / "run.lcmlog"
+    result = hardware_sim(scenario, lcm=DrakeLcm("memq://"), duration=0.03, log=path)
+    assert result.log == str(path) and result.log_errors == 0
+    events = list(lcm_package.EventLog(str(path), "r"))
+    assert len(events) == result.log_events
+    assert events[0].channel == SCENARIO_CHANNEL
+    logged = LoadScenario(data=events[0].data.decode())
+    assert logged.station == scenario.station
+    channels = scenario.station.lcm.channels
+    statuses = [arm_status_t.decode(e.data) for e in events if e.channel == channels.arm_status]
+    frames = [e for e in events if e.channel == channels.mocap_frame]
+    assert len(statuses) == result.statuses == 30 and len(frames) == result.frames
+    assert [s.utime for s in statuses] == [1000 * k for k in range(30)]
+    assert all(b.timestamp >= a.timestamp for a, b in zip(events, events[1:], strict=False))
+    # Drake reads it back too.
+    replay, seen = DrakeLcm(f"file://{path}?speed=0"), []
+    replay.Subscribe(channels.arm_status, seen.append)
+    while replay.HandleSubscriptions(10) > 0:
+        pass
+    assert len(seen) == 30
 
 
 # --- Cross-process, loopback UDP multicast -------------------------------------------------

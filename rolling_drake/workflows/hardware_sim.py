@@ -15,6 +15,7 @@ named event. Time: the simulation time is the driver's clock (docs/hardware.md).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses as dc
 import math
 import signal
@@ -26,6 +27,7 @@ import numpy as np
 from rolling_drake.workflows.common import Progress
 
 DEFAULT_CLI_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
+SCENARIO_CHANNEL = "ROLLING_DRAKE_SCENARIO"  # the run's scenario as UTF-8 YAML (not an LCM type)
 _CHUNK = 0.05  # [s] of simulation between checks of `stop`
 
 
@@ -45,6 +47,8 @@ class HardwareSimResult:
         driver_state, reason: the driver's final state and reason codes (arm_status_t).
         lateness_median, lateness_p99: how late each 1 ms step finished against the wall
             clock's schedule [s] (the loop's jitter).
+        log: the LCM log written (None: none), log_events: events in it, log_errors: events
+            that could not be written.
     """
 
     status: str
@@ -62,6 +66,9 @@ class HardwareSimResult:
     reason: int
     lateness_median: float
     lateness_p99: float
+    log: str | None = None
+    log_events: int = 0
+    log_errors: int = 0
 
     @property
     def success(self) -> bool:
@@ -74,10 +81,64 @@ class HardwareSimResult:
             f"{self.statuses} statuses, {self.frames} frames, last command "
             f"{self.commands_applied}, rejected {self.rejections}, step lateness median "
             f"{1e3 * self.lateness_median:.3f} ms p99 {1e3 * self.lateness_p99:.3f} ms"
+            + (f"; log {self.log} ({self.log_events} events)" if self.log else "")
         )
 
     def to_json_dict(self) -> dict:
         return dc.asdict(self)
+
+
+class LcmLogWriter:
+    """Writes every message on an LCM bus to an LCM log file (lcm.EventLog: readable by
+    lcm-logplayer, lcm-spy and DrakeLcm("file://PATH?speed=0")), with wall-clock event times
+    [us] like lcm-logger; the first event is the scenario on SCENARIO_CHANNEL, so the log is
+    self-contained. Needs the `lcm` package (the `hardware` extra).
+
+    Use as a context manager (the log is closed on exit, also on a signal or an error).
+    """
+
+    def __init__(self, path, lcm, scenario):
+        from rolling_drake.errors import OptionsError
+        from rolling_drake.scenarios import DumpScenario
+
+        try:
+            import lcm as lcm_package
+        except ImportError:
+            raise OptionsError(
+                "log", "writing an LCM log needs the lcm package (pip install -e '.[hardware]')"
+            ) from None
+        self.path = str(path)
+        self.events = self.errors = 0
+        try:
+            self._log = lcm_package.EventLog(self.path, "w", overwrite=True)
+        except (OSError, ValueError) as e:
+            raise OptionsError("log", f"cannot write {self.path!r}: {e}") from None
+        self._open = True
+        lcm.SubscribeAllChannels(self._on_message)
+        self._write(SCENARIO_CHANNEL, DumpScenario(scenario).encode())
+
+    def _write(self, channel: str, data: bytes) -> None:
+        if not self._open:
+            return
+        try:
+            self._log.write_event(int(time.time() * 1e6), channel, data)
+            self.events += 1
+        except (OSError, ValueError):
+            self.errors += 1
+
+    def _on_message(self, channel: str, data: bytes) -> None:  # from LCM: must never raise
+        self._write(channel, data)
+
+    def close(self) -> None:
+        if self._open:
+            self._open = False
+            self._log.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def MakeHardwareSimDiagram(scenario, lcm):
@@ -186,6 +247,7 @@ def hardware_sim(
     duration: float | None = None,
     realtime_rate: float = 1.0,
     stop: threading.Event | None = None,
+    log=None,
     progress: Progress = None,
 ) -> HardwareSimResult:
     """Runs the hardware simulator (the module docstring) and returns what it did.
@@ -199,6 +261,7 @@ def hardware_sim(
         duration: simulated seconds to run (None: until stopped).
         realtime_rate: the pacing (1: the wall clock; what any real peer needs).
         stop: set it to end the run (SIGINT and SIGTERM set it too, from the main thread).
+        log: a path: write every message on the bus there (LcmLogWriter), closed at the end.
         progress: gets a line once a second of simulated time.
     Raises:
         ScenarioError: not a station scenario, or an LCM URL that cannot be opened.
@@ -230,7 +293,8 @@ def hardware_sim(
         return None
 
     status = "duration"
-    with _Signals(stop):
+    writer = LcmLogWriter(log, lcm, scenario) if log is not None else contextlib.nullcontext()
+    with writer, _Signals(stop):
         simulator.Initialize()
         schedule["t0"], schedule["wall0"] = context.get_time(), time.perf_counter()
         simulator.set_monitor(monitor)
@@ -248,8 +312,14 @@ def hardware_sim(
                 progress(f"hardware-sim: t = {context.get_time():.1f} s")
                 next_progress += 1.0
         wall = time.perf_counter() - schedule["wall0"]
+        lcm.HandleSubscriptions(0)  # the last messages into the log
     simulator.clear_monitor()
-    return _result(diagram, context, status, url, wall, np.asarray(lateness))
+    result = _result(diagram, context, status, url, wall, np.asarray(lateness))
+    if log is not None:
+        result = dc.replace(
+            result, log=writer.path, log_events=writer.events, log_errors=writer.errors
+        )
+    return result
 
 
 def _result(diagram, context, status, url, wall, lateness) -> HardwareSimResult:

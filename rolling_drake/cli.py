@@ -128,6 +128,33 @@ def _cmd_hardware_sim(args) -> int:
     return 0 if result.success else EXIT_NOT_SUCCESSFUL
 
 
+def _cmd_lcm_proxy(args) -> int:
+    from rolling_drake.scenarios import LoadScenario
+    from rolling_drake.workflows.lcm_proxy import ProxyFaults, lcm_proxy
+
+    start, length = args.camera_blackout if args.camera_blackout else (0.0, 0.0)
+    faults = ProxyFaults(
+        drop=args.drop,
+        corrupt=args.corrupt,
+        duplicate=args.duplicate,
+        reorder=args.reorder,
+        delay=args.delay,
+        camera_blackout_start=start,
+        camera_blackout_length=length,
+        seed=args.seed,
+    )
+    result = lcm_proxy(
+        LoadScenario(args.scenario),
+        args.from_url,
+        args.to_url,
+        faults,
+        duration=args.duration,
+        progress=_progress,
+    )
+    print(result.summary())
+    return 0
+
+
 def _cmd_kinematics(args) -> int:
     from rolling_drake.workflows.inspect import kinematics
 
@@ -303,6 +330,43 @@ def _make_parser() -> argparse.ArgumentParser:
         "scenario is its first event, channel ROLLING_DRAKE_SCENARIO); needs the lcm package",
     )
     hardware_sim.set_defaults(run=_cmd_hardware_sim)
+
+    proxy = commands.add_parser(
+        "lcm-proxy",
+        help="forward the station's LCM channels between two buses, injecting faults",
+        description="Forwards arm status and mocap frames from the driver's bus (--from) to "
+        "the controller's (--to), and arm commands and experiment control back, dropping, "
+        "corrupting, delaying, duplicating and reordering messages and blacking out the "
+        "camera as asked (seeded). Runs until --duration, SIGINT or SIGTERM; prints the "
+        "counts of each fault.",
+    )
+    proxy.add_argument("--from", dest="from_url", required=True, metavar="URL")
+    proxy.add_argument("--to", dest="to_url", required=True, metavar="URL")
+    proxy.add_argument(
+        "--scenario", default="planar_station", metavar="SCENARIO", help="its channel names"
+    )
+    for name, text in (
+        ("drop", "probability of dropping a message"),
+        ("corrupt", "probability of flipping one of its bytes"),
+        ("duplicate", "probability of sending it twice"),
+        ("reorder", "probability of sending it after the next one"),
+    ):
+        proxy.add_argument(f"--{name}", type=float, default=0.0, metavar="P", help=text)
+    proxy.add_argument(
+        "--delay", type=float, default=0.0, metavar="S", help="added transit time [s]"
+    )
+    proxy.add_argument(
+        "--camera-blackout",
+        type=float,
+        nargs=2,
+        metavar=("START", "LENGTH"),
+        help="lose every mocap frame from START for LENGTH seconds (from the proxy's start)",
+    )
+    proxy.add_argument("--seed", type=int, default=0, metavar="N", help="the faults' seed")
+    proxy.add_argument(
+        "--duration", type=float, metavar="S", help="seconds to run (default: until stopped)"
+    )
+    proxy.set_defaults(run=_cmd_lcm_proxy)
 
     kinematics = commands.add_parser(
         "kinematics",

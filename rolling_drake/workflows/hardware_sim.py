@@ -222,7 +222,7 @@ def MakeHardwareSimulator(scenario, lcm, realtime_rate: float = 1.0):
     return diagram, simulator
 
 
-class _Signals:
+class StopOnSignals:
     """SIGINT / SIGTERM set `stop` while active (main thread only; elsewhere a no-op)."""
 
     def __init__(self, stop: threading.Event):
@@ -294,7 +294,7 @@ def hardware_sim(
 
     status = "duration"
     writer = LcmLogWriter(log, lcm, scenario) if log is not None else contextlib.nullcontext()
-    with writer, _Signals(stop):
+    with writer, StopOnSignals(stop):
         simulator.Initialize()
         schedule["t0"], schedule["wall0"] = context.get_time(), time.perf_counter()
         simulator.set_monitor(monitor)

@@ -89,7 +89,7 @@ class LcmMessageReceiver(LeafSystem):
             prerequisites_of_calc={self.abstract_state_ticket(self._latest)},
         )
         ticket = {self.discrete_state_ticket(self._counts)}
-        self.DeclareVectorOutputPort(
+        self._counts_port = self.DeclareVectorOutputPort(
             "counts", len(COUNT_NAMES), self._calc_counts, prerequisites_of_calc=ticket
         )
         self.DeclareVectorOutputPort("latched", 1, self._calc_latched, prerequisites_of_calc=ticket)
@@ -143,7 +143,7 @@ class LcmMessageReceiver(LeafSystem):
 
     def counts(self, context) -> dict[str, int]:
         """The counts in this system's context, by name."""
-        values = self.get_output_port(1).Eval(context)
+        values = self._counts_port.Eval(context)
         return {name: int(v) for name, v in zip(COUNT_NAMES, values, strict=True)}
 
 

@@ -19,14 +19,14 @@ class experiment_control_t(object):
     START_TRIAL = 1
     """ command """
     STOP = 2
-    """ reset to the experiment's start for trial_number, seed """
+    """ start trial trial_number with seed (not yet acted on) """
     ESTOP = 3
-    """ end the current trial (the arm holds) """
+    """ end the current trial (not yet acted on) """
 
     def __init__(self):
         self.utime = 0
         """
-        emergency stop: latched until the next START_TRIAL
+        emergency stop: latched until the receiver restarts
         LCM Type: int64_t
         """
 

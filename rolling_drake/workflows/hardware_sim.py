@@ -199,10 +199,11 @@ def MakeHardwareSimDiagram(scenario, lcm):
     return diagram
 
 
-def MakeHardwareSimulator(scenario, lcm, realtime_rate: float = 1.0):
+def MakeHardwareSimulator(scenario, lcm, realtime_rate: float = 1.0, *, s_o=None, u_h=None):
     """The hardware-sim diagram in a Simulator (the scenario's integrator, paced at
-    realtime_rate), in the station's initial state with the driver holding it (its initial
-    torque the station's holding torque); not yet initialized. Returns (diagram, simulator).
+    realtime_rate), in the station's initial state (SetPlanarStationInitialState: s_o, u_h
+    default the scenario's) with the driver holding it (its initial torque the station's
+    holding torque); not yet initialized. Returns (diagram, simulator).
     """
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
@@ -214,7 +215,7 @@ def MakeHardwareSimulator(scenario, lcm, realtime_rate: float = 1.0):
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     station = diagram.GetSubsystemByName("station")
-    SetPlanarStationInitialState(station, context, scenario)
+    SetPlanarStationInitialState(station, context, scenario, s_o=s_o, u_h=u_h)
     plant = station.GetSubsystemByName("plant")
     x0 = plant.GetMyContextFromRoot(context).get_continuous_state_vector().CopyToVector()
     driver = diagram.GetSubsystemByName("driver")

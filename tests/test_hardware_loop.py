@@ -31,7 +31,9 @@ def test_the_rd6_controller_damps_rocking_through_lcm():
     lcm = DrakeLcm("memq://")
     now = [0.0]
     watchdog = StreamWatchdog().subscribe(lcm, scenario.station.lcm.channels, lambda: now[0])
-    sim_diagram, driver_sim = MakeHardwareSimulator(scenario, lcm, 0.0, s_o=setup.s_o, u_h=setup.u_h)
+    sim_diagram, driver_sim = MakeHardwareSimulator(
+        scenario, lcm, 0.0, s_o=setup.s_o, u_h=setup.u_h
+    )
     # The controller side, on the same bus.
     builder = DiagramBuilder()
     loop = builder.AddNamedSystem(

@@ -19,8 +19,13 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
     mocap_frame_t,
 )
 from rolling_drake.hardware.messages import seal
+from rolling_drake.hardware.watchdog import STALE_ARM_STATUS, StreamWatchdog, wait_for_streams
 from rolling_drake.scenarios import LoadScenario
-from rolling_drake.workflows.hardware_sim import MakeHardwareSimulator, hardware_sim
+from rolling_drake.workflows.hardware_sim import (
+    SCENARIO_CHANNEL,
+    MakeHardwareSimulator,
+    hardware_sim,
+)
 
 
 @pytest.fixture(scope="module")
@@ -150,6 +155,30 @@ def test_workflow_runs_and_reports(scenario):
     assert "50 statuses" in result.summary()
 
 
+def test_the_run_is_logged_self_contained(scenario, tmp_path):
+    lcm_package = pytest.importorskip("lcm", reason="the hardware extra (lcm) writes logs")
+    path = tmp_path / "run.lcmlog"
+    result = hardware_sim(scenario, lcm=DrakeLcm("memq://"), duration=0.03, log=path)
+    assert result.log == str(path) and result.log_errors == 0
+    events = list(lcm_package.EventLog(str(path), "r"))
+    assert len(events) == result.log_events
+    assert events[0].channel == SCENARIO_CHANNEL
+    logged = LoadScenario(data=events[0].data.decode())
+    assert logged.station == scenario.station
+    channels = scenario.station.lcm.channels
+    statuses = [arm_status_t.decode(e.data) for e in events if e.channel == channels.arm_status]
+    frames = [e for e in events if e.channel == channels.mocap_frame]
+    assert len(statuses) == result.statuses == 30 and len(frames) == result.frames
+    assert [s.utime for s in statuses] == [1000 * k for k in range(30)]
+    assert all(b.timestamp >= a.timestamp for a, b in zip(events, events[1:], strict=False))
+    # Drake reads it back too.
+    replay, seen = DrakeLcm(f"file://{path}?speed=0"), []
+    replay.Subscribe(channels.arm_status, seen.append)
+    while replay.HandleSubscriptions(10) > 0:
+        pass
+    assert len(seen) == 30
+
+
 # --- Cross-process, loopback UDP multicast -------------------------------------------------
 
 PORT = 20000 + os.getpid() % 10000
@@ -194,11 +223,14 @@ def test_hardware_sim_process_over_udp(scenario):
         stderr=subprocess.PIPE,
         text=True,
     )
+    # The start gate, with CI's relaxed limits (two Python processes on 2 shared cores; the
+    # real limits are 5 ms and 20 ms): refuses until both streams are fresh.
+    watchdog = StreamWatchdog(status_limit=0.05, camera_limit=0.1).subscribe(lcm, channels)
     try:
-        deadline = time.monotonic() + 60
-        while not statuses and time.monotonic() < deadline and process.poll() is None:
-            lcm.HandleSubscriptions(50)
-        assert statuses, f"no arm status from the hardware-sim: {process.communicate()}"
+        assert watchdog.check(time.monotonic()).reason == STALE_ARM_STATUS
+        check = wait_for_streams(lcm, watchdog, timeout=60)
+        assert check.ready, f"{check}: {process.poll()}"
+        assert statuses and check.driver_time == statuses[-1][1].utime / 1e6
         # Command the wrist 0.002 N m above the held torque, one command per status received.
         tau = np.array(statuses[-1][1].joint_torque) + [0.0, 0.0, 0.002]
         sent = {}
@@ -234,4 +266,5 @@ def test_hardware_sim_process_over_udp(scenario):
         out, err = process.communicate(timeout=30)
     assert process.returncode == 0, err
     assert "hardware-sim stopped" in out
+    assert wait_for_streams(lcm, watchdog, timeout=0.2).reason == STALE_ARM_STATUS
     print(out.strip().splitlines()[-1])

@@ -545,3 +545,83 @@ def integrate_hand_reference(pose_T, twist_h, accel_h, dt: float):
 def kinetic_energy(arm: PlanarArm, context) -> float:
     """The arm's kinetic energy [J]."""
     return float(arm.plant.CalcKineticEnergy(context))
+
+
+# --- Closed-form dynamics (scalar-generic) ---------------------------------------------------
+# The same terms as arm_terms, written out for three uniform rods (the SDFormat model's links)
+# so that they can be evaluated without a MultibodyPlant and traced with pydrake.symbolic (the
+# compiled station, rolling_drake.compiled.station). With theta_k = q_1 + ... + q_k the link
+# angles, w_k their rates, e_k = (cos theta_k, sin theta_k), joint k at p_k (p_1 = 0,
+# p_{k+1} = p_k + L_k e_k), link k's centre of mass at c_k = p_k + (L_k / 2) e_k:
+#   Jv_k[:, j] = z x (c_k - p_j) for j <= k (0 otherwise), Jw_k = (1 for j <= k),
+#   M = sum_k m_k Jv_k^T Jv_k + (m_k L_k^2 / 12) Jw_k^T Jw_k,
+#   C v = sum_k Jv_k^T m_k a_k, a_k = -sum_{i<k} w_i^2 L_i e_i - w_k^2 (L_k / 2) e_k (the centre
+#   of mass's acceleration at vdot = 0; planar rotation adds no gyroscopic term),
+#   tau_g = sum_k Jv_k^T m_k g, and for H = p_3 + L_3 e_3: J = rows (1, 1, 1) and
+#   z x (H - p_j), Jdot v = (0, -sum_k w_k^2 L_k e_k), phi = theta_3 - pi/2.
+
+
+def closed_form_arm_terms(params: PlanarArmParams, q, v, m=math) -> ArmTerms:
+    """arm_terms (M, bias, J, Jdot_v, pose, velocity) in closed form (comment above).
+
+    Args:
+        params: the arm's parameters (validated by the caller: build_planar_arm).
+        q, v: joint angles [rad] and velocities [rad/s] (3 each): floats, or AutoDiffXd /
+            symbolic scalars with m the matching math namespace (pydrake.math for those).
+        m: the math namespace (math for floats).
+    Returns:
+        ArmTerms; for floats the arrays are float and phi is wrapped to (-pi, pi] as
+        hand_pose's; for other scalars the arrays hold objects and phi = theta_3 - pi/2.
+    """
+    lengths = [float(x) for x in params.link_lengths]
+    masses = [float(x) for x in params.link_masses]
+    g_x, g_y = (float(x) for x in params.gravity_vector()[:2])
+    q0, q1, q2 = q
+    v0, v1, v2 = v
+    theta = (q0, q0 + q1, q0 + q1 + q2)
+    w = (v0, v0 + v1, v0 + v1 + v2)
+    e = [(m.cos(t), m.sin(t)) for t in theta]
+    joints = [(0.0, 0.0)]
+    for k in range(2):
+        joints.append((joints[k][0] + lengths[k] * e[k][0], joints[k][1] + lengths[k] * e[k][1]))
+    hand = (joints[2][0] + lengths[2] * e[2][0], joints[2][1] + lengths[2] * e[2][1])
+    M = [[0.0] * 3 for _ in range(3)]
+    bias = [0.0] * 3
+    # The centripetal acceleration of joint k (at vdot = 0), accumulated along the chain.
+    acc = (0.0, 0.0)
+    for k in range(3):
+        half = 0.5 * lengths[k]
+        com = (joints[k][0] + half * e[k][0], joints[k][1] + half * e[k][1])
+        w2 = w[k] * w[k]
+        a_com = (acc[0] - w2 * half * e[k][0], acc[1] - w2 * half * e[k][1])
+        acc = (acc[0] - w2 * lengths[k] * e[k][0], acc[1] - w2 * lengths[k] * e[k][1])
+        # Columns j <= k of Jv_k: z x (c_k - p_j) = (-(c_y - p_y), c_x - p_x).
+        cols = [(joints[j][1] - com[1], com[0] - joints[j][0]) for j in range(k + 1)]
+        inertia = masses[k] * lengths[k] ** 2 / 12.0
+        force = (masses[k] * (a_com[0] - g_x), masses[k] * (a_com[1] - g_y))
+        for i in range(k + 1):
+            bias[i] = bias[i] + cols[i][0] * force[0] + cols[i][1] * force[1]
+            for j in range(k + 1):
+                dot = cols[i][0] * cols[j][0] + cols[i][1] * cols[j][1]
+                M[i][j] = M[i][j] + masses[k] * dot + inertia
+    J = [[1.0, 1.0, 1.0], [0.0] * 3, [0.0] * 3]
+    for j in range(3):
+        J[1][j] = joints[j][1] - hand[1]
+        J[2][j] = hand[0] - joints[j][0]
+    velocity = [sum(J[r][j] * v[j] for j in range(3)) for r in range(3)]
+    jdot_v = [0.0 * acc[0], acc[0], acc[1]]
+    phi = theta[2] - math.pi / 2
+    scalars = [*q, *v]
+    if all(isinstance(s, float | int | np.floating) for s in scalars):
+        phi = math.atan2(math.sin(phi), math.cos(phi))
+        dtype = float
+    else:
+        dtype = object
+    return ArmTerms(
+        M=np.array(M, dtype=dtype),
+        bias=np.array(bias, dtype=dtype),
+        J=np.array(J, dtype=dtype),
+        Jdot_v=np.array(jdot_v, dtype=dtype),
+        pose=np.array([phi, hand[0], hand[1]], dtype=dtype),
+        velocity=np.array(velocity, dtype=dtype),
+    )

@@ -41,13 +41,17 @@ equation carries -I alpha and its translational one m (a + alpha J r - g_h); the
 adds tau_d to the rotational balance, the second adds F_d to the translational one and cancels
 the rotational shift's effect on it. The arm feels only the contact wrench.
 
-Scalar type: float only. The arm is a float MultibodyPlant evaluated on one scratch context
-(overwritten from the state before every use), and the object's affine terms are float
-evaluations; nothing optimizes or linearizes this plant (the controllers are designed on the
-planar model). Python per evaluation is kept small: one memo of the solve keyed on the bytes of
-(state, inputs) (a Drake cache entry is not used, as in DynamicRollingPlant: an integrator that
-restores the state after a rejected step does not invalidate it) and one of the kinematics
-keyed on the state.
+Scalar type: float only. Fast path (the default when a C compiler is available): the
+equations above traced once per truth and compiled to C (rolling_drake.compiled.station's
+CompiledStationDynamics, on the closed-form arm planar_arm.closed_form_arm_terms; the tests
+check it against the Python path), and the kinematics outputs from the closed-form arm.
+Python path (fast_path=False, or no compiler): the arm is a float MultibodyPlant evaluated on
+one scratch context (overwritten from the state before every use), and the object's affine
+terms are float evaluations. Nothing optimizes or linearizes this plant (the controllers are
+designed on the planar model). Python per evaluation is kept small: one memo of the solve
+keyed on the bytes of (state, inputs) (a Drake cache entry is not used, as in
+DynamicRollingPlant: an integrator that restores the state after a rejected step does not
+invalidate it) and one of the kinematics keyed on the state.
 """
 
 from __future__ import annotations
@@ -63,6 +67,13 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
+from rolling_drake.compiled.build import (
+    CompilationError,
+    CompilerNotFoundError,
+    fast_path_available,
+    notify_python_fallback,
+)
+from rolling_drake.compiled.station import compiled_station_dynamics
 from rolling_drake.dynamics.guards import (
     CONTACT_LOST,
     FRICTION_CONE_EXCEEDED,
@@ -74,6 +85,7 @@ from rolling_drake.dynamics.planar_arm import (
     body_acceleration_from_table,
     body_twist_from_table_velocity,
     build_planar_arm,
+    closed_form_arm_terms,
     plate_wrench_from_contact_wrench,
     saturate,
     table_wrench_from_body,
@@ -150,6 +162,11 @@ class PlanarStationPlant(LeafSystem):
         truth: the simulated truth (station_truth(scenario), possibly randomized).
         detect_events: declare the termination events (below); False holds the contact as
             bilateral (the equations hold whatever the sign of f_z) and lets every limit pass.
+        fast_path: evaluate the equations through the compiled C of
+            rolling_drake.compiled.station (CompiledStationDynamics) and the arm's kinematics in
+            closed form (planar_arm.closed_form_arm_terms) when a C compiler is available (else
+            the Python path below, with one FastPathWarning per process); False: always the
+            Python path (MultibodyPlant arm terms, the object's Python model).
 
     State (continuous, 10): the arm's q (3) [rad], v (3) [rad/s], then s_o [rad], u_h [m],
     ds_o [rad/s], du_h [m/s] (rolling: du_h = g(s_o) ds_o, see consistent_state).
@@ -181,7 +198,9 @@ class PlanarStationPlant(LeafSystem):
         OptionsError: a bad truth field. ArmInputError (at evaluation): a non-finite input.
     """
 
-    def __init__(self, truth: PlanarStationTruth, *, detect_events: bool = True):
+    def __init__(
+        self, truth: PlanarStationTruth, *, detect_events: bool = True, fast_path: bool = True
+    ):
         super().__init__()
         self.truth = truth
         self.object_model = truth.object_model()
@@ -199,6 +218,7 @@ class PlanarStationPlant(LeafSystem):
         self._inputs = list(np.column_stack([np.zeros(3), np.eye(3)]))
         self._memo = (None, None)
         self._kin_memo = (None, None)
+        self.compiled = self._compiled_dynamics() if fast_path else None
         self._torque = self.DeclareVectorInputPort("torque", 3)
         self._disturbance = self.DeclareVectorInputPort("disturbance_wrench", 3)
         self.DeclareContinuousState(3, 3, 4)  # arm q, v; the object's four as misc
@@ -228,6 +248,16 @@ class PlanarStationPlant(LeafSystem):
             self.DeclareInitializationPublishEvent(self._check_initial_margins)
             self.DeclarePerStepPublishEvent(self._check_step_margins)
 
+    def _compiled_dynamics(self):
+        """The compiled equations, or None (the Python path, said once per process)."""
+        if fast_path_available():
+            try:
+                return compiled_station_dynamics(self.truth, self._home, self._limits)
+            except (CompilerNotFoundError, CompilationError):
+                pass
+        notify_python_fallback("the planar station")
+        return None
+
     # ---- states -------------------------------------------------------------------------------
     def consistent_state(self, s_o: float, u_h: float, q=None, v=None, ds_o: float = 0.0):
         """The plant state (10) with the rolling constraint du_h = g(s_o) ds_o.
@@ -252,9 +282,12 @@ class PlanarStationPlant(LeafSystem):
         memo = self._kin_memo
         if key == memo[0]:
             return memo[1]
-        context = self._plant_context
-        self.arm.plant.SetPositionsAndVelocities(context, x[:6])
-        terms = arm_terms(self.arm, context)
+        if self.compiled is not None:
+            terms = closed_form_arm_terms(self.arm.params, x[:3].tolist(), x[3:6].tolist())
+        else:
+            context = self._plant_context
+            self.arm.plant.SetPositionsAndVelocities(context, x[:6])
+            terms = arm_terms(self.arm, context)
         phi, px, py = terms.pose.tolist()
         twist = body_twist_from_table_velocity(phi, terms.velocity)
         s_o, u_h, ds_o, du_h = x[6:].tolist()
@@ -278,6 +311,12 @@ class PlanarStationPlant(LeafSystem):
             raise ArmInputError(f"torque: non-finite input {list(torque)}")
         if not all(map(math.isfinite, disturbance.tolist())):
             raise ArmInputError(f"disturbance_wrench: non-finite input {list(disturbance)}")
+        if self.compiled is not None:
+            status, out = self.compiled.evaluate_packed(key)
+            if status == 0:  # else the Python path below, for its values or errors
+                result = StationSolution(out[:10], out[10:13], out[13:16], out[16:19], out[19:])
+                self._memo = (key, result)
+                return result
         kin = self.kinematics(x)
         terms, twist, xo = kin.terms, kin.twist, kin.object_state
         phi, u_h = terms.pose[0], xo[4]

@@ -1,0 +1,286 @@
+"""A compiled fast path for PlanarStationPlant.solve: the coupled arm + object equations in C.
+
+`station_equations` writes the equations of rolling_drake.systems.planar_station_plant (its
+module docstring, steps 1-4) once, scalar-generically, on the closed-form arm
+(planar_arm.closed_form_arm_terms) and the object's PlanarRollingModel (evaluated at the four
+inputs 0, e_1, e_2, e_3, as the plant does). It is traced with pydrake.symbolic with the state x
+(10), the saturated torque (3) and the disturbance wrench (3) as Variables, and with the 3x3
+solve for vdot replaced by a probe (as rolling_drake.compiled.dynamics does for its 6x6 solve):
+the trace records the matrix and right-hand side and returns Variables for vdot. The
+expressions become one SSA program with common subexpressions shared
+(rolling_drake.geometry.codegen.ssa_program), printed as C:
+
+    clip the torque to +-limits (and the saturation flags), the vdot-free nodes (the matrix and
+    right-hand side among them), vdot by Cramer's rule (the plant's own 3x3 rule), then the
+    vdot-dependent nodes: xdot (10), the contact wrench (3), the hand acceleration u (3).
+
+Every parameter (the arm's links, masses and gravity, the object's curve, mass, inertia,
+gravity, centre-of-mass offset and rolling resistance, the home hand position) is a constant of
+the generated source, so a library is built once per truth (the build cache is keyed on the
+source; a randomized truth gets its own library on first use).
+
+`CompiledStationDynamics(truth)` loads the library (rolling_drake.compiled.build: compiler,
+cache, locking); it raises CompilerNotFoundError / CompilationError when there is no working C
+compiler, and the plant then runs its Python path (with the one FastPathWarning per process).
+A non-finite result (a singular matrix, a non-finite state) is reported by a status code; the
+plant then evaluates its Python path at that state, so the caller sees the same values or
+errors as without the fast path.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import time
+
+import numpy as np
+from pydrake import math as drake_math
+from pydrake.symbolic import Expression, Variable
+
+from rolling_drake.compiled.build import POINTER, CompilationError, CompiledLibrary
+from rolling_drake.compiled.c_code import c_number, c_reference, c_value
+from rolling_drake.dynamics.planar_arm import build_planar_arm, closed_form_arm_terms
+from rolling_drake.geometry.codegen import ssa_program
+
+NX, NT, ND = 10, 3, 3
+NIN = NX + NT + ND
+# out: xdot (10), contact wrench (3), applied torque (3), saturation flags (3), u (3).
+NOUT = NX + 3 + 3 + 3 + 3
+_INPUTS = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def _matvec(A, x):
+    return [sum(A[i][j] * x[j] for j in range(len(x))) for i in range(len(A))]
+
+
+def _matmul(A, B):
+    return [[sum(A[i][k] * B[k][j] for k in range(len(B))) for j in range(len(B[0]))] for i in
+            range(len(A))]  # fmt: skip
+
+
+def _transpose(A):
+    return [list(row) for row in zip(*A, strict=True)]
+
+
+def station_equations(truth, model, home, x, tau, disturbance, solve, m=math):
+    """The coupled station equations (PlanarStationPlant's module docstring), scalar-generic.
+
+    Args:
+        truth: the PlanarStationTruth (its arm parameters). model: its PlanarRollingModel.
+        home: the home hand position (x, y) in T [m] (the origin of {s}).
+        x: the plant state (10). tau: the applied (already saturated) torque (3) [N m].
+        disturbance: the wrench on the object (3): (tau_d [N m], F_x, F_z [N] in {s}).
+        solve: (A (3x3 nested lists), b (3)) -> vdot, the 3x3 solve.
+        m: the math namespace of the scalars (math, or pydrake.math for symbolic).
+    Returns:
+        (xdot (10), contact wrench (tau_y, f_x, f_z) (3), hand acceleration u (3)), lists.
+    """
+    terms = closed_form_arm_terms(truth.arm, list(x[:3]), list(x[3:6]), m)
+    M, bias, J = terms.M.tolist(), terms.bias.tolist(), terms.J.tolist()
+    jdot_v = terms.Jdot_v.tolist()
+    phi, px, py = terms.pose.tolist()
+    phidot, xdot_T, ydot_T = terms.velocity.tolist()
+    co, si = m.cos(phi), m.sin(phi)
+    twist = [-phidot, co * xdot_T + si * ydot_T, -si * xdot_T + co * ydot_T]
+    s_o, u_h, ds_o, du_h = x[6:10]
+    xo = [-phi, px - home[0], py - home[1], s_o, u_h, *twist, ds_o, du_h]
+    # The object's affine terms from its model at u = 0, e_1, e_2, e_3.
+    rows = []
+    for u in _INPUTS:
+        d, w = model.derivative_and_wrench(xo, list(u))
+        rows.append([d[8], d[9], *w])
+    f0, w0 = rows[0][:2], rows[0][2:]
+    B = [[rows[j + 1][i] - f0[i] for j in range(3)] for i in range(2)]
+    W = [[rows[j + 1][2 + i] - w0[i] for j in range(3)] for i in range(3)]
+    # conversion_maps: u = P a_T + c, w_T = K w_c.
+    omega, v_x, v_z = twist
+    P = [[-1.0, 0.0, 0.0], [0.0, co, si], [0.0, -si, co]]
+    c = [0.0, -omega * v_z, omega * v_x]
+    K = [[1.0, 0.0, -u_h], [0.0, -co, si], [0.0, -si, -co]]
+    du = _disturbance_input(model, xo, disturbance, m)
+    Jt = _transpose(J)
+    KW = _matmul(K, W)
+    G = _matmul(Jt, _matmul(_matmul(KW, P), J))
+    lhs = [[M[i][j] - G[i][j] for j in range(3)] for i in range(3)]
+    shift = [a + b + e for a, b, e in zip(_matvec(P, jdot_v), c, du, strict=True)]
+    wrench_T = [a + b for a, b in zip(_matvec(K, w0), _matvec(KW, shift), strict=True)]
+    rhs = [t - b + f for t, b, f in zip(tau, bias, _matvec(Jt, wrench_T), strict=True)]
+    vdot = solve(lhs, rhs)
+    a_T = [a + b for a, b in zip(_matvec(J, vdot), jdot_v, strict=True)]
+    u = [a + b for a, b in zip(_matvec(P, a_T), c, strict=True)]
+    u_object = [a + b for a, b in zip(u, du, strict=True)]
+    obj_acc = [a + b for a, b in zip(f0, _matvec(B, u_object), strict=True)]
+    wrench = [a + b for a, b in zip(w0, _matvec(W, u_object), strict=True)]
+    xdot = [*x[3:6], *vdot, x[8], x[9], *obj_acc]
+    return xdot, wrench, u
+
+
+def _disturbance_input(model, xo, disturbance, m):
+    """du, as PlanarStationPlant's disturbance input (its module docstring)."""
+    tau_d, fx, fz = disturbance
+    beta, xh, zh = xo[0], xo[1], xo[2]
+    cb, sb = m.cos(beta), m.sin(beta)
+    gx, gz = model.com_position_planar(xo).tolist()
+    rx, rz = cb * (gx - xh) - sb * (gz - zh), sb * (gx - xh) + cb * (gz - zh)
+    fhx, fhz = cb * fx - sb * fz, sb * fx + cb * fz
+    d_alpha = -tau_d / model.inertia
+    return [d_alpha, -fhx / model.mass - d_alpha * rz, -fhz / model.mass + d_alpha * rx]
+
+
+def _trace(truth, model, home):
+    """(the vdot-free outputs A (9), b (3); the rest: xdot, wrench, u; variables)."""
+    x = [Variable(f"x{i}") for i in range(NX)]
+    t = [Variable(f"t{i}") for i in range(NT)]
+    d = [Variable(f"d{i}") for i in range(ND)]
+    y = [Variable(f"y{i}") for i in range(3)]
+    captured = []
+
+    def probe(A, b):
+        captured.append((A, b))
+        return [Expression(v) for v in y]
+
+    xe, te, de = ([Expression(v) for v in vs] for vs in (x, t, d))
+    xdot, wrench, u = station_equations(truth, model, home, xe, te, de, probe, drake_math)
+    (A, b), = captured  # fmt: skip
+    variables = [
+        *((v, f"in[{i}]") for i, v in enumerate(x)),
+        *((v, f"tau[{i}]") for i, v in enumerate(t)),
+        *((v, f"in[{NX + NT + i}]") for i, v in enumerate(d)),
+        *((v, f"y[{i}]") for i, v in enumerate(y)),
+    ]
+    return [e for row in A for e in row], list(b), [*xdot, *wrench, *u], variables
+
+
+_SOLVE3 = """\
+  {
+    const double a = A[0], b_ = A[1], c = A[2], d = A[3], e = A[4], f = A[5];
+    const double g = A[6], h = A[7], i = A[8];
+    const double c0 = e * i - f * h, c1 = f * g - d * i, c2 = d * h - e * g;
+    const double det = a * c0 + b_ * c1 + c * c2;
+    y[0] = (c0 * r[0] + (c * h - b_ * i) * r[1] + (b_ * f - c * e) * r[2]) / det;
+    y[1] = (c1 * r[0] + (a * i - c * g) * r[1] + (c * d - a * f) * r[2]) / det;
+    y[2] = (c2 * r[0] + (b_ * g - a * h) * r[1] + (a * e - b_ * d) * r[2]) / det;
+  }
+"""
+
+
+def _source(truth, model, home, limits) -> str:
+    A, b, outputs, variables = _trace(truth, model, home)
+    program = ssa_program([*A, *b, *outputs], variables)
+    out = list(program.outputs)
+    A_ref, b_ref, results = out[:9], out[9:12], out[12:]
+    uses_y = {f"y[{i}]": True for i in range(3)}
+    pre, post = [], []
+    for node in program.nodes:
+        dependent = any(uses_y.get(a, False) for a in node.args if type(a) is str)
+        uses_y[node.name] = dependent
+        (post if dependent else pre).append(node)
+    if any(uses_y.get(r, False) for r in A_ref + b_ref if type(r) is str):
+        raise CompilationError("CompiledStationDynamics: the 3x3 system depends on vdot")
+    lines = [
+        "#include <math.h>",
+        "#include <float.h>",
+        "",
+        "int rd_station(const double* in, double* out) {",
+        "  double tau[3], y[3], A[9], r[3];",
+        "  for (int k = 0; k < 16; ++k) if (!(fabs(in[k]) <= DBL_MAX)) return 2;",
+    ]
+    for i, limit in enumerate(limits):
+        lim = c_number(float(limit))
+        t = f"in[{NX + i}]"
+        lines.append(f"  tau[{i}] = {t} > {lim} ? {lim} : ({t} < -{lim} ? -{lim} : {t});")
+        lines.append(f"  out[{NX + 3 + i}] = tau[{i}];")
+        lines.append(f"  out[{NX + 6 + i}] = (tau[{i}] != {t}) ? 1.0 : 0.0;")
+    lines += [f"  const double {n.name} = {c_value(n)};" for n in pre]
+    lines += [f"  A[{i}] = {c_reference(a)};" for i, a in enumerate(A_ref)]
+    lines += [f"  r[{i}] = {c_reference(a)};" for i, a in enumerate(b_ref)]
+    lines.append(_SOLVE3)
+    lines += [f"  const double {n.name} = {c_value(n)};" for n in post]
+    # results: xdot (10), wrench (3), u (3) -> out[0:13] and out[19:22].
+    slots = [*range(NX + 3), *range(NX + 9, NOUT)]
+    lines += [f"  out[{k}] = {c_reference(a)};" for k, a in zip(slots, results, strict=True)]
+    lines += [
+        f"  for (int k = 0; k < {NOUT}; ++k) if (!(fabs(out[k]) <= DBL_MAX)) return 3;",
+        "  return 0;",
+        "}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+_LOADED: dict = {}
+_LOADED_LIMIT = 32
+
+
+def compiled_station_dynamics(truth, home, torque_limits) -> CompiledStationDynamics:
+    """A CompiledStationDynamics for (truth, home, torque_limits), shared within the process
+    (a station built again for the same truth skips the trace; the library is cached on disk
+    anyway). Raises as CompiledStationDynamics."""
+    home = tuple(float(h) for h in home)
+    limits = tuple(float(t) for t in torque_limits)
+    key = (repr(truth), home, limits)
+    loaded = _LOADED.get(key)
+    if loaded is None:
+        loaded = CompiledStationDynamics(truth, home, limits)
+        if len(_LOADED) >= _LOADED_LIMIT:
+            _LOADED.pop(next(iter(_LOADED)))
+        _LOADED[key] = loaded
+    return loaded
+
+
+class CompiledStationDynamics:
+    """PlanarStationPlant.solve's equations compiled to C for one truth (module docstring).
+
+    Args:
+        truth: the PlanarStationTruth (arm and object parameters).
+        home: the home hand position (x, y) in T [m] (default: from the truth's arm).
+        torque_limits: per joint [N m] (default: the arm's).
+
+    Raises:
+        CompilerNotFoundError, CompilationError: no working C compiler.
+
+    Attributes:
+        compile_time_s: trace + codegen + C compile (the compile is skipped when cached).
+        timings: its breakdown (seconds).
+    """
+
+    def __init__(self, truth, home=None, torque_limits=None):
+        start = time.perf_counter()
+        model = truth.object_model()
+        if home is None or torque_limits is None:
+            arm = build_planar_arm(truth.arm)
+            home = arm.home_hand_position if home is None else home
+            torque_limits = arm.torque_limits if torque_limits is None else torque_limits
+        home = [float(h) for h in home]
+        source = _source(truth, model, home, [float(t) for t in torque_limits])
+        generated = time.perf_counter()
+        self.library = CompiledLibrary(
+            {"eval": source}, "CompiledStationDynamics", {"rd_station": [ctypes.c_char_p, POINTER]}
+        )
+        self._function = self.library.functions["rd_station"]
+        self._out = np.empty(NOUT)
+        self._out_pointer = self._out.__array_interface__["data"][0]
+        self.compile_time_s = time.perf_counter() - start
+        self.timings = {
+            "trace+codegen": generated - start,
+            "cc": self.library.compile_seconds,
+            "total": self.compile_time_s,
+        }
+
+    def evaluate_packed(self, key: bytes):
+        """(status, out) for key = x.tobytes() + torque.tobytes() + disturbance.tobytes()
+        (16 float64). out (22, a fresh array): xdot (10), contact wrench (3), applied torque
+        (3), saturation flags (3), hand acceleration u (3). status 0: success; 2: a non-finite
+        input; 3: a non-finite result (e.g. a singular system)."""
+        if len(key) != 8 * NIN:
+            raise ValueError(f"evaluate_packed: key must hold {NIN} float64 values")
+        status = self._function(key, self._out_pointer)
+        return status, self._out.copy()
+
+    def solve(self, x, torque, disturbance=None):
+        """(status, out) at state x (10), commanded torque (3), disturbance (3; default 0)."""
+        disturbance = np.zeros(ND) if disturbance is None else disturbance
+        parts = [np.asarray(p, dtype=float) for p in (x, torque, disturbance)]
+        if [p.shape for p in parts] != [(NX,), (NT,), (ND,)]:
+            raise ValueError("solve: expected x (10), torque (3), disturbance (3)")
+        return self.evaluate_packed(b"".join(p.tobytes() for p in parts))

@@ -37,9 +37,9 @@ import numpy as np
 from pydrake import math as drake_math
 from pydrake.symbolic import Expression, Variable
 
-from rolling_drake.compiled.build import POINTER, CompilationError, CompiledLibrary
+from rolling_drake.compiled.build import POINTER, CompilationError, CompiledLibrary, address
 from rolling_drake.compiled.c_code import c_number, c_reference, c_value
-from rolling_drake.dynamics.planar_arm import build_planar_arm, closed_form_arm_terms
+from rolling_drake.dynamics.planar_arm import ArmTerms, build_planar_arm, closed_form_arm_terms
 from rolling_drake.geometry.codegen import ssa_program
 
 NX, NT, ND = 10, 3, 3
@@ -259,7 +259,7 @@ class CompiledStationDynamics:
         )
         self._function = self.library.functions["rd_station"]
         self._out = np.empty(NOUT)
-        self._out_pointer = self._out.__array_interface__["data"][0]
+        self._out_pointer = address(self._out)
         self.compile_time_s = time.perf_counter() - start
         self.timings = {
             "trace+codegen": generated - start,
@@ -284,3 +284,142 @@ class CompiledStationDynamics:
         if [p.shape for p in parts] != [(NX,), (NT,), (ND,)]:
             raise ValueError("solve: expected x (10), torque (3), disturbance (3)")
         return self.evaluate_packed(b"".join(p.tobytes() for p in parts))
+
+
+# ---- the controllers' fast paths: the object's model and the arm's terms ------------------------
+def _straight_line_source(name: str, expressions, variables, n_in: int, post: str = "") -> str:
+    """C `int name(const double* in, double* out)` computing the expressions (an SSA program
+    of `variables`, named in[i]); status 2 for a non-finite input, 3 for a non-finite output.
+    `post`: C statements run after out is filled."""
+    program = ssa_program(expressions, variables)
+    n_out = len(program.outputs)
+    return "\n".join(
+        [
+            "#include <math.h>",
+            "#include <float.h>",
+            "",
+            f"int {name}(const double* in, double* out) {{",
+            f"  for (int k = 0; k < {n_in}; ++k) if (!(fabs(in[k]) <= DBL_MAX)) return 2;",
+            *(f"  const double {n.name} = {c_value(n)};" for n in program.nodes),
+            *(f"  out[{k}] = {c_reference(a)};" for k, a in enumerate(program.outputs)),
+            post,
+            f"  for (int k = 0; k < {n_out}; ++k) if (!(fabs(out[k]) <= DBL_MAX)) return 3;",
+            "  return 0;",
+            "}",
+            "",
+        ]
+    )
+
+
+_LIBRARIES: dict = {}
+
+
+def _shared_library(key, make_source, function: str) -> CompiledLibrary:
+    """The library of one straight-line function, traced and loaded once per process and key
+    (a diagram built again for the same parameters skips the trace)."""
+    library = _LIBRARIES.get(key)
+    if library is None:
+        library = CompiledLibrary({"eval": make_source()}, function, {function: [POINTER] * 2})
+        if len(_LIBRARIES) >= _LOADED_LIMIT:
+            _LIBRARIES.pop(next(iter(_LIBRARIES)))
+        _LIBRARIES[key] = library
+    return library
+
+
+def _planar_source(model) -> str:
+    """C of model.derivative_and_wrench: in = (x (10), u (3)), out = (x' (10), wrench (3))."""
+    x = [Variable(f"x{i}") for i in range(10)]
+    u = [Variable(f"u{i}") for i in range(3)]
+    d, w = model.derivative_and_wrench([Expression(v) for v in x], [Expression(v) for v in u])
+    variables = [(v, f"in[{i}]") for i, v in enumerate([*x, *u])]
+    return _straight_line_source("rd_planar", [*d, *w], variables, 13)
+
+
+def _arm_source(params) -> str:
+    """C of closed_form_arm_terms: in = (q, v), out = (M (9, rows), bias, J (9), Jdot_v, pose,
+    velocity), phi wrapped as hand_pose's."""
+    q = [Variable(f"q{i}") for i in range(3)]
+    v = [Variable(f"v{i}") for i in range(3)]
+    t = closed_form_arm_terms(
+        params, [Expression(a) for a in q], [Expression(a) for a in v], drake_math
+    )
+    expressions = [*t.M.ravel(), *t.bias, *t.J.ravel(), *t.Jdot_v, *t.pose, *t.velocity]
+    variables = [(a, f"in[{i}]") for i, a in enumerate([*q, *v])]
+    wrap = "  out[24] = atan2(sin(out[24]), cos(out[24]));"  # phi, as hand_pose
+    return _straight_line_source("rd_arm_terms", expressions, variables, 6, wrap)
+
+
+class CompiledPlanarModel:
+    """A PlanarRollingModel's derivative_and_wrench compiled to C (float inputs; other scalar
+    types and non-finite results go to the Python model, so errors and NaN behave as there).
+
+    Every other attribute is the model's. Raises CompilerNotFoundError / CompilationError.
+    """
+
+    def __init__(self, model):
+        self.model = model
+        key = ("planar", model.curve.a, model.curve.c, model.mass, model.inertia,
+               tuple(model.gravity.tolist()), tuple(model.com_offset.tolist()),
+               model.rolling_resistance, model.rolling_resistance_rate)  # fmt: skip
+        self.library = _shared_library(key, lambda: _planar_source(model), "rd_planar")
+        self._function = self.library.functions["rd_planar"]
+        self._in, self._out = np.empty(13), np.empty(13)
+        self._pointers = (address(self._in), address(self._out))
+
+    def __getattr__(self, name):
+        if name == "model":
+            raise AttributeError(name)
+        return getattr(self.model, name)
+
+    def __repr__(self) -> str:
+        return f"CompiledPlanarModel({self.model!r})"
+
+    def derivative_and_wrench(self, x, u):
+        """(x' (10), (tau_y, f_x, f_z)) as PlanarRollingModel.derivative_and_wrench."""
+        try:
+            self._in[:10] = x
+            self._in[10:] = u
+        except (TypeError, ValueError, RuntimeError):  # symbolic, AutoDiffXd, wrong size
+            return self.model.derivative_and_wrench(x, u)
+        if self._function(*self._pointers):
+            return self.model.derivative_and_wrench(x, u)
+        out = self._out.copy()
+        return out[:10], out[10:]
+
+    def state_derivative(self, x, u):
+        """x' (10) as PlanarRollingModel.state_derivative."""
+        return self.derivative_and_wrench(x, u)[0]
+
+    def contact_wrench(self, x, u):
+        """(tau_y, f_x, f_z) as PlanarRollingModel.contact_wrench."""
+        return self.derivative_and_wrench(x, u)[1]
+
+
+class CompiledArmTerms:
+    """planar_arm.closed_form_arm_terms compiled to C for one PlanarArmParams: `terms(q, v)`
+    gives the ArmTerms (float; phi wrapped to (-pi, pi] as hand_pose's), or None for a
+    non-finite state or result (the caller then uses its own path). Raises
+    CompilerNotFoundError / CompilationError."""
+
+    def __init__(self, params):
+        key = ("arm", repr(params))
+        self.library = _shared_library(key, lambda: _arm_source(params), "rd_arm_terms")
+        self._function = self.library.functions["rd_arm_terms"]
+        self._in, self._out = np.empty(6), np.empty(30)
+        self._pointers = (address(self._in), address(self._out))
+
+    def terms(self, q, v):
+        """ArmTerms at joint angles q [rad] and velocities v [rad/s] (3 each), or None."""
+        self._in[:3] = q
+        self._in[3:] = v
+        if self._function(*self._pointers):
+            return None
+        o = self._out.copy()
+        return ArmTerms(
+            M=o[0:9].reshape(3, 3),
+            bias=o[9:12],
+            J=o[12:21].reshape(3, 3),
+            Jdot_v=o[21:24],
+            pose=o[24:27],
+            velocity=o[27:30],
+        )

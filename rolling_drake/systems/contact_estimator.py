@@ -51,6 +51,13 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from rolling_drake.compiled.build import (
+    CompilationError,
+    CompilerNotFoundError,
+    fast_path_available,
+    notify_python_fallback,
+)
+from rolling_drake.compiled.station import CompiledPlanarModel
 from rolling_drake.config.station import StationParams
 from rolling_drake.dynamics.planar_curve import EllipseCurve, PlanarRollingModel
 from rolling_drake.dynamics.station_truth import PlanarStationTruth, disk_inertia
@@ -170,6 +177,10 @@ class ContactEstimator(LeafSystem):
         gap_tolerance: frames whose curve-plate gap exceeds this [m] are rejected.
         compensate_latency: False fuses every frame as if captured at the current tick (for
             comparison only).
+        fast_path: evaluate the predictions' and the linearization's model through its
+            compiled C (rolling_drake.compiled.station.CompiledPlanarModel, attribute
+            `dynamics`) when a C compiler is available (else the Python model, with the one
+            FastPathWarning per process); False: always the Python model.
     """
 
     def __init__(
@@ -185,6 +196,7 @@ class ContactEstimator(LeafSystem):
         history: float = 0.05,
         gap_tolerance: float = 1e-3,
         compensate_latency: bool = True,
+        fast_path: bool = True,
     ):
         super().__init__()
         if not isinstance(station_params, StationParams):
@@ -222,6 +234,9 @@ class ContactEstimator(LeafSystem):
         if floor.shape != (2,) or not np.all(np.isfinite(floor)) or np.any(floor <= 0):
             raise OptionsError("measurement_floor", f"must be two numbers > 0, got {floor}")
         self.station_params = station_params
+        # The predictions' and the linearization's model evaluations (the compiled model when
+        # a C compiler is available; the measurement model is always the Python one).
+        self.dynamics = self._compiled_dynamics() if fast_path else self.model
         self.period = 1.0 / rate
         self._rate = float(rate)
         self._compensate = bool(compensate_latency)
@@ -255,6 +270,15 @@ class ContactEstimator(LeafSystem):
         ticket = {self.xd_ticket(), self.time_ticket()}
         self.DeclareVectorOutputPort("state", 10, self._calc_state, prerequisites_of_calc=ticket)
         self.DeclareVectorOutputPort("quality", 3, self._calc_quality, prerequisites_of_calc=ticket)
+
+    def _compiled_dynamics(self):
+        if fast_path_available():
+            try:
+                return CompiledPlanarModel(self.model)
+            except (CompilerNotFoundError, CompilationError):
+                pass
+        notify_python_fallback("the contact estimator")
+        return self.model
 
     # ---- outputs -------------------------------------------------------------------------------
     def _calc_state(self, context, output):
@@ -330,7 +354,7 @@ class ContactEstimator(LeafSystem):
         Returns:
             (xi at the end of the step, the model's derivative at the row (k1)).
         """
-        model, command = self.model, row[7:10]
+        model, command = self.dynamics, row[7:10]
         x0 = self._full_state(row, row[10:13])
         k1 = model.state_derivative(x0, command).tolist()
         x1 = [a + h * b for a, b in zip(x0, k1, strict=True)]
@@ -349,7 +373,7 @@ class ContactEstimator(LeafSystem):
         """A = d(s_o', ds_o'', u_h') / d(s_o, ds_o, u_h) at a history row (a list) by forward
         differences of the model (`base`: the model's derivative there, if known); rows as
         lists."""
-        model, command, (s, ds, u) = self.model, row[7:10], row[10:13]
+        model, command, (s, ds, u) = self.dynamics, row[7:10], row[10:13]
         x = self._full_state(row, (s, ds, u))
         if base is None:
             base = model.state_derivative(x, command).tolist()

@@ -6,7 +6,10 @@ inverse dynamics; frames and signs are those of `rolling_drake.dynamics.planar_a
 
 Each update (every `period`, and once at initialization) it
 1. reads the measured joint state (q, v) and evaluates M, C - tau_g, J, Jdot v and the hand's
-   pose and velocity on its own plant context (a cache entry of this system);
+   pose and velocity: on the fast path (the default when a C compiler is available) by the
+   compiled closed-form arm (rolling_drake.compiled.station.CompiledArmTerms of
+   planar_arm.closed_form_arm_terms), else on its own plant context (a cache entry of this
+   system) through the MultibodyPlant;
 2. forms the desired acceleration of H in T,
    a_des = a_ff + K_d (V_ref - V) + K_p (X_ref - X), with a_ff = the command converted to T about
    the reference (phiddot = -alpha_y, R_TH_ref (a + omega_ref x v_ref)), X = (phi, x, y) and
@@ -32,6 +35,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from rolling_drake.compiled.build import (
+    CompilationError,
+    CompilerNotFoundError,
+    fast_path_available,
+    notify_python_fallback,
+)
+from rolling_drake.compiled.station import CompiledArmTerms
 from rolling_drake.dynamics.planar_arm import (
     ArmInputError,
     DampingRule,
@@ -81,6 +91,11 @@ class HandControllerParams:
 class HandAccelerationController(LeafSystem):
     """Task-space inverse dynamics of the planar arm at a fixed rate (see the module docstring).
 
+    Args:
+        arm: the PlanarArm. params: the settings.
+        fast_path: the compiled closed-form arm terms when a C compiler is available (else the
+            MultibodyPlant, with the one FastPathWarning per process); False: the plant always.
+
     Input ports:
         arm_state: measured (q [rad], v [rad/s]) of the shoulder, elbow and wrist (6).
         hand_acceleration: commanded (alpha_y [rad/s^2], a_x, a_z [m/s^2]), the derivative of
@@ -95,13 +110,16 @@ class HandAccelerationController(LeafSystem):
             (omega_y [rad/s], v_x, v_z [m/s]) in {h} (6).
     """
 
-    def __init__(self, arm: PlanarArm, params: HandControllerParams | None = None):
+    def __init__(
+        self, arm: PlanarArm, params: HandControllerParams | None = None, fast_path: bool = True
+    ):
         super().__init__()
         self.arm = arm
         self.params = HandControllerParams() if params is None else params
         self.params.validate()
         w, zeta = self.params.tracking_frequency, self.params.tracking_damping_ratio
         self._kp, self._kd = w * w, 2.0 * zeta * w
+        self.compiled_terms = self._compiled_terms() if fast_path else None
         self._arm_state = self.DeclareVectorInputPort("arm_state", 6)
         self._command = self.DeclareVectorInputPort("hand_acceleration", 3)
         self._wrench = self.DeclareVectorInputPort("contact_wrench", 3)
@@ -133,12 +151,34 @@ class HandAccelerationController(LeafSystem):
             prerequisites_of_calc=ticket,
         )
 
-    def _calc_plant_context(self, context, value):
+    def _compiled_terms(self):
+        """The compiled closed-form arm terms, or None (the MultibodyPlant path)."""
+        if fast_path_available():
+            try:
+                return CompiledArmTerms(self.arm.params)
+            except (CompilerNotFoundError, CompilationError):
+                pass
+        notify_python_fallback("the hand-acceleration controller")
+        return None
+
+    def _measured_state(self, context):
         x = self._arm_state.Eval(context)
         if not np.isfinite(x).all():
             raise ArmInputError(f"arm_state: non-finite measured state {list(x)}")
+        return x
+
+    def _calc_plant_context(self, context, value):
         plant_context = value.get_mutable_value()
-        self.arm.plant.SetPositionsAndVelocities(plant_context, x)
+        self.arm.plant.SetPositionsAndVelocities(plant_context, self._measured_state(context))
+
+    def _terms(self, context):
+        """The arm's terms at the measured state (the compiled closed form, or the plant)."""
+        if self.compiled_terms is not None:
+            x = self._measured_state(context)
+            terms = self.compiled_terms.terms(x[:3], x[3:])
+            if terms is not None:
+                return terms
+        return arm_terms(self.arm, self._plant_context.Eval(context))
 
     def _output(self, index):
         def calc(context, output):
@@ -155,7 +195,7 @@ class HandAccelerationController(LeafSystem):
     def _update(self, context, discrete_state, seed: bool, advance: bool):
         """One tick; `seed` (or a context never initialized) restarts the reference at the
         measured hand, `advance` moves the reference on by one period."""
-        terms = arm_terms(self.arm, self._plant_context.Eval(context))
+        terms = self._terms(context)
         x = context.get_discrete_state(self._xd).value().copy()
         if seed or x[_INITIALIZED] == 0.0:
             x[_INITIALIZED] = 1.0

@@ -110,3 +110,14 @@ def test_kinematics_outputs_agree():
         )
         np.testing.assert_allclose(fast.object_pose_T(x), slow.object_pose_T(x), atol=1e-12)
         np.testing.assert_allclose(fast.holding_torque(x), slow.holding_torque(x), atol=1e-10)
+
+
+@pytest.mark.parametrize("fast_path", [True, False])
+def test_least_margin_is_the_least_of_the_margins(fast_path):
+    plant = PlanarStationPlant(_truth(), fast_path=fast_path)
+    rng = np.random.default_rng(9)
+    for _ in range(50):
+        x, torque, disturbance = _random_inputs(plant, rng)
+        x[3:6] = rng.uniform(-7.0, 7.0, 3)  # some past the 6 rad/s limits
+        wrench = plant.solve(x, torque, disturbance).contact_wrench
+        assert plant.least_margin(x, wrench) == min(m for _, _, m in plant.margins(x, wrench))

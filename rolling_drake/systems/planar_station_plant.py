@@ -44,7 +44,8 @@ the rotational shift's effect on it. The arm feels only the contact wrench.
 Scalar type: float only. Fast path (the default when a C compiler is available): the
 equations above traced once per truth and compiled to C (rolling_drake.compiled.station's
 CompiledStationDynamics, on the closed-form arm planar_arm.closed_form_arm_terms; the tests
-check it against the Python path), and the kinematics outputs from the closed-form arm.
+check it against the Python path), and the kinematics outputs from the closed-form arm
+(compiled: CompiledArmTerms).
 Python path (fast_path=False, or no compiler): the arm is a float MultibodyPlant evaluated on
 one scratch context (overwritten from the state before every use), and the object's affine
 terms are float evaluations. Nothing optimizes or linearizes this plant (the controllers are
@@ -73,7 +74,7 @@ from rolling_drake.compiled.build import (
     fast_path_available,
     notify_python_fallback,
 )
-from rolling_drake.compiled.station import compiled_station_dynamics
+from rolling_drake.compiled.station import CompiledArmTerms, compiled_station_dynamics
 from rolling_drake.dynamics.guards import (
     CONTACT_LOST,
     FRICTION_CONE_EXCEEDED,
@@ -85,7 +86,6 @@ from rolling_drake.dynamics.planar_arm import (
     body_acceleration_from_table,
     body_twist_from_table_velocity,
     build_planar_arm,
-    closed_form_arm_terms,
     plate_wrench_from_contact_wrench,
     saturate,
     table_wrench_from_body,
@@ -218,7 +218,7 @@ class PlanarStationPlant(LeafSystem):
         self._inputs = list(np.column_stack([np.zeros(3), np.eye(3)]))
         self._memo = (None, None)
         self._kin_memo = (None, None)
-        self.compiled = self._compiled_dynamics() if fast_path else None
+        self.compiled, self.compiled_arm = self._compiled_dynamics() if fast_path else (None, None)
         self._torque = self.DeclareVectorInputPort("torque", 3)
         self._disturbance = self.DeclareVectorInputPort("disturbance_wrench", 3)
         self.DeclareContinuousState(3, 3, 4)  # arm q, v; the object's four as misc
@@ -249,14 +249,18 @@ class PlanarStationPlant(LeafSystem):
             self.DeclarePerStepPublishEvent(self._check_step_margins)
 
     def _compiled_dynamics(self):
-        """The compiled equations, or None (the Python path, said once per process)."""
+        """(the compiled equations, the compiled arm terms), or (None, None): the Python path,
+        said once per process."""
         if fast_path_available():
             try:
-                return compiled_station_dynamics(self.truth, self._home, self._limits)
+                return (
+                    compiled_station_dynamics(self.truth, self._home, self._limits),
+                    CompiledArmTerms(self.arm.params),
+                )
             except (CompilerNotFoundError, CompilationError):
                 pass
         notify_python_fallback("the planar station")
-        return None
+        return None, None
 
     # ---- states -------------------------------------------------------------------------------
     def consistent_state(self, s_o: float, u_h: float, q=None, v=None, ds_o: float = 0.0):
@@ -282,9 +286,10 @@ class PlanarStationPlant(LeafSystem):
         memo = self._kin_memo
         if key == memo[0]:
             return memo[1]
-        if self.compiled is not None:
-            terms = closed_form_arm_terms(self.arm.params, x[:3].tolist(), x[3:6].tolist())
-        else:
+        terms = None
+        if self.compiled_arm is not None:
+            terms = self.compiled_arm.terms(x[:3], x[3:6])  # None for a non-finite state
+        if terms is None:
             context = self._plant_context
             self.arm.plant.SetPositionsAndVelocities(context, x[:6])
             terms = arm_terms(self.arm, context)
@@ -439,9 +444,23 @@ class PlanarStationPlant(LeafSystem):
             )
         return out
 
+    def least_margin(self, x, wrench) -> float:
+        """min of margins(x, wrench)'s values, computed without building the list (the
+        witness runs this several times per step)."""
+        _, fx, fz = wrench.tolist() if isinstance(wrench, np.ndarray) else wrench
+        xs = x.tolist() if isinstance(x, np.ndarray) else list(x)
+        mu, (l0, l1, l2) = self._mu_s, self._vlimits
+        return min(
+            fz,
+            mu * mu * fz * fz - fx * fx - 0.0 * 0.0,  # friction_cone_witness with f_y = 0
+            self._half_width - abs(xs[7]),
+            l0 - abs(xs[3]),
+            l1 - abs(xs[4]),
+            l2 - abs(xs[5]),
+        )
+
     def _least_margin(self, context):
-        x = self._state(context)
-        return min(m for _, _, m in self.margins(x, self._solve_context(context).contact_wrench))
+        return self.least_margin(self._state(context), self._solve_context(context).contact_wrench)
 
     def _describe(self, context):
         x = self._state(context)

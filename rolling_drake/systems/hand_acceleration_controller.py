@@ -50,7 +50,6 @@ from rolling_drake.dynamics.planar_arm import (
     body_twist_from_table_velocity,
     integrate_hand_reference,
     inverse_dynamics_torque,
-    saturate,
     table_acceleration_from_body,
     table_velocity_from_body_twist,
     table_wrench_from_body,
@@ -120,6 +119,7 @@ class HandAccelerationController(LeafSystem):
         w, zeta = self.params.tracking_frequency, self.params.tracking_damping_ratio
         self._kp, self._kd = w * w, 2.0 * zeta * w
         self.compiled_terms = self._compiled_terms() if fast_path else None
+        self._limits = [float(t) for t in arm.torque_limits]
         self._arm_state = self.DeclareVectorInputPort("arm_state", 6)
         self._command = self.DeclareVectorInputPort("hand_acceleration", 3)
         self._wrench = self.DeclareVectorInputPort("contact_wrench", 3)
@@ -195,34 +195,41 @@ class HandAccelerationController(LeafSystem):
     def _update(self, context, discrete_state, seed: bool, advance: bool):
         """One tick; `seed` (or a context never initialized) restarts the reference at the
         measured hand, `advance` moves the reference on by one period."""
+        # Scalar lists throughout: numpy's per-call cost dominates on 3-vectors at 1 kHz.
         terms = self._terms(context)
-        x = context.get_discrete_state(self._xd).value().copy()
+        pose, velocity = terms.pose.tolist(), terms.velocity.tolist()
+        phi = pose[0]
+        x = context.get_discrete_state(self._xd).value().tolist()
         if seed or x[_INITIALIZED] == 0.0:
             x[_INITIALIZED] = 1.0
-            x[_POSE] = terms.pose
-            x[_TWIST] = body_twist_from_table_velocity(terms.pose[0], terms.velocity)
-        command = self._command.Eval(context)
-        if not np.isfinite(command).all():
-            raise ArmInputError(f"hand_acceleration: non-finite command {list(command)}")
+            x[_POSE] = pose
+            x[_TWIST] = body_twist_from_table_velocity(phi, velocity).tolist()
+        command = self._command.Eval(context).tolist()
+        if not all(map(math.isfinite, command)):
+            raise ArmInputError(f"hand_acceleration: non-finite command {command}")
         wrench_T = None
         if self._wrench.HasValue(context):
-            wrench_h = self._wrench.Eval(context)
-            if not np.isfinite(wrench_h).all():
-                raise ArmInputError(f"contact_wrench: non-finite wrench {list(wrench_h)}")
-            wrench_T = table_wrench_from_body(terms.pose[0], wrench_h)
+            wrench_h = self._wrench.Eval(context).tolist()
+            if not all(map(math.isfinite, wrench_h)):
+                raise ArmInputError(f"contact_wrench: non-finite wrench {wrench_h}")
+            wrench_T = table_wrench_from_body(phi, wrench_h).tolist()
         pose_ref, twist_ref = x[_POSE], x[_TWIST]
-        error = pose_ref - terms.pose
+        error = [r - m for r, m in zip(pose_ref, pose, strict=True)]
         error[0] = wrap_angle(error[0])
-        velocity_error = table_velocity_from_body_twist(pose_ref[0], twist_ref) - terms.velocity
-        a_des = (
-            table_acceleration_from_body(pose_ref[0], twist_ref, command)
-            + self._kd * velocity_error
-            + self._kp * error
-        )
+        velocity_ref = table_velocity_from_body_twist(pose_ref[0], twist_ref).tolist()
+        feedforward = table_acceleration_from_body(pose_ref[0], twist_ref, command).tolist()
+        kp, kd = self._kp, self._kd
+        a_des = [
+            a + kd * (r - m) + kp * e
+            for a, r, m, e in zip(feedforward, velocity_ref, velocity, error, strict=True)
+        ]
         tau, _ = inverse_dynamics_torque(terms, a_des, wrench_T, self.params.damping)
-        x[_TORQUE], x[_SATURATION] = saturate(tau, self.arm.torque_limits)
+        x[_TORQUE] = clipped = [min(max(t, -limit), limit) for t, limit in zip(
+            tau.tolist(), self._limits, strict=True)]  # fmt: skip
+        x[_SATURATION] = [float(c != t) for c, t in zip(clipped, tau.tolist(), strict=True)]
         if advance:
-            x[_POSE], x[_TWIST] = integrate_hand_reference(
+            pose_next, twist_next = integrate_hand_reference(
                 pose_ref, twist_ref, command, self.params.period
             )
+            x[_POSE], x[_TWIST] = pose_next.tolist(), twist_next.tolist()
         discrete_state.get_mutable_vector(self._xd).SetFromVector(x)

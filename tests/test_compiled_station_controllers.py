@@ -56,7 +56,8 @@ def test_compiled_planar_model_equals_the_python_model(options):
         x = np.concatenate([x, rng.uniform(-3.0, 3.0, 5)])
         u = rng.uniform(-5.0, 5.0, 3)
         (d0, w0), (d1, w1) = model.derivative_and_wrench(x, u), compiled.derivative_and_wrench(x, u)
-        for a, b in ((d0, d1), (w0, w1)):
+        h0, h1 = model.wrench_on_hand(x, u), compiled.wrench_on_hand(x, u)
+        for a, b in ((d0, d1), (w0, w1), (h0, h1)):
             assert np.max(np.abs(a - b) / np.maximum(1.0, np.abs(a))) <= 1e-10
     # Other scalar types go to the Python model; other attributes are the model's.
     s = [Expression(Variable(f"x{i}")) for i in range(10)]

@@ -394,6 +394,14 @@ class CompiledPlanarModel:
         """(tau_y, f_x, f_z) as PlanarRollingModel.contact_wrench."""
         return self.derivative_and_wrench(x, u)[1]
 
+    def wrench_on_hand(self, x, u):
+        """The object's wrench on the plate in {h} as PlanarRollingModel.wrench_on_hand."""
+        wrench = self.derivative_and_wrench(x, u)[1]
+        if wrench.dtype != float:
+            return self.model.wrench_on_hand(x, u)
+        tau, fx, fz = wrench.tolist()
+        return np.array([-tau + float(x[4]) * fz, -fx, -fz])
+
 
 class CompiledArmTerms:
     """planar_arm.closed_form_arm_terms compiled to C for one PlanarArmParams: `terms(q, v)`

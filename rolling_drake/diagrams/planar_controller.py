@@ -61,7 +61,7 @@ def MakePlanarController(scenario, design, *, closed_loop: bool = True) -> Diagr
         "rolling_controller",
         PlanarRollingController(
             design,
-            model,
+            estimator.dynamics,  # the model, compiled when a C compiler is available
             closed_loop=closed_loop,
             rate=station.controller_rate,
             status_stale_limit=station.status_stale_limit,

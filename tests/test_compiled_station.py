@@ -82,7 +82,7 @@ def test_library_status_and_direct_solve():
     bad = x.copy()
     bad[7] = math.nan
     assert compiled.solve(bad, np.zeros(3))[0] == 2
-    with pytest.raises(ValueError, match="torque"):
+    with pytest.raises(ArmInputError, match="torque"):
         compiled.solve(x, np.zeros(2))
 
 

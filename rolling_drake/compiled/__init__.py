@@ -4,7 +4,9 @@ Modules: `c_code` (SSA programs printed as C), `build` (compiler, cache, the lib
 the no-compiler policy), `kinematics` (CompiledFirstOrder: q' = F(q) Omega, its Jacobian and a
 DOP853 integrator), `dynamics` (CompiledRollingDynamics: s', the contact wrench, d s'/d(s, u)
 and the sampled observables), `batch` (BatchDynamics over knots, for the planners) and `dop853`
-(the Dormand-Prince 8(5,3) coefficients).
+(the Dormand-Prince 8(5,3) coefficients), `station` (the planar station's fast paths:
+CompiledStationDynamics, the coupled arm + object equations of PlanarStationPlant;
+CompiledArmTerms, the closed-form 3R arm; CompiledPlanarModel, a PlanarRollingModel).
 
 Without a C compiler the Python models run instead, with one FastPathWarning per process saying
 how to get the fast path; `fast_path_available()` and `fast_path_reason()` report which path
@@ -28,9 +30,17 @@ from rolling_drake.compiled.dynamics import (
     fast_dynamics,
 )
 from rolling_drake.compiled.kinematics import CompiledFirstOrder, compiled_first_order
+from rolling_drake.compiled.station import (
+    CompiledArmTerms,
+    CompiledPlanarModel,
+    CompiledStationDynamics,
+)
 
 __all__ = [
     "BatchDynamics",
+    "CompiledArmTerms",
+    "CompiledPlanarModel",
+    "CompiledStationDynamics",
     "CompilationError",
     "CompiledFirstOrder",
     "CompiledRollingDynamics",

@@ -40,6 +40,7 @@ from pydrake.symbolic import Expression, Variable
 from rolling_drake.compiled.build import POINTER, CompilationError, CompiledLibrary, address
 from rolling_drake.compiled.c_code import c_number, c_reference, c_value
 from rolling_drake.dynamics.planar_arm import ArmTerms, build_planar_arm, closed_form_arm_terms
+from rolling_drake.errors import ArmInputError
 from rolling_drake.geometry.codegen import ssa_program
 
 NX, NT, ND = 10, 3, 3
@@ -54,8 +55,7 @@ def _matvec(A, x):
 
 
 def _matmul(A, B):
-    return [[sum(A[i][k] * B[k][j] for k in range(len(B))) for j in range(len(B[0]))] for i in
-            range(len(A))]  # fmt: skip
+    return _transpose([_matvec(A, column) for column in _transpose(B)])
 
 
 def _transpose(A):
@@ -273,7 +273,7 @@ class CompiledStationDynamics:
         (3), saturation flags (3), hand acceleration u (3). status 0: success; 2: a non-finite
         input; 3: a non-finite result (e.g. a singular system)."""
         if len(key) != 8 * NIN:
-            raise ValueError(f"evaluate_packed: key must hold {NIN} float64 values")
+            raise ArmInputError(f"evaluate_packed: key must hold {NIN} float64 values")
         status = self._function(key, self._out_pointer)
         return status, self._out.copy()
 
@@ -281,8 +281,9 @@ class CompiledStationDynamics:
         """(status, out) at state x (10), commanded torque (3), disturbance (3; default 0)."""
         disturbance = np.zeros(ND) if disturbance is None else disturbance
         parts = [np.asarray(p, dtype=float) for p in (x, torque, disturbance)]
-        if [p.shape for p in parts] != [(NX,), (NT,), (ND,)]:
-            raise ValueError("solve: expected x (10), torque (3), disturbance (3)")
+        shapes = [p.shape for p in parts]
+        if shapes != [(NX,), (NT,), (ND,)]:
+            raise ArmInputError(f"solve: expected x (10), torque (3), disturbance (3): {shapes}")
         return self.evaluate_packed(b"".join(p.tobytes() for p in parts))
 
 

@@ -94,6 +94,10 @@ def test_plant_falls_back_to_python_on_a_bad_state_and_checks_inputs():
     x[7] = math.inf
     a, b = fast.solve(x, np.zeros(3)), slow.solve(x, np.zeros(3))
     np.testing.assert_array_equal(np.isnan(a.xdot), np.isnan(b.xdot))
+    assert fast.compiled.pose(x)[0] == 2
+    # The Python path then gives the pose (non-finite either way).
+    assert not np.all(np.isfinite(fast.object_pose_T(x)))
+    assert not np.all(np.isfinite(slow.object_pose_T(x)))
     with pytest.raises(ArmInputError, match="torque"):
         fast.solve(fast.consistent_state(math.pi / 2, 0.0), [0.0, math.nan, 0.0])
 
@@ -109,6 +113,9 @@ def test_kinematics_outputs_agree():
             fast.kinematics(x).object_state, slow.kinematics(x).object_state, atol=1e-12
         )
         np.testing.assert_allclose(fast.object_pose_T(x), slow.object_pose_T(x), atol=1e-12)
+        status, out = fast.compiled.pose(x)
+        assert status == 0
+        np.testing.assert_allclose(out[:10], slow.kinematics(x).object_state, atol=1e-12)
         np.testing.assert_allclose(fast.holding_torque(x), slow.holding_torque(x), atol=1e-10)
 
 

@@ -127,6 +127,21 @@ def _disturbance_input(model, xo, disturbance, m):
     return [d_alpha, -fhx / model.mass - d_alpha * rz, -fhz / model.mass + d_alpha * rx]
 
 
+def station_pose_equations(truth, model, home, x, m=math):
+    """The station's kinematic outputs at the plant state x (10), scalar-generic: the object's
+    planar state in {s} (10; PlanarStationPlant.kinematics' object_state, with phi wrapped by
+    atan2 as hand_pose's) and its pose (x_T, y_T, theta_T) in T (object_pose_T)."""
+    terms = closed_form_arm_terms(truth.arm, list(x[:3]), list(x[3:6]), m)
+    raw, px, py = terms.pose.tolist()
+    phi = m.atan2(m.sin(raw), m.cos(raw))
+    phidot, xdot_T, ydot_T = terms.velocity.tolist()
+    co, si = m.cos(phi), m.sin(phi)
+    twist = [-phidot, co * xdot_T + si * ydot_T, -si * xdot_T + co * ydot_T]
+    xo = [-phi, px - home[0], py - home[1], *x[6:8], *twist, *x[8:10]]
+    ox, oz, theta = model.object_pose_planar(xo).tolist()
+    return xo, [home[0] + ox, home[1] + oz, -theta]
+
+
 def _trace(truth, model, home):
     """(the vdot-free outputs A (9), b (3); the rest: xdot, wrench, u; variables)."""
     x = [Variable(f"x{i}") for i in range(NX)]
@@ -205,7 +220,11 @@ def _source(truth, model, home, limits) -> str:
         "}",
         "",
     ]
-    return "\n".join(lines)
+    x = [Variable(f"x{i}") for i in range(NX)]
+    xo, pose = station_pose_equations(truth, model, home, [Expression(v) for v in x], drake_math)
+    variables = [(v, f"in[{i}]") for i, v in enumerate(x)]
+    pose_source = _straight_line_source("rd_station_pose", [*xo, *pose], variables, NX)
+    return "\n".join(lines) + "\n" + pose_source
 
 
 _LOADED: dict = {}
@@ -255,11 +274,16 @@ class CompiledStationDynamics:
         source = _source(truth, model, home, [float(t) for t in torque_limits])
         generated = time.perf_counter()
         self.library = CompiledLibrary(
-            {"eval": source}, "CompiledStationDynamics", {"rd_station": [ctypes.c_char_p, POINTER]}
+            {"eval": source},
+            "CompiledStationDynamics",
+            {"rd_station": [ctypes.c_char_p, POINTER], "rd_station_pose": [POINTER, POINTER]},
         )
         self._function = self.library.functions["rd_station"]
+        self._pose_function = self.library.functions["rd_station_pose"]
         self._out = np.empty(NOUT)
         self._out_pointer = address(self._out)
+        self._pose_in, self._pose_out = np.empty(NX), np.empty(NX + 3)
+        self._pose_pointers = (address(self._pose_in), address(self._pose_out))
         self.compile_time_s = time.perf_counter() - start
         self.timings = {
             "trace+codegen": generated - start,
@@ -276,6 +300,14 @@ class CompiledStationDynamics:
             raise ArmInputError(f"evaluate_packed: key must hold {NIN} float64 values")
         status = self._function(key, self._out_pointer)
         return status, self._out.copy()
+
+    def pose(self, x):
+        """(status, out) at the plant state x (10): out (13, a fresh array) = the object's
+        planar state in {s} (10) and its pose (x_T, y_T, theta_T) in T (3)
+        (station_pose_equations); status 0: success, 2: a non-finite state."""
+        self._pose_in[:] = x
+        status = self._pose_function(*self._pose_pointers)
+        return status, self._pose_out.copy()
 
     def solve(self, x, torque, disturbance=None):
         """(status, out) at state x (10), commanded torque (3), disturbance (3; default 0)."""

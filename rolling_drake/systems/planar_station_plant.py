@@ -388,6 +388,9 @@ class PlanarStationPlant(LeafSystem):
 
     def object_pose_T(self, x) -> np.ndarray:
         """(x_T, y_T, theta_T) of the object frame in T at state x."""
+        fast = self._fast_pose(x)
+        if fast is not None:
+            return fast[10:]
         xo = self.kinematics(x).object_state
         px, pz, theta = self.object_model.object_pose_planar(xo).tolist()
         return np.array([self._home[0] + px, self._home[1] + pz, -theta])
@@ -408,8 +411,20 @@ class PlanarStationPlant(LeafSystem):
     def _calc_arm_state(self, context, output):
         output.SetFromVector(self._state(context)[:6])
 
+    def _fast_pose(self, x):
+        """The compiled (object_state (10), object_pose_T (3)) at x, or None (Python path)."""
+        if self.compiled is None:
+            return None
+        status, out = self.compiled.pose(x)
+        return out if status == 0 else None
+
     def _calc_object_state(self, context, output):
-        output.SetFromVector(np.array(self.kinematics(self._state(context)).object_state))
+        x = self._state(context)
+        fast = self._fast_pose(x)
+        if fast is not None:
+            output.SetFromVector(fast[:10])
+            return
+        output.SetFromVector(np.array(self.kinematics(x).object_state))
 
     def _calc_wrench(self, context, output):
         output.SetFromVector(self._solve_context(context).contact_wrench)

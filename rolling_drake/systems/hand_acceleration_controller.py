@@ -6,7 +6,10 @@ inverse dynamics; frames and signs are those of `rolling_drake.dynamics.planar_a
 
 Each update (every `period`, and once at initialization) it
 1. reads the measured joint state (q, v) and evaluates M, C - tau_g, J, Jdot v and the hand's
-   pose and velocity on its own plant context (a cache entry of this system);
+   pose and velocity: on the fast path (the default when a C compiler is available) by the
+   compiled closed-form arm (rolling_drake.compiled.station.CompiledArmTerms of
+   planar_arm.closed_form_arm_terms), else on its own plant context (a cache entry of this
+   system) through the MultibodyPlant;
 2. forms the desired acceleration of H in T,
    a_des = a_ff + K_d (V_ref - V) + K_p (X_ref - X), with a_ff = the command converted to T about
    the reference (phiddot = -alpha_y, R_TH_ref (a + omega_ref x v_ref)), X = (phi, x, y) and
@@ -32,6 +35,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
+from rolling_drake.compiled.build import (
+    CompilationError,
+    CompilerNotFoundError,
+    fast_path_available,
+    notify_python_fallback,
+)
+from rolling_drake.compiled.station import CompiledArmTerms
 from rolling_drake.dynamics.planar_arm import (
     ArmInputError,
     DampingRule,
@@ -40,7 +50,6 @@ from rolling_drake.dynamics.planar_arm import (
     body_twist_from_table_velocity,
     integrate_hand_reference,
     inverse_dynamics_torque,
-    saturate,
     table_acceleration_from_body,
     table_velocity_from_body_twist,
     table_wrench_from_body,
@@ -81,6 +90,11 @@ class HandControllerParams:
 class HandAccelerationController(LeafSystem):
     """Task-space inverse dynamics of the planar arm at a fixed rate (see the module docstring).
 
+    Args:
+        arm: the PlanarArm. params: the settings.
+        fast_path: the compiled closed-form arm terms when a C compiler is available (else the
+            MultibodyPlant, with the one FastPathWarning per process); False: the plant always.
+
     Input ports:
         arm_state: measured (q [rad], v [rad/s]) of the shoulder, elbow and wrist (6).
         hand_acceleration: commanded (alpha_y [rad/s^2], a_x, a_z [m/s^2]), the derivative of
@@ -95,13 +109,17 @@ class HandAccelerationController(LeafSystem):
             (omega_y [rad/s], v_x, v_z [m/s]) in {h} (6).
     """
 
-    def __init__(self, arm: PlanarArm, params: HandControllerParams | None = None):
+    def __init__(
+        self, arm: PlanarArm, params: HandControllerParams | None = None, fast_path: bool = True
+    ):
         super().__init__()
         self.arm = arm
         self.params = HandControllerParams() if params is None else params
         self.params.validate()
         w, zeta = self.params.tracking_frequency, self.params.tracking_damping_ratio
         self._kp, self._kd = w * w, 2.0 * zeta * w
+        self.compiled_terms = self._compiled_terms() if fast_path else None
+        self._limits = [float(t) for t in arm.torque_limits]
         self._arm_state = self.DeclareVectorInputPort("arm_state", 6)
         self._command = self.DeclareVectorInputPort("hand_acceleration", 3)
         self._wrench = self.DeclareVectorInputPort("contact_wrench", 3)
@@ -133,12 +151,34 @@ class HandAccelerationController(LeafSystem):
             prerequisites_of_calc=ticket,
         )
 
-    def _calc_plant_context(self, context, value):
+    def _compiled_terms(self):
+        """The compiled closed-form arm terms, or None (the MultibodyPlant path)."""
+        if fast_path_available():
+            try:
+                return CompiledArmTerms(self.arm.params)
+            except (CompilerNotFoundError, CompilationError):
+                pass
+        notify_python_fallback("the hand-acceleration controller")
+        return None
+
+    def _measured_state(self, context):
         x = self._arm_state.Eval(context)
         if not np.isfinite(x).all():
             raise ArmInputError(f"arm_state: non-finite measured state {list(x)}")
+        return x
+
+    def _calc_plant_context(self, context, value):
         plant_context = value.get_mutable_value()
-        self.arm.plant.SetPositionsAndVelocities(plant_context, x)
+        self.arm.plant.SetPositionsAndVelocities(plant_context, self._measured_state(context))
+
+    def _terms(self, context):
+        """The arm's terms at the measured state (the compiled closed form, or the plant)."""
+        if self.compiled_terms is not None:
+            x = self._measured_state(context)
+            terms = self.compiled_terms.terms(x[:3], x[3:])
+            if terms is not None:
+                return terms
+        return arm_terms(self.arm, self._plant_context.Eval(context))
 
     def _output(self, index):
         def calc(context, output):
@@ -155,34 +195,41 @@ class HandAccelerationController(LeafSystem):
     def _update(self, context, discrete_state, seed: bool, advance: bool):
         """One tick; `seed` (or a context never initialized) restarts the reference at the
         measured hand, `advance` moves the reference on by one period."""
-        terms = arm_terms(self.arm, self._plant_context.Eval(context))
-        x = context.get_discrete_state(self._xd).value().copy()
+        # Scalar lists throughout: numpy's per-call cost dominates on 3-vectors at 1 kHz.
+        terms = self._terms(context)
+        pose, velocity = terms.pose.tolist(), terms.velocity.tolist()
+        phi = pose[0]
+        x = context.get_discrete_state(self._xd).value().tolist()
         if seed or x[_INITIALIZED] == 0.0:
             x[_INITIALIZED] = 1.0
-            x[_POSE] = terms.pose
-            x[_TWIST] = body_twist_from_table_velocity(terms.pose[0], terms.velocity)
-        command = self._command.Eval(context)
-        if not np.isfinite(command).all():
-            raise ArmInputError(f"hand_acceleration: non-finite command {list(command)}")
+            x[_POSE] = pose
+            x[_TWIST] = body_twist_from_table_velocity(phi, velocity).tolist()
+        command = self._command.Eval(context).tolist()
+        if not all(map(math.isfinite, command)):
+            raise ArmInputError(f"hand_acceleration: non-finite command {command}")
         wrench_T = None
         if self._wrench.HasValue(context):
-            wrench_h = self._wrench.Eval(context)
-            if not np.isfinite(wrench_h).all():
-                raise ArmInputError(f"contact_wrench: non-finite wrench {list(wrench_h)}")
-            wrench_T = table_wrench_from_body(terms.pose[0], wrench_h)
+            wrench_h = self._wrench.Eval(context).tolist()
+            if not all(map(math.isfinite, wrench_h)):
+                raise ArmInputError(f"contact_wrench: non-finite wrench {wrench_h}")
+            wrench_T = table_wrench_from_body(phi, wrench_h).tolist()
         pose_ref, twist_ref = x[_POSE], x[_TWIST]
-        error = pose_ref - terms.pose
+        error = [r - m for r, m in zip(pose_ref, pose, strict=True)]
         error[0] = wrap_angle(error[0])
-        velocity_error = table_velocity_from_body_twist(pose_ref[0], twist_ref) - terms.velocity
-        a_des = (
-            table_acceleration_from_body(pose_ref[0], twist_ref, command)
-            + self._kd * velocity_error
-            + self._kp * error
-        )
+        velocity_ref = table_velocity_from_body_twist(pose_ref[0], twist_ref).tolist()
+        feedforward = table_acceleration_from_body(pose_ref[0], twist_ref, command).tolist()
+        kp, kd = self._kp, self._kd
+        a_des = [
+            a + kd * (r - m) + kp * e
+            for a, r, m, e in zip(feedforward, velocity_ref, velocity, error, strict=True)
+        ]
         tau, _ = inverse_dynamics_torque(terms, a_des, wrench_T, self.params.damping)
-        x[_TORQUE], x[_SATURATION] = saturate(tau, self.arm.torque_limits)
+        x[_TORQUE] = clipped = [min(max(t, -limit), limit) for t, limit in zip(
+            tau.tolist(), self._limits, strict=True)]  # fmt: skip
+        x[_SATURATION] = [float(c != t) for c, t in zip(clipped, tau.tolist(), strict=True)]
         if advance:
-            x[_POSE], x[_TWIST] = integrate_hand_reference(
+            pose_next, twist_next = integrate_hand_reference(
                 pose_ref, twist_ref, command, self.params.period
             )
+            x[_POSE], x[_TWIST] = pose_next.tolist(), twist_next.tolist()
         discrete_state.get_mutable_vector(self._xd).SetFromVector(x)

@@ -41,13 +41,18 @@ equation carries -I alpha and its translational one m (a + alpha J r - g_h); the
 adds tau_d to the rotational balance, the second adds F_d to the translational one and cancels
 the rotational shift's effect on it. The arm feels only the contact wrench.
 
-Scalar type: float only. The arm is a float MultibodyPlant evaluated on one scratch context
-(overwritten from the state before every use), and the object's affine terms are float
-evaluations; nothing optimizes or linearizes this plant (the controllers are designed on the
-planar model). Python per evaluation is kept small: one memo of the solve keyed on the bytes of
-(state, inputs) (a Drake cache entry is not used, as in DynamicRollingPlant: an integrator that
-restores the state after a rejected step does not invalidate it) and one of the kinematics
-keyed on the state.
+Scalar type: float only. Fast path (the default when a C compiler is available): the
+equations above traced once per truth and compiled to C (rolling_drake.compiled.station's
+CompiledStationDynamics, on the closed-form arm planar_arm.closed_form_arm_terms; the tests
+check it against the Python path), and the kinematics outputs from the closed-form arm
+(compiled: CompiledArmTerms).
+Python path (fast_path=False, or no compiler): the arm is a float MultibodyPlant evaluated on
+one scratch context (overwritten from the state before every use), and the object's affine
+terms are float evaluations. Nothing optimizes or linearizes this plant (the controllers are
+designed on the planar model). Python per evaluation is kept small: one memo of the solve
+keyed on the bytes of (state, inputs) (a Drake cache entry is not used, as in
+DynamicRollingPlant: an integrator that restores the state after a rejected step does not
+invalidate it) and one of the kinematics keyed on the state.
 """
 
 from __future__ import annotations
@@ -63,6 +68,13 @@ from pydrake.systems.framework import (
     WitnessFunctionDirection,
 )
 
+from rolling_drake.compiled.build import (
+    CompilationError,
+    CompilerNotFoundError,
+    fast_path_available,
+    notify_python_fallback,
+)
+from rolling_drake.compiled.station import CompiledArmTerms, compiled_station_dynamics
 from rolling_drake.dynamics.guards import (
     CONTACT_LOST,
     FRICTION_CONE_EXCEEDED,
@@ -150,6 +162,11 @@ class PlanarStationPlant(LeafSystem):
         truth: the simulated truth (station_truth(scenario), possibly randomized).
         detect_events: declare the termination events (below); False holds the contact as
             bilateral (the equations hold whatever the sign of f_z) and lets every limit pass.
+        fast_path: evaluate the equations through the compiled C of
+            rolling_drake.compiled.station (CompiledStationDynamics) and the arm's kinematics in
+            closed form (planar_arm.closed_form_arm_terms) when a C compiler is available (else
+            the Python path below, with one FastPathWarning per process); False: always the
+            Python path (MultibodyPlant arm terms, the object's Python model).
 
     State (continuous, 10): the arm's q (3) [rad], v (3) [rad/s], then s_o [rad], u_h [m],
     ds_o [rad/s], du_h [m/s] (rolling: du_h = g(s_o) ds_o, see consistent_state).
@@ -181,7 +198,9 @@ class PlanarStationPlant(LeafSystem):
         OptionsError: a bad truth field. ArmInputError (at evaluation): a non-finite input.
     """
 
-    def __init__(self, truth: PlanarStationTruth, *, detect_events: bool = True):
+    def __init__(
+        self, truth: PlanarStationTruth, *, detect_events: bool = True, fast_path: bool = True
+    ):
         super().__init__()
         self.truth = truth
         self.object_model = truth.object_model()
@@ -199,6 +218,7 @@ class PlanarStationPlant(LeafSystem):
         self._inputs = list(np.column_stack([np.zeros(3), np.eye(3)]))
         self._memo = (None, None)
         self._kin_memo = (None, None)
+        self.compiled, self.compiled_arm = self._compiled_dynamics() if fast_path else (None, None)
         self._torque = self.DeclareVectorInputPort("torque", 3)
         self._disturbance = self.DeclareVectorInputPort("disturbance_wrench", 3)
         self.DeclareContinuousState(3, 3, 4)  # arm q, v; the object's four as misc
@@ -228,6 +248,20 @@ class PlanarStationPlant(LeafSystem):
             self.DeclareInitializationPublishEvent(self._check_initial_margins)
             self.DeclarePerStepPublishEvent(self._check_step_margins)
 
+    def _compiled_dynamics(self):
+        """(the compiled equations, the compiled arm terms), or (None, None): the Python path,
+        said once per process."""
+        if fast_path_available():
+            try:
+                return (
+                    compiled_station_dynamics(self.truth, self._home, self._limits),
+                    CompiledArmTerms(self.arm.params),
+                )
+            except (CompilerNotFoundError, CompilationError):
+                pass
+        notify_python_fallback("the planar station")
+        return None, None
+
     # ---- states -------------------------------------------------------------------------------
     def consistent_state(self, s_o: float, u_h: float, q=None, v=None, ds_o: float = 0.0):
         """The plant state (10) with the rolling constraint du_h = g(s_o) ds_o.
@@ -252,9 +286,13 @@ class PlanarStationPlant(LeafSystem):
         memo = self._kin_memo
         if key == memo[0]:
             return memo[1]
-        context = self._plant_context
-        self.arm.plant.SetPositionsAndVelocities(context, x[:6])
-        terms = arm_terms(self.arm, context)
+        terms = None
+        if self.compiled_arm is not None:
+            terms = self.compiled_arm.terms(x[:3], x[3:6])  # None for a non-finite state
+        if terms is None:
+            context = self._plant_context
+            self.arm.plant.SetPositionsAndVelocities(context, x[:6])
+            terms = arm_terms(self.arm, context)
         phi, px, py = terms.pose.tolist()
         twist = body_twist_from_table_velocity(phi, terms.velocity)
         s_o, u_h, ds_o, du_h = x[6:].tolist()
@@ -278,6 +316,12 @@ class PlanarStationPlant(LeafSystem):
             raise ArmInputError(f"torque: non-finite input {list(torque)}")
         if not all(map(math.isfinite, disturbance.tolist())):
             raise ArmInputError(f"disturbance_wrench: non-finite input {list(disturbance)}")
+        if self.compiled is not None:
+            status, out = self.compiled.evaluate_packed(key)
+            if status == 0:  # else the Python path below, for its values or errors
+                result = StationSolution(out[:10], out[10:13], out[13:16], out[16:19], out[19:])
+                self._memo = (key, result)
+                return result
         kin = self.kinematics(x)
         terms, twist, xo = kin.terms, kin.twist, kin.object_state
         phi, u_h = terms.pose[0], xo[4]
@@ -344,6 +388,9 @@ class PlanarStationPlant(LeafSystem):
 
     def object_pose_T(self, x) -> np.ndarray:
         """(x_T, y_T, theta_T) of the object frame in T at state x."""
+        fast = self._fast_pose(x)
+        if fast is not None:
+            return fast[10:]
         xo = self.kinematics(x).object_state
         px, pz, theta = self.object_model.object_pose_planar(xo).tolist()
         return np.array([self._home[0] + px, self._home[1] + pz, -theta])
@@ -364,8 +411,20 @@ class PlanarStationPlant(LeafSystem):
     def _calc_arm_state(self, context, output):
         output.SetFromVector(self._state(context)[:6])
 
+    def _fast_pose(self, x):
+        """The compiled (object_state (10), object_pose_T (3)) at x, or None (Python path)."""
+        if self.compiled is None:
+            return None
+        status, out = self.compiled.pose(x)
+        return out if status == 0 else None
+
     def _calc_object_state(self, context, output):
-        output.SetFromVector(np.array(self.kinematics(self._state(context)).object_state))
+        x = self._state(context)
+        fast = self._fast_pose(x)
+        if fast is not None:
+            output.SetFromVector(fast[:10])
+            return
+        output.SetFromVector(np.array(self.kinematics(x).object_state))
 
     def _calc_wrench(self, context, output):
         output.SetFromVector(self._solve_context(context).contact_wrench)
@@ -400,9 +459,23 @@ class PlanarStationPlant(LeafSystem):
             )
         return out
 
+    def least_margin(self, x, wrench) -> float:
+        """min of margins(x, wrench)'s values, computed without building the list (the
+        witness runs this several times per step)."""
+        _, fx, fz = wrench.tolist() if isinstance(wrench, np.ndarray) else wrench
+        xs = x.tolist() if isinstance(x, np.ndarray) else list(x)
+        mu, (l0, l1, l2) = self._mu_s, self._vlimits
+        return min(
+            fz,
+            mu * mu * fz * fz - fx * fx - 0.0 * 0.0,  # friction_cone_witness with f_y = 0
+            self._half_width - abs(xs[7]),
+            l0 - abs(xs[3]),
+            l1 - abs(xs[4]),
+            l2 - abs(xs[5]),
+        )
+
     def _least_margin(self, context):
-        x = self._state(context)
-        return min(m for _, _, m in self.margins(x, self._solve_context(context).contact_wrench))
+        return self.least_margin(self._state(context), self._solve_context(context).contact_wrench)
 
     def _describe(self, context):
         x = self._state(context)

@@ -3,6 +3,7 @@ numbers, output directories that never lose or mix files, Ctrl-C keeping what wa
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -251,8 +252,8 @@ def test_long_runs_report_progress_and_ctrl_c_keeps_what_was_computed(monkeypatc
 
     def progress(line):
         lines.append(line)
-        if len(lines) == 5:
-            raise KeyboardInterrupt
+        if float(re.search(r"t = (\S+) of", line).group(1)) >= 1.0:
+            raise KeyboardInterrupt  # as Ctrl-C one simulated second in
 
     result = workflows.simulate(LoadScenario("sphere_equator_roll"), 10.0, progress=progress)
     assert result.status == "interrupted" and not result.success
@@ -302,8 +303,8 @@ def test_a_long_dynamic_run_reports_progress_and_ctrl_c_keeps_what_was_computed(
 
     def progress(line):
         lines.append(line)
-        if len(lines) == 3:
-            raise KeyboardInterrupt
+        if float(re.search(r"t = (\S+) of", line).group(1)) >= 1.0:
+            raise KeyboardInterrupt  # as Ctrl-C one simulated second in
 
     result = workflows.simulate(LoadScenario("ball_on_rotating_plate"), 200.0, progress=progress)
     assert result.status == "interrupted"

@@ -2,65 +2,48 @@
 functions that run them (SimulateKinematicScenario, SimulateDynamicScenario,
 simulate_closed_loop, AdvanceWithProgress)."""
 
-from rolling_drake.diagrams.closed_loop import (
-    LOG_SAMPLES,
-    ClosedLoopLog,
-    MakeClosedLoopDiagram,
-    simulate_closed_loop,
-)
-from rolling_drake.diagrams.dynamic_rolling import (
-    DynamicRun,
-    MakeDynamicRollingDiagram,
-    MakeHandAccelerationSource,
-    SimulateDynamicScenario,
-)
-from rolling_drake.diagrams.kinematic_rolling import (
-    KinematicRun,
-    MakeKinematicRollingDiagram,
-    MakeOmegaSource,
-    SimulateKinematicScenario,
-)
-from rolling_drake.diagrams.planar_controller import (
-    CONTROLLER_INPUTS,
-    CONTROLLER_OUTPUT,
-    MakePlanarClosedLoop,
-    MakePlanarController,
-)
-from rolling_drake.diagrams.planar_hardware_station import (
-    MakePlanarHardwareStation,
-    station_lcm,
-)
-from rolling_drake.diagrams.planar_station import (
-    STATION_INPUTS,
-    STATION_OUTPUTS,
-    MakePlanarStation,
-    SetPlanarStationInitialState,
-)
-from rolling_drake.diagrams.simulation import AdvanceOutcome, AdvanceWithProgress
+from rolling_drake.lazy_exports import lazy_exports
 
-__all__ = [
-    "CONTROLLER_INPUTS",
-    "CONTROLLER_OUTPUT",
-    "LOG_SAMPLES",
-    "STATION_INPUTS",
-    "STATION_OUTPUTS",
-    "AdvanceOutcome",
-    "AdvanceWithProgress",
-    "ClosedLoopLog",
-    "DynamicRun",
-    "KinematicRun",
-    "MakeClosedLoopDiagram",
-    "MakeDynamicRollingDiagram",
-    "MakeHandAccelerationSource",
-    "MakeKinematicRollingDiagram",
-    "MakeOmegaSource",
-    "MakePlanarClosedLoop",
-    "MakePlanarController",
-    "MakePlanarHardwareStation",
-    "MakePlanarStation",
-    "SetPlanarStationInitialState",
-    "SimulateDynamicScenario",
-    "SimulateKinematicScenario",
-    "simulate_closed_loop",
-    "station_lcm",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "closed_loop": (
+            "LOG_SAMPLES",
+            "ClosedLoopLog",
+            "MakeClosedLoopDiagram",
+            "simulate_closed_loop",
+        ),
+        "dynamic_rolling": (
+            "DynamicRun",
+            "MakeDynamicRollingDiagram",
+            "MakeHandAccelerationSource",
+            "SimulateDynamicScenario",
+        ),
+        "kinematic_rolling": (
+            "KinematicRun",
+            "MakeKinematicRollingDiagram",
+            "MakeOmegaSource",
+            "SimulateKinematicScenario",
+        ),
+        "planar_controller": (
+            "CONTROLLER_INPUTS",
+            "CONTROLLER_OUTPUT",
+            "MakePlanarClosedLoop",
+            "MakePlanarController",
+        ),
+        "planar_hardware_station": (
+            "MakePlanarHardwareStation",
+            "station_lcm",
+        ),
+        "planar_station": (
+            "STATION_INPUTS",
+            "STATION_OUTPUTS",
+            "MakePlanarStation",
+            "SetPlanarStationInitialState",
+        ),
+        "simulation": (
+            "AdvanceOutcome",
+            "AdvanceWithProgress",
+        ),
+    },
+)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -143,6 +144,9 @@ def _cmd_hardware_sim(args) -> int:
     from rolling_drake.scenarios import LoadScenario
     from rolling_drake.workflows.hardware_sim import hardware_sim
 
+    # SIGTERM ends the run cleanly (the workflow's own handler, inside its loop); outside the
+    # loop (before it starts, while the summary is printed) it must not kill the process.
+    signal.signal(signal.SIGTERM, lambda *_: None)
     result = hardware_sim(
         LoadScenario(args.scenario),
         lcm_url=args.lcm_url,

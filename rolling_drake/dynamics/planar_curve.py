@@ -231,6 +231,35 @@ class PlanarRollingModel:
         return f"PlanarRollingModel({self.curve}, mass={self.mass:g}, inertia={self.inertia:g})"
 
     # ---- dynamics ----------------------------------------------------------------------------
+    def contact_acceleration_terms(self, x: Sequence, u: Sequence, m=None, slip=0.0):
+        """(curve terms, d_x, d_z, phi', B_x, B_z): the contact-to-centre-of-mass vector d in
+        {h}, the relative turn rate, and B, the centre of mass's acceleration in {h} less gravity
+        and less its phi'' J d part (scalar-generic). `slip` is the contact point's slip velocity
+        along x_h, du_h - g ds_o (0 when rolling; the sliding mode of rolling_drake.hybrid)."""
+        beta, _, _, s, uh, w, vx, vz, ds, _ = x
+        alpha, ax, az = u
+        m = m or math_namespace(*x, *u)
+        t = self.curve.terms(s, m)
+        cb, sb = m.cos(beta), m.sin(beta)
+        dx, dz = self._contact_to_com(t)
+        rx, rz = uh + dx, dz  # centre of mass in {h}
+        dphi = t.turn * ds
+        rdx, rdz = dphi * dz + slip, -dphi * dx  # r' = phi' J d + (slip, 0)
+        ghx = cb * self._gx - sb * self._gz  # R_y(beta)^T g
+        ghz = sb * self._gx + cb * self._gz
+        bx = ax + w * vz + alpha * rz - w * w * rx + 2.0 * w * rdz - dphi * dphi * dx - ghx
+        bz = (
+            az
+            - w * vx
+            - alpha * rx
+            - w * w * rz
+            - 2.0 * w * rdx
+            - dphi * dphi * dz
+            + dphi * t.speed * ds
+            - ghz
+        )
+        return t, dx, dz, dphi, bx, bz
+
     def derivative_and_wrench(self, x: Sequence, u: Sequence) -> tuple[np.ndarray, np.ndarray]:
         """(x', (tau_y, f_x, f_z)): the state derivative and the plate's wrench on the object in
         {c_h} = {h} (torque about the contact point) [N m, N].
@@ -243,27 +272,9 @@ class PlanarRollingModel:
         beta, _, _, s, uh, w, vx, vz, ds, duh = x
         alpha, ax, az = u
         m = math_namespace(*x, *u)
-        t = self.curve.terms(s, m)
+        t, dx, dz, dphi, bx, bz = self.contact_acceleration_terms(x, u, m)
         mass, inertia = self.mass, self.inertia
         cb, sb = m.cos(beta), m.sin(beta)
-        dx, dz = self._contact_to_com(t)
-        rx, rz = uh + dx, dz  # centre of mass in {h}
-        dphi = t.turn * ds
-        rdx, rdz = dphi * dz, -dphi * dx  # r' = phi' J d
-        ghx = cb * self._gx - sb * self._gz  # R_y(beta)^T g
-        ghz = sb * self._gx + cb * self._gz
-        # B = A - g_h without the phi'' J d term.
-        bx = ax + w * vz + alpha * rz - w * w * rx + 2.0 * w * rdz - dphi * dphi * dx - ghx
-        bz = (
-            az
-            - w * vx
-            - alpha * rx
-            - w * w * rz
-            - 2.0 * w * rdx
-            - dphi * dphi * dz
-            + dphi * t.speed * ds
-            - ghz
-        )
         jd_b = dz * bx - dx * bz  # (J d) . B
         numerator = -inertia * alpha - mass * jd_b
         denominator = inertia + mass * (dx * dx + dz * dz)

@@ -348,29 +348,14 @@ class PlanarHybridModel:
         Raises:
             PainleveError: I + L m d_x <= 0 (no consistent sliding motion).
         """
-        beta, _, _, s, uh, w, vx, vz, ds, duh = (float(v) for v in x10)
-        alpha, ax, az = (float(v) for v in u)
-        t = self.curve.terms(s, math)
+        x10 = [float(v) for v in x10]
+        u = [float(v) for v in u]
+        beta, _, _, s, _, w, vx, vz, ds, duh = x10
+        alpha, ax, az = u
         mass, inertia, model = self.mass, self.inertia, self.rolling
+        slip = duh - self.curve.terms(s, math).speed * ds
+        t, dx, dz, dphi, bx, bz = model.contact_acceleration_terms(x10, u, math, slip)
         cb, sb = math.cos(beta), math.sin(beta)
-        dx, dz = t.offset_x, t.offset_z
-        rx, rz = uh + dx, dz
-        dphi = t.turn * ds
-        slip = duh - t.speed * ds
-        rdx, rdz = dphi * dz + slip, -dphi * dx
-        ghx = cb * model.gravity[0] - sb * model.gravity[2]
-        ghz = sb * model.gravity[0] + cb * model.gravity[2]
-        bx = ax + w * vz + alpha * rz - w * w * rx + 2.0 * w * rdz - dphi * dphi * dx - ghx
-        bz = (
-            az
-            - w * vx
-            - alpha * rx
-            - w * w * rz
-            - 2.0 * w * rdx
-            - dphi * dphi * dz
-            + dphi * t.speed * ds
-            - ghz
-        )
         mu_sigma = 0.0
         if model.rolling_resistance > 0.0:
             mu_sigma = model.rolling_resistance * math.tanh(dphi / model.rolling_resistance_rate)

@@ -279,3 +279,25 @@ def test_the_planar_station_scenario_loads_and_its_fields_are_checked():
     sphere = text.replace("shape: ellipsoid", "shape: sphere\n    radius: 0.03\n    #")
     with pytest.raises(ScenarioError, match="pair.object"):
         LoadScenario(data=sphere)
+
+
+HYBRID_SCENARIO = """
+name: h
+pair: {object: {shape: sphere, radius: 0.1}, hand: {shape: plane}}
+object_inertia: {mass: 1.0, inertia: [0.004, 0.004, 0.004]}
+initial: {q: [1.5707963267948966, 0, 0, 0, 0]}
+"""
+
+
+def test_hybrid_block_is_read_and_checked():
+    s = LoadScenario(data=HYBRID_SCENARIO + "hybrid: {enabled: true, mu_k: 0.3}\n")
+    assert s.hybrid.enabled and s.hybrid.mu_k == 0.3 and s.hybrid.restitution == 0.0
+    for bad, field in (
+        ("{restitution: 1.5}", "hybrid.restitution"),
+        ("{mu_k: -1}", "hybrid.mu_k"),
+        ("{capture_speed: .nan}", "hybrid.capture_speed"),
+        ("{enabled: 1}", "hybrid.enabled"),
+        ("{bounce: 1}", "hybrid.bounce"),
+    ):
+        with pytest.raises(ScenarioError, match=field):
+            LoadScenario(data=HYBRID_SCENARIO + f"hybrid: {bad}\n")

@@ -12,6 +12,7 @@ from rolling_drake.config.dynamic_planner import (
     MODEL_VIEWS,
     DynamicPlannerOptions,
 )
+from rolling_drake.config.hybrid import HybridOptions
 from rolling_drake.config.planner import (
     COLLOCATIONS,
     GOAL_CONSTRAINTS,
@@ -33,6 +34,7 @@ __all__ = [
     "MODEL_VIEWS",
     "SOLVERS",
     "DynamicPlannerOptions",
+    "HybridOptions",
     "OptionsError",
     "PlannerOptions",
     "TvlqrOptions",

@@ -24,6 +24,7 @@ from rolling_drake.scenarios.validation import (
     FieldContext,
     check_control_values,
     check_dynamic_values,
+    check_hybrid,
     check_kind,
     check_schema,
     check_station,
@@ -290,4 +291,5 @@ def _load_text(text: str, *, source: str, default_name: str) -> Scenario:
         check_dynamic_values(scenario, context)
     check_control_values(scenario, context)
     check_station(scenario, context)
+    check_hybrid(scenario, context)
     return scenario

@@ -48,6 +48,7 @@ import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
 from rolling_drake.config.dynamic_planner import DynamicPlannerOptions
+from rolling_drake.config.hybrid import HybridOptions
 from rolling_drake.config.planner import PlannerOptions
 from rolling_drake.config.station import StationParams
 from rolling_drake.config.tvlqr import TvlqrOptions
@@ -255,6 +256,9 @@ class Scenario:
         station: the planar rolling station (RD-6: arm, object, sensors, randomization, initial
             state, seed; rolling_drake.config.station.StationParams). Its object's shape is
             `pair.object`, an ellipsoid of revolution (a, a, c) on a `plane` hand.
+        hybrid: contact-mode switching (RD-7: rolling, sliding, flight, impact;
+            rolling_drake.config.HybridOptions); absent or `enabled: false`, a simulation stops
+            at the friction cone and at lost contact with a named event.
     """
 
     REQUIRED_FIELDS: ClassVar[tuple[str, ...]] = ("pair",)
@@ -280,6 +284,7 @@ class Scenario:
     stabilize: TvlqrOptions | None = None
     perturbation: list[float] | None = None
     station: StationParams | None = None
+    hybrid: HybridOptions | None = None
 
     @property
     def is_station(self) -> bool:

@@ -486,6 +486,21 @@ def check_dynamic_values(s: Scenario, ctx: FieldContext) -> None:
                 finite_vector(f"{path}.values[{i}]", row, (6,))
 
 
+def check_hybrid(s: Scenario, ctx: FieldContext) -> None:
+    """Checks `hybrid` with its own validate(); it needs a dynamic scenario or the station."""
+    if s.hybrid is None:
+        return
+    try:
+        s.hybrid.validate()
+    except OptionsError as e:
+        raise ctx.error(e.field, str(e)) from e
+    if s.hybrid.enabled and s.object_inertia is None and s.station is None:
+        raise ctx.error(
+            "hybrid.enabled",
+            "hybrid.enabled: contact modes need a dynamic scenario (object_inertia) or a station",
+        )
+
+
 def check_station(s: Scenario, ctx: FieldContext) -> None:
     """Checks `station` with its own validate() and that the pair is the station's: an
     ellipsoid of revolution (a = b) on a plane."""

@@ -185,6 +185,16 @@ def _cmd_lcm_proxy(args) -> int:
     return 0
 
 
+def _cmd_replay(args) -> int:
+    from rolling_drake import workflows
+    from rolling_drake.workflows.replay import load_replay_log, replay
+
+    log = load_replay_log(args.log)  # a log that cannot be replayed is bad input before any work
+    default = workflows.default_output_dir("replay", Path(args.log).stem)
+    with _claim(args, default, protect=[args.log]) as out:
+        return _write(args, replay(log, progress=_progress), out)
+
+
 def _cmd_kinematics(args) -> int:
     from rolling_drake.workflows.inspect import kinematics
 
@@ -424,6 +434,25 @@ def _make_parser() -> argparse.ArgumentParser:
         "--duration", type=float, metavar="S", help="seconds to run (default: until stopped)"
     )
     proxy.set_defaults(run=_cmd_lcm_proxy)
+
+    replay = commands.add_parser(
+        "replay",
+        help="re-run the station's estimator on an LCM log of a hardware run and plot it",
+        description="Reads an LCM log written by `rolling-drake hardware-sim --log` or a "
+        "hardware run (its ROLLING_DRAKE_SCENARIO event gives the scenario), decodes the arm "
+        "statuses and mocap frames with the receivers' checks (corrupt, invalid and "
+        "out-of-sequence events are counted and skipped), re-runs the station's contact "
+        "estimator on them at their logged driver times and writes result.json (message "
+        "counts, time span, estimate-minus-camera residual statistics), world_angle.png, "
+        "residual.png, filmstrip.png, replay.npz, scenario.yaml and animation.html. Exit 0 "
+        "when replayed, 1 on Ctrl-C (what was replayed is written), 2 when the log cannot be "
+        "replayed (missing, not an LCM log, truncated, no scenario, no statuses or frames, not "
+        "a station scenario).",
+    )
+    replay.add_argument("log", metavar="LOG", help="the LCM log file")
+    output_dir(replay, "./rolling_drake_out/replay-LOGNAME/")
+    no_animation(replay)
+    replay.set_defaults(run=_cmd_replay)
 
     kinematics = commands.add_parser(
         "kinematics",

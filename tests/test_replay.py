@@ -1,0 +1,365 @@
+"""`rolling-drake replay` (RD-9 item 6): a station log written in-process (the hardware
+simulator's wiring on one memq bus, with the station's estimator fed directly by the simulated
+station beside it) is replayed, and the replayed estimate must equal that in-process estimate;
+corrupt events are counted and skipped; bad logs are refused with one line."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+lcm_package = pytest.importorskip("lcm", reason="writing LCM logs needs the hardware extra (lcm)")
+
+from pydrake.lcm import DrakeLcm  # noqa: E402
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator  # noqa: E402
+from pydrake.systems.framework import DiagramBuilder  # noqa: E402
+from pydrake.systems.lcm import LcmInterfaceSystem  # noqa: E402
+from pydrake.systems.primitives import VectorLogSink  # noqa: E402
+
+from rolling_drake.cli import main  # noqa: E402
+from rolling_drake.diagrams import MakePlanarStation, SetPlanarStationInitialState  # noqa: E402
+from rolling_drake.hardware.driver import ArmDriver, MocapPublisher  # noqa: E402
+from rolling_drake.hardware.interface import LcmMessageReceiver  # noqa: E402
+from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (  # noqa: E402
+    arm_command_t,
+    arm_status_t,
+    mocap_frame_t,
+)
+from rolling_drake.hardware.messages import seal  # noqa: E402
+from rolling_drake.scenarios import DumpScenario, LoadScenario  # noqa: E402
+from rolling_drake.workflows.hardware_sim import (  # noqa: E402
+    SCENARIO_CHANNEL,
+    LcmLogWriter,
+    hardware_sim,
+)
+from rolling_drake.workflows.replay import (  # noqa: E402
+    ReplayError,
+    make_replay_estimator,
+    read_lcm_log,
+    replay,
+)
+
+DURATION = 0.6  # [s]
+ROCKING = 0.3  # [rad] the object's initial offset from its resting s_o (the damping start)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return LoadScenario("planar_station")
+
+
+@pytest.fixture(scope="module")
+def run(scenario, tmp_path_factory):
+    """A logged run: (log path, the in-process estimator's (t, state, quality), the truth's
+    (t, object state))."""
+    path = tmp_path_factory.mktemp("replay") / "run.lcmlog"
+    return (path, *_logged_station_run(scenario, path, DURATION))
+
+
+def _logged_station_run(scenario, path, duration):
+    """The hardware simulator's wiring (workflows.hardware_sim.MakeHardwareSimDiagram: the
+    simulated station, the arm driver holding the arm, the mocap publisher, on one memq bus
+    logged by LcmLogWriter), plus the station's estimator connected to the simulated station's
+    ports, and logs of its outputs and of the truth at the estimator's rate."""
+    lcm = DrakeLcm("memq://")
+    params = scenario.station
+    channels = params.lcm.channels
+    period = 1.0 / params.encoders.rate
+    builder = DiagramBuilder()
+    builder.AddNamedSystem("lcm", LcmInterfaceSystem(lcm))
+    station = builder.AddNamedSystem("station", MakePlanarStation(scenario))
+    commands = builder.AddNamedSystem(
+        "commands", LcmMessageReceiver(lcm, channels.arm_command, arm_command_t, period)
+    )
+    driver = builder.AddNamedSystem(
+        "driver",
+        ArmDriver(
+            lcm,
+            channels.arm_status,
+            params.arm,
+            period,
+            params.lcm.command_timeout,
+            params.lcm.hold_frequency,
+            params.lcm.hold_damping_ratio,
+        ),
+    )
+    mocap = builder.AddNamedSystem(
+        "mocap", MocapPublisher(lcm, channels.mocap_frame, params.camera.rate, period)
+    )
+    estimator = builder.AddNamedSystem("estimator", make_replay_estimator(scenario))
+    builder.Connect(commands.GetOutputPort("message"), driver.GetInputPort("command"))
+    builder.Connect(commands.GetOutputPort("counts"), driver.GetInputPort("command_counts"))
+    builder.Connect(commands.GetOutputPort("latched"), driver.GetInputPort("estop"))
+    for name in ("position_measured", "velocity_estimated", "status_time", "torque_measured"):
+        builder.Connect(station.GetOutputPort(f"arm.{name}"), driver.GetInputPort(name))
+    builder.Connect(driver.GetOutputPort("torque"), station.GetInputPort("arm.torque"))
+    for name in ("object_pose", "capture_time"):
+        builder.Connect(station.GetOutputPort(f"camera.{name}"), mocap.GetInputPort(name))
+    for source, target in (
+        ("arm.position_measured", "position_measured"),
+        ("arm.velocity_estimated", "velocity_estimated"),
+        ("camera.object_pose", "object_pose"),
+        ("camera.capture_time", "capture_time"),
+        ("camera.fresh", "camera_fresh"),
+    ):
+        builder.Connect(station.GetOutputPort(source), estimator.GetInputPort(target))
+    sinks = {}
+    for name, port in (
+        ("state", estimator.GetOutputPort("state")),
+        ("quality", estimator.GetOutputPort("quality")),
+        ("truth", station.GetOutputPort("truth.object_state")),
+    ):
+        sinks[name] = builder.AddNamedSystem(
+            name, VectorLogSink(port.size(), 1.0 / params.controller_rate)
+        )
+        builder.Connect(port, sinks[name].get_input_port())
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(scenario.simulator, simulator)
+    context = simulator.get_mutable_context()
+    SetPlanarStationInitialState(
+        station, context, scenario, s_o=scenario.station.initial.s_o + ROCKING
+    )
+    plant = station.GetSubsystemByName("plant")
+    x0 = plant.GetMyContextFromRoot(context).get_continuous_state_vector().CopyToVector()
+    driver.SetInitialTorque(driver.GetMyMutableContextFromRoot(context), plant.holding_torque(x0))
+    with LcmLogWriter(path, lcm, scenario):
+        simulator.Initialize()
+        simulator.AdvanceTo(duration)
+        lcm.HandleSubscriptions(0)
+
+    def read(name):
+        log = sinks[name].FindLog(context)
+        return log.sample_times().copy(), log.data().T.copy()
+
+    (t, state), (_, quality) = read("state"), read("quality")
+    return (t, state, quality), read("truth")
+
+
+def _write_log(path, events):
+    log = lcm_package.EventLog(str(path), "w", overwrite=True)
+    for i, (channel, data) in enumerate(events):
+        log.write_event(1000 * i, channel, bytes(data))
+    log.close()
+    return path
+
+
+def _events(path):
+    return [(e.channel, e.data) for e in read_lcm_log(path)]
+
+
+def test_the_reader_agrees_with_lcm_eventlog(run):
+    path = run[0]
+    ours = read_lcm_log(path)
+    theirs = list(lcm_package.EventLog(str(path), "r"))
+    assert [(e.eventnum, e.timestamp, e.channel, e.data) for e in ours] == [
+        (e.eventnum, e.timestamp, e.channel, e.data) for e in theirs
+    ]
+    assert ours[0].channel == SCENARIO_CHANNEL
+
+
+def test_replay_equals_the_in_process_estimator(scenario, run):
+    path, (t_ref, state_ref, quality_ref), (t_truth, truth) = run
+    result = replay(path)
+    assert result.status == "replayed" and result.success
+    # One sample per status tick, from the first status (0) to the last (0.599 s).
+    n = round(DURATION * 1000)
+    assert result.t.size == n
+    np.testing.assert_array_equal(result.t, t_ref[:n])
+    np.testing.assert_allclose(result.estimate, state_ref[:n], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.quality, quality_ref[:n], rtol=0, atol=1e-9)
+    # The object rocks (0.3 rad from rest): the estimate follows the truth within a few mrad
+    # once the first frames are fused; the camera's noise alone is 3 mrad per frame.
+    moving = np.ptp(truth[:n, 3])
+    assert moving > 0.1
+    late = result.t > 0.05
+    assert np.max(np.abs(result.estimate[late, 3] - truth[:n][late, 3])) < 0.01
+    # Counts: one status per ms, one frame per 4 ms less the camera's drops.
+    counts = result.log.counts
+    assert counts["arm_status"] == dict(counts["arm_status"], received=n, accepted=n)
+    assert sum(v for k, v in counts["arm_status"].items() if k not in ("received", "accepted")) == 0
+    frames = counts["mocap_frame"]["accepted"]
+    assert 0.9 * 250 * DURATION <= frames <= 250 * DURATION + 1
+    assert result.frames_fused == frames - 1  # frame 0 (captured at t = 0) is never new
+
+
+def test_residuals_are_the_cameras_noise(scenario, run):
+    result = replay(run[0])
+    stats = result.residual_stats()
+    k = stats["frames"]
+    assert k >= 0.9 * 250 * DURATION - 5
+    camera = scenario.station.camera
+    # Against the truth the estimate errs far less than the camera (above), so the residual is
+    # the camera's noise: zero mean (within 4 standard errors), its standard deviation.
+    for key, sigma in (
+        ("x_T_m", camera.position_noise),
+        ("y_T_m", camera.position_noise),
+        ("theta_T_rad", camera.angle_noise),
+    ):
+        assert abs(stats[key]["mean"]) < 4 * sigma / math.sqrt(k), key
+        assert 0.75 * sigma < stats[key]["std"] < 1.3 * sigma, key
+
+
+def test_corrupt_events_are_counted_and_skipped(scenario, run, tmp_path):
+    channels = scenario.station.lcm.channels
+    events = _events(run[0])
+    status_at = [i for i, (c, _) in enumerate(events) if c == channels.arm_status]
+    frame_at = [i for i, (c, _) in enumerate(events) if c == channels.mocap_frame]
+    corrupted, removed = list(events), set()
+    # Status 100: one payload byte flipped (its checksum fails); status 200 cut short
+    # (malformed); status 300 with a NaN angle, sealed (invalid); status 400 sent twice
+    # (out of sequence).
+    flipped = bytearray(events[status_at[100]][1])
+    flipped[20] ^= 0x40
+    corrupted[status_at[100]] = (channels.arm_status, flipped)
+    corrupted[status_at[200]] = (channels.arm_status, events[status_at[200]][1][:-3])
+    bad = arm_status_t.decode(events[status_at[300]][1])
+    bad.joint_position = [math.nan, 0.0, 0.0]
+    corrupted[status_at[300]] = (channels.arm_status, seal(bad))
+    removed |= {status_at[100], status_at[200], status_at[300]}
+    # Frame 50 corrupted; frame 60 reported untracked (accepted, unusable).
+    flipped = bytearray(events[frame_at[50]][1])
+    flipped[-6] ^= 0x01
+    corrupted[frame_at[50]] = (channels.mocap_frame, flipped)
+    untracked = mocap_frame_t.decode(events[frame_at[60]][1])
+    untracked.tracking_valid = False
+    corrupted[frame_at[60]] = (channels.mocap_frame, seal(untracked))
+    removed |= {frame_at[50], frame_at[60]}
+    duplicate = events[status_at[400]]
+    corrupted.insert(status_at[400] + 1, duplicate)
+    corrupted.append(("TRUTH", b"not decoded"))
+    noisy = replay(_write_log(tmp_path / "corrupt.lcmlog", corrupted))
+    clean = replay(
+        _write_log(tmp_path / "clean.lcmlog", [e for i, e in enumerate(events) if i not in removed])
+    )
+    counts = noisy.log.counts
+    n = len(status_at)
+    assert counts["arm_status"] == {
+        "received": n + 1,
+        "accepted": n - 3,
+        "malformed": 1,
+        "bad_checksum": 1,
+        "invalid": 1,
+        "out_of_sequence": 1,
+        "unusable": 0,
+    }
+    m = len(frame_at)
+    assert counts["mocap_frame"]["received"] == m
+    assert counts["mocap_frame"]["accepted"] == m - 1
+    assert counts["mocap_frame"]["unusable"] == 1
+    assert counts["mocap_frame"]["bad_checksum"] + counts["mocap_frame"]["malformed"] == 1
+    # Skipped means skipped: the replay equals that of the log without those events.
+    np.testing.assert_array_equal(noisy.estimate, clean.estimate)
+    data = noisy.to_json_dict()
+    assert data["other_channels"] == {"TRUTH": 1}
+    assert data["truth"]["available"] is False and "1 TRUTH event" in data["truth"]["reason"]
+
+
+def test_write_and_the_cli(run, tmp_path, capsys):
+    result = replay(run[0])
+    written = result.write(tmp_path / "api", animation=False)
+    for name in ("world_angle.png", "residual.png", "filmstrip.png", "replay.npz", "scenario.yaml"):
+        assert name in written["artifacts"] and (tmp_path / "api" / name).stat().st_size > 0
+    text = (tmp_path / "api" / "result.json").read_text()
+    data = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
+    assert data["status"] == "replayed" and data["command"] == "replay"
+    assert data["messages"]["arm_status"]["accepted"] == round(DURATION * 1000)
+    assert data["time_span"]["status_first_s"] == 0.0
+    assert data["time_span"]["driver_duration_s"] == pytest.approx(DURATION - 0.001)
+    assert data["residual_estimate_minus_camera"]["frames"] == result.residual_stats()["frames"]
+    assert data["animation"] == {"written": False, "reason": "disabled (no_animation)"}
+    assert np.load(tmp_path / "api" / "replay.npz")["estimate"].shape == (600, 10)
+    out = tmp_path / "cli"
+    assert main(["replay", str(run[0]), "--output-dir", str(out), "--no-animation"]) == 0
+    assert "replay run.lcmlog: replayed" in capsys.readouterr().out
+    assert json.loads((out / "result.json").read_text())["status"] == "replayed"
+    # The output directory must not hold the log it reads.
+    assert main(["replay", str(run[0]), "--output-dir", str(run[0].parent)]) == 2
+    assert "overlaps" in capsys.readouterr().err
+
+
+def test_ctrl_c_keeps_what_was_replayed(run, tmp_path):
+    _, (t_ref, state_ref, _), _ = run
+
+    def interrupt(line):
+        raise KeyboardInterrupt
+
+    result = replay(run[0], progress=interrupt)  # called once 0.5 s are replayed
+    assert result.status == "interrupted" and not result.success
+    n = result.t.size
+    assert 400 < n < 600
+    np.testing.assert_allclose(result.estimate, state_ref[:n], rtol=0, atol=1e-9)
+    written = result.write(tmp_path / "out", animation=False)
+    assert written["status"] == "interrupted" and "world_angle.png" in written["artifacts"]
+
+
+def test_a_hardware_sim_log_replays(scenario, tmp_path):
+    path = tmp_path / "sim.lcmlog"
+    sim = hardware_sim(scenario, lcm=DrakeLcm("memq://"), duration=0.1, log=path)
+    result = replay(path)
+    assert result.log.counts["arm_status"]["accepted"] == sim.statuses == 100
+    assert result.log.counts["mocap_frame"]["accepted"] == sim.frames
+    assert result.t.size == 100 and result.residual_stats()["frames"] > 15
+
+
+def _bad_logs(scenario, run, tmp_path):
+    channels = scenario.station.lcm.channels
+    events = _events(run[0])
+    statuses = [e for e in events if e[0] == channels.arm_status]
+    frames = [e for e in events if e[0] == channels.mocap_frame]
+    head = [(SCENARIO_CHANNEL, DumpScenario(scenario).encode())]
+    raw = run[0].read_bytes()
+    (tmp_path / "garbage.lcmlog").write_text("time,x,y\n0,1,2\n" * 5)
+    (tmp_path / "truncated.lcmlog").write_bytes(raw[:-5])
+    (tmp_path / "dir.lcmlog").mkdir()
+    other = DumpScenario(LoadScenario("sphere_on_plane")).encode()
+    return {
+        "missing": (tmp_path / "missing.lcmlog", "no such file"),
+        "directory": (tmp_path / "dir.lcmlog", "not a regular file"),
+        "garbage": (
+            tmp_path / "garbage.lcmlog",
+            "not an LCM log: no LCM event sync word at byte 0",
+        ),
+        "truncated": (tmp_path / "truncated.lcmlog", "truncated: event"),
+        "no_scenario": (
+            _write_log(tmp_path / "no_scenario.lcmlog", statuses + frames),
+            "no ROLLING_DRAKE_SCENARIO event",
+        ),
+        "bad_scenario": (
+            _write_log(tmp_path / "bad_scenario.lcmlog", [(SCENARIO_CHANNEL, b"pair: [")]),
+            "its ROLLING_DRAKE_SCENARIO event:",
+        ),
+        "not_station": (
+            _write_log(tmp_path / "not_station.lcmlog", [(SCENARIO_CHANNEL, other), *statuses]),
+            "is not a station scenario",
+        ),
+        "no_status": (
+            _write_log(tmp_path / "no_status.lcmlog", head + frames),
+            f"no valid arm_status_t on channel {channels.arm_status} (0 event(s))",
+        ),
+        "corrupt_status": (
+            _write_log(
+                tmp_path / "corrupt_status.lcmlog",
+                head + [(channels.arm_status, s[1][:-1]) for s in statuses[:3]] + frames,
+            ),
+            "(3 event(s): malformed 3)",
+        ),
+        "no_frames": (
+            _write_log(tmp_path / "no_frames.lcmlog", head + statuses),
+            f"no tracked, valid mocap_frame_t on channel {channels.mocap_frame}",
+        ),
+    }
+
+
+def test_bad_logs_are_refused_with_one_line(scenario, run, tmp_path, capsys):
+    for name, (path, message) in _bad_logs(scenario, run, tmp_path).items():
+        with pytest.raises(ReplayError, match=None) as error:
+            replay(path)
+        assert str(error.value).startswith(f"LOG {path}: "), name
+        assert message in str(error.value), (name, str(error.value))
+        out = tmp_path / f"out-{name}"
+        assert main(["replay", str(path), "--output-dir", str(out)]) == 2, name
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, (name, err)
+        assert not out.exists(), name  # refused before any work

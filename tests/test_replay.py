@@ -24,6 +24,7 @@ from rolling_drake.hardware.interface import LcmMessageReceiver  # noqa: E402
 from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (  # noqa: E402
     arm_command_t,
     arm_status_t,
+    experiment_control_t,
     mocap_frame_t,
 )
 from rolling_drake.hardware.messages import seal  # noqa: E402
@@ -228,7 +229,17 @@ def test_corrupt_events_are_counted_and_skipped(scenario, run, tmp_path):
     removed |= {frame_at[50], frame_at[60]}
     duplicate = events[status_at[400]]
     corrupted.insert(status_at[400] + 1, duplicate)
-    corrupted.append(("TRUTH", b"not decoded"))
+    # A frame numbered after the last but captured no later (out of sequence), an e-stop, and
+    # a channel replay does not decode.
+    late = mocap_frame_t.decode(events[frame_at[-1]][1])
+    late.frame_number += 1
+    estop = experiment_control_t()
+    estop.utime, estop.sequence, estop.command = 250_000, 1, experiment_control_t.ESTOP
+    corrupted += [
+        (channels.mocap_frame, seal(late)),
+        (channels.experiment_control, seal(estop)),
+        ("TRUTH", b"not decoded"),
+    ]
     noisy = replay(_write_log(tmp_path / "corrupt.lcmlog", corrupted))
     clean = replay(
         _write_log(tmp_path / "clean.lcmlog", [e for i, e in enumerate(events) if i not in removed])
@@ -245,13 +256,18 @@ def test_corrupt_events_are_counted_and_skipped(scenario, run, tmp_path):
         "unusable": 0,
     }
     m = len(frame_at)
-    assert counts["mocap_frame"]["received"] == m
+    assert counts["mocap_frame"]["received"] == m + 1
     assert counts["mocap_frame"]["accepted"] == m - 1
     assert counts["mocap_frame"]["unusable"] == 1
+    assert counts["mocap_frame"]["out_of_sequence"] == 1
     assert counts["mocap_frame"]["bad_checksum"] + counts["mocap_frame"]["malformed"] == 1
+    assert counts["experiment_control"]["accepted"] == 1
     # Skipped means skipped: the replay equals that of the log without those events.
     np.testing.assert_array_equal(noisy.estimate, clean.estimate)
     data = noisy.to_json_dict()
+    assert data["experiment_control"] == [
+        {"utime_s": 0.25, "command": "estop", "trial_number": 0, "seed": 0}
+    ]
     assert data["other_channels"] == {"TRUTH": 1}
     assert data["truth"]["available"] is False and "1 TRUTH event" in data["truth"]["reason"]
 
@@ -267,6 +283,11 @@ def test_write_and_the_cli(run, tmp_path, capsys):
     assert data["messages"]["arm_status"]["accepted"] == round(DURATION * 1000)
     assert data["time_span"]["status_first_s"] == 0.0
     assert data["time_span"]["driver_duration_s"] == pytest.approx(DURATION - 0.001)
+    # No controller: the driver held the arm for want of a command all along.
+    n = round(DURATION * 1000)
+    assert data["driver"]["statuses_by_state"] == {"holding": n}
+    assert data["driver"]["statuses_by_reason"] == {"no_command": n}
+    assert data["driver"]["final"] == {"state": "holding", "reason": "no_command"}
     assert data["residual_estimate_minus_camera"]["frames"] == result.residual_stats()["frames"]
     assert data["animation"] == {"written": False, "reason": "disabled (no_animation)"}
     assert np.load(tmp_path / "api" / "replay.npz")["estimate"].shape == (600, 10)
@@ -292,6 +313,33 @@ def test_ctrl_c_keeps_what_was_replayed(run, tmp_path):
     np.testing.assert_allclose(result.estimate, state_ref[:n], rtol=0, atol=1e-9)
     written = result.write(tmp_path / "out", animation=False)
     assert written["status"] == "interrupted" and "world_angle.png" in written["artifacts"]
+
+
+def test_a_log_on_a_real_drivers_clock_replays_the_same(scenario, run, tmp_path):
+    # A real driver's monotonic clock is far from 0 (here 1.7e12 us, off the camera's 4 ms
+    # grid): the replay counts from the first status, so it is the same to the bit.
+    shift = 1_700_000_001_500
+    channels = scenario.station.lcm.channels
+    shifted = []
+    for channel, data in _events(run[0]):
+        if channel == channels.arm_status:
+            status = arm_status_t.decode(data)
+            status.utime += shift
+            data = seal(status)
+        elif channel == channels.mocap_frame:
+            frame = mocap_frame_t.decode(data)
+            frame.capture_utime += shift
+            frame.frame_number += 10**9
+            data = seal(frame)
+        shifted.append((channel, data))
+    result = replay(_write_log(tmp_path / "shifted.lcmlog", shifted))
+    reference = replay(run[0])
+    np.testing.assert_array_equal(result.t, reference.t)
+    np.testing.assert_array_equal(result.estimate, reference.estimate)
+    np.testing.assert_array_equal(result.residual, reference.residual)
+    span = result.to_json_dict()["time_span"]
+    assert span["status_first_s"] == shift / 1e6
+    assert result.to_json_dict()["replayed"]["clock_origin_s"] == shift / 1e6
 
 
 def test_a_hardware_sim_log_replays(scenario, tmp_path):

@@ -12,7 +12,8 @@ from matplotlib.figure import Figure
 
 
 def SaveReplayAngleFigure(filename, estimate, camera, *, truth=None, title: str = "") -> Path:
-    """The object's angle about y_s over time: the estimate as a line, the camera's frames as
+    """The object's angle about y_s over time: the estimate as a line (not drawn where NaN),
+    the camera's frames as
     dots (and the truth, when the log has it).
 
     Args:

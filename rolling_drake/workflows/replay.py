@@ -172,7 +172,8 @@ class ReplayLog:
         channels: events per channel. wall_span: the first and last event timestamps [us]
             (the logger's clock).
         statuses: the accepted arm_status_t, in order. frames: the accepted, tracked
-            mocap_frame_t, in order.
+            mocap_frame_t, in order (a frame whose capture_utime does not increase is counted
+            out_of_sequence). controls: the accepted experiment_control_t.
         counts: per stream (arm_status, mocap_frame, arm_command, experiment_control) the
             STREAM_COUNT_NAMES counts.
     """
@@ -184,7 +185,13 @@ class ReplayLog:
     wall_span: tuple
     statuses: list
     frames: list
+    controls: list
     counts: dict
+
+    @property
+    def origin_utime(self) -> int:
+        """The replay's time origin: the first accepted status's utime [us]."""
+        return int(self.statuses[0].utime)
 
 
 def load_replay_log(path) -> ReplayLog:
@@ -238,6 +245,17 @@ def load_replay_log(path) -> ReplayLog:
         decoded[name], counts[name] = decode_stream(
             by_channel.get(channel, []), message_type, usable=usable
         )
+    # Frames are ordered by frame_number; one whose capture time does not increase as well
+    # cannot be played back in time: counted out of sequence.
+    frames, last = [], -1
+    for frame in decoded["mocap_frame"]:
+        if frame.capture_utime > last:
+            frames.append(frame)
+            last = frame.capture_utime
+        else:
+            counts["mocap_frame"]["out_of_sequence"] += 1
+            counts["mocap_frame"]["accepted"] -= 1
+    decoded["mocap_frame"] = frames
     for name, channel, what in (
         ("arm_status", channels.arm_status, "valid arm_status_t"),
         ("mocap_frame", channels.mocap_frame, "tracked, valid mocap_frame_t"),
@@ -258,6 +276,7 @@ def load_replay_log(path) -> ReplayLog:
         wall_span=(events[0].timestamp, events[-1].timestamp),
         statuses=decoded["arm_status"],
         frames=decoded["mocap_frame"],
+        controls=decoded["experiment_control"],
         counts=counts,
     )
 
@@ -274,7 +293,8 @@ def make_replay_estimator(scenario):
 
 def MakeReplayDiagram(log: ReplayLog):
     """The replay diagram: `playback` (systems.MeasurementPlayback of the log's statuses and
-    tracked frames) -> `estimator` (make_replay_estimator), with VectorLogSinks at the
+    tracked frames, their times counted from log.origin_utime, so the replay starts at 0 on any
+    driver clock) -> `estimator` (make_replay_estimator), with VectorLogSinks at the
     controller rate: `log:state` (the estimate, 10), `log:quality` (3), `log:arm_state` (the
     played-back joint angles and velocities, 6)."""
     from pydrake.systems.framework import DiagramBuilder
@@ -283,14 +303,15 @@ def MakeReplayDiagram(log: ReplayLog):
     from rolling_drake.systems.measurement_playback import MeasurementPlayback
 
     station = log.scenario.station
+    origin = log.origin_utime
     builder = DiagramBuilder()
     playback = builder.AddNamedSystem(
         "playback",
         MeasurementPlayback(
-            [s.utime for s in log.statuses],
+            [s.utime - origin for s in log.statuses],
             [s.joint_position for s in log.statuses],
             [s.joint_velocity for s in log.statuses],
-            [f.capture_utime for f in log.frames],
+            [f.capture_utime - origin for f in log.frames],
             [(f.x_T, f.y_T, f.theta_T) for f in log.frames],
             encoder_rate=station.encoders.rate,
             camera_rate=station.camera.rate,
@@ -334,6 +355,15 @@ def _stats(values) -> dict:
     }
 
 
+def _code_names(message_type, prefix: str) -> dict:
+    """{code: name} of a message type's constants PREFIX_NAME (e.g. STATE_RUNNING -> running)."""
+    return {
+        getattr(message_type, k): k[len(prefix) :].lower()
+        for k in vars(message_type)
+        if k.startswith(prefix)
+    }
+
+
 def _wrap(angle):
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
 
@@ -344,15 +374,16 @@ class ReplayResult(WorkflowResult):
 
     Attributes:
         log: the ReplayLog. interrupted: Ctrl-C stopped the replay (what ran is kept).
-        t: (N,) sample times [s] (driver clock); estimate: (N, 10) the estimated planar state in
-            {s}; quality: (N, 3) the estimator's quality output; arm_state: (N, 6) the
-            played-back joint angles and velocities.
+        t: (N,) sample times [s] (driver clock, from log.origin_utime); estimate: (N, 10)
+            the estimated planar state in {s}; quality: (N, 3) the estimator's quality
+            output; arm_state: (N, 6) the played-back joint angles and velocities.
         estimate_pose_T: (N, 3) the estimated object pose (x_T, y_T, theta_T);
             estimate_angle: (N,) the estimated world angle about y_s [rad].
-        frame_t: (M,) capture times of the tracked frames [s]; frame_pose: (M, 3) their poses.
+        frame_t: (M,) capture times of the tracked frames [s] (from log.origin_utime);
+            frame_pose: (M, 3) their poses.
         compared: (M,) bool, the frames inside the replayed span with a valid estimate at
-            their capture time; residual: (K, 3) estimate minus camera (x_T, y_T [m],
-            theta_T [rad], wrapped) at those K frames.
+            their capture time; residual: (K, 3) estimate (interpolated between samples)
+            minus camera (x_T, y_T [m], theta_T [rad], wrapped) at those K frames.
         wall_time_s: the replay's wall time [s].
     """
 
@@ -412,6 +443,48 @@ class ReplayResult(WorkflowResult):
         )
         return {"available": False, "reason": reason}
 
+    def driver(self) -> dict:
+        """What the driver reported: statuses per driver_state and per reason, and the time
+        [s] of the first status in each state (arm_status_t's codes, by name)."""
+        from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import arm_status_t
+
+        states, reasons = _code_names(arm_status_t, "STATE_"), _code_names(arm_status_t, "REASON_")
+        by_state, by_reason, first = collections.Counter(), collections.Counter(), {}
+        for s in self.log.statuses:
+            state = states[s.driver_state]
+            by_state[state] += 1
+            by_reason[reasons[s.reason]] += 1
+            first.setdefault(state, s.utime / 1e6)
+        last = self.log.statuses[-1]
+        return {
+            "statuses_by_state": dict(by_state),
+            "statuses_by_reason": dict(by_reason),
+            "first_status_s_by_state": first,
+            "final": {"state": states[last.driver_state], "reason": reasons[last.reason]},
+            "last_command_sequence": int(last.last_command_sequence),
+            "commands_rejected": int(last.commands_rejected),
+        }
+
+    def controls(self) -> list[dict]:
+        """The accepted experiment_control_t messages: utime [s] (sender's clock), command by
+        name, trial number and seed."""
+        from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import experiment_control_t
+
+        names = {
+            experiment_control_t.START_TRIAL: "start_trial",
+            experiment_control_t.STOP: "stop",
+            experiment_control_t.ESTOP: "estop",
+        }
+        return [
+            {
+                "utime_s": c.utime / 1e6,
+                "command": names[c.command],
+                "trial_number": int(c.trial_number),
+                "seed": int(c.seed),
+            }
+            for c in self.log.controls
+        ]
+
     def to_json_dict(self) -> dict:
         log, statuses, frames = self.log, self.log.statuses, self.log.frames
         known = {SCENARIO_CHANNEL, *dc.asdict(self.scenario.station.lcm.channels).values()}
@@ -436,6 +509,7 @@ class ReplayResult(WorkflowResult):
             "messages": log.counts,
             "time_span": span,
             "replayed": {
+                "clock_origin_s": log.origin_utime / 1e6,
                 "start_s": float(self.t[0]) if self.t.size else math.nan,
                 "end_s": float(self.t[-1]) if self.t.size else math.nan,
                 "samples": int(self.t.size),
@@ -450,16 +524,15 @@ class ReplayResult(WorkflowResult):
             "residual_estimate_minus_camera": {
                 **self.residual_stats(),
                 "frames_not_compared": int(self.compared.size - np.count_nonzero(self.compared)),
-                "definition": "estimate (as output at the frame's capture time) minus the "
-                "camera's pose, at every tracked frame inside the replayed span with a valid "
-                "estimate",
+                "definition": "the estimate as output at the frame's capture time "
+                "(interpolated between samples) minus the camera's pose, at every tracked frame "
+                "inside the replayed span with a valid estimate",
             },
+            "driver": self.driver(),
+            "experiment_control": self.controls(),
             "truth": self.truth(),
             "wall_time_s": self.wall_time_s,
         }
-
-    def _relative(self, t):
-        return np.asarray(t) - self.log.statuses[0].utime / 1e6
 
     def _write_files(self, writer, animation: bool) -> dict:
         from rolling_drake.scenarios import DumpScenario
@@ -492,8 +565,8 @@ class ReplayResult(WorkflowResult):
             "world_angle.png",
             lambda p: SaveReplayAngleFigure(
                 p,
-                (self._relative(self.t), self.estimate_angle),
-                (self._relative(self.frame_t), self._camera_angle()),
+                (self.t, self._fused_only(self.estimate_angle)),
+                (self.frame_t, self._camera_angle()),
                 title=f"replay of {name}: object world angle",
             ),
         )
@@ -501,7 +574,7 @@ class ReplayResult(WorkflowResult):
             "residual.png",
             lambda p: SaveReplayResidualFigure(
                 p,
-                self._relative(self.frame_t[self.compared]),
+                self.frame_t[self.compared],
                 self.residual,
                 title=f"replay of {name}: estimate - camera",
             ),
@@ -511,7 +584,7 @@ class ReplayResult(WorkflowResult):
             lambda p: SaveStationFilmstrip(
                 p,
                 self.scenario,
-                self._relative(self.t),
+                self.t,
                 self.arm_state,
                 self.estimate,
                 FILMSTRIP_PERIOD,
@@ -523,10 +596,16 @@ class ReplayResult(WorkflowResult):
             writer,
             animation,
             lambda p: ExportStationAnimation(
-                p, self.scenario, self._relative(self.t), self.arm_state, self.estimate
+                p, self.scenario, self.t, self.arm_state, self.estimate
             ),
         )
         return {"animation": status}
+
+    def _fused_only(self, values) -> np.ndarray:
+        """values with NaN before the estimator fused its first frame (the prior)."""
+        values = np.array(values, dtype=float)
+        values[~np.isfinite(self.quality[:, 0])] = np.nan
+        return values
 
     def _camera_angle(self) -> np.ndarray:
         """The camera's world angle (-theta_T), unwrapped and on the estimate's branch."""
@@ -575,16 +654,15 @@ def replay(log, *, progress: Progress = None) -> ReplayResult:
     diagram = MakeReplayDiagram(log)
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
-    t0, t1 = log.statuses[0].utime / 1e6, log.statuses[-1].utime / 1e6
-    context.SetTime(t0)
+    end = (log.statuses[-1].utime - log.origin_utime) / 1e6
     interrupted = False
     try:
         simulator.Initialize()
-        next_progress = t0 + _PROGRESS_PERIOD
-        while context.get_time() < t1:
-            simulator.AdvanceTo(min(t1, context.get_time() + _CHUNK))
+        next_progress = _PROGRESS_PERIOD
+        while context.get_time() < end:
+            simulator.AdvanceTo(min(end, context.get_time() + _CHUNK))
             if progress is not None and context.get_time() >= next_progress - 1e-9:
-                progress(f"replay: {context.get_time() - t0:.1f} of {t1 - t0:.1f} s")
+                progress(f"replay: {context.get_time():.1f} of {end:.1f} s")
                 next_progress += _PROGRESS_PERIOD
     except KeyboardInterrupt:
         interrupted = True
@@ -608,16 +686,18 @@ def _result(log, diagram, context, interrupted, wall) -> ReplayResult:
     )
     planar = np.array([model.object_pose_planar(x) for x in estimate]).reshape(-1, 3)
     pose_T = np.column_stack([planar[:, 0] + home_x, planar[:, 1] + home_y, -planar[:, 2]])
-    frame_t = np.array([f.capture_utime / 1e6 for f in log.frames])
+    frame_t = np.array([(f.capture_utime - log.origin_utime) / 1e6 for f in log.frames])
     frame_pose = np.array([(f.x_T, f.y_T, f.theta_T) for f in log.frames]).reshape(-1, 3)
     compared = np.zeros(frame_t.size, dtype=bool)
-    index = np.zeros(frame_t.size, dtype=int)
     if t.size:
-        half = 0.5 / station.controller_rate
-        index = np.clip(np.searchsorted(t, frame_t - half), 0, t.size - 1)
-        compared = (np.abs(t[index] - frame_t) <= half) & (quality[index, 1] == 1.0)
-    i = index[compared]
-    residual = pose_T[i] - frame_pose[compared]
+        # The estimate at a capture time: interpolated between the samples around it, valid
+        # when the estimator reported a valid estimate at the sample at or before it.
+        before = np.searchsorted(t, frame_t, side="right") - 1
+        inside = (before >= 0) & (frame_t <= t[-1])
+        compared[inside] = quality[before[inside], 1] == 1.0
+    at = frame_t[compared]
+    residual = np.column_stack([np.interp(at, t, pose_T[:, j]) for j in range(3)]).reshape(-1, 3)
+    residual -= frame_pose[compared]
     residual[:, 2] = _wrap(residual[:, 2])
     return ReplayResult(
         log=log,

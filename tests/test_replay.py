@@ -58,6 +58,12 @@ def run(scenario, tmp_path_factory):
     return (path, *_logged_station_run(scenario, path, DURATION))
 
 
+@pytest.fixture(scope="module")
+def replayed(run):
+    """The replay of the logged run."""
+    return replay(run[0])
+
+
 def _logged_station_run(scenario, path, duration):
     """The hardware simulator's wiring (workflows.hardware_sim.MakeHardwareSimDiagram: the
     simulated station, the arm driver holding the arm, the mocap publisher, on one memq bus
@@ -160,9 +166,9 @@ def test_the_reader_agrees_with_lcm_eventlog(run):
     assert ours[0].channel == SCENARIO_CHANNEL
 
 
-def test_replay_equals_the_in_process_estimator(scenario, run):
-    path, (t_ref, state_ref, quality_ref), (t_truth, truth) = run
-    result = replay(path)
+def test_replay_equals_the_in_process_estimator(run, replayed):
+    _, (t_ref, state_ref, quality_ref), (_, truth) = run
+    result = replayed
     assert result.status == "replayed" and result.success
     # One sample per status tick, from the first status (0) to the last (0.599 s).
     n = round(DURATION * 1000)
@@ -185,9 +191,8 @@ def test_replay_equals_the_in_process_estimator(scenario, run):
     assert result.frames_fused == frames - 1  # frame 0 (captured at t = 0) is never new
 
 
-def test_residuals_are_the_cameras_noise(scenario, run):
-    result = replay(run[0])
-    stats = result.residual_stats()
+def test_residuals_are_the_cameras_noise(scenario, replayed):
+    stats = replayed.residual_stats()
     k = stats["frames"]
     assert k >= 0.9 * 250 * DURATION - 5
     camera = scenario.station.camera
@@ -272,8 +277,8 @@ def test_corrupt_events_are_counted_and_skipped(scenario, run, tmp_path):
     assert data["truth"]["available"] is False and "1 TRUTH event" in data["truth"]["reason"]
 
 
-def test_write_and_the_cli(run, tmp_path, capsys):
-    result = replay(run[0])
+def test_write_and_the_cli(run, replayed, tmp_path, capsys):
+    result = replayed
     written = result.write(tmp_path / "api", animation=False)
     for name in ("world_angle.png", "residual.png", "filmstrip.png", "replay.npz", "scenario.yaml"):
         assert name in written["artifacts"] and (tmp_path / "api" / name).stat().st_size > 0
@@ -315,7 +320,7 @@ def test_ctrl_c_keeps_what_was_replayed(run, tmp_path):
     assert written["status"] == "interrupted" and "world_angle.png" in written["artifacts"]
 
 
-def test_a_log_on_a_real_drivers_clock_replays_the_same(scenario, run, tmp_path):
+def test_a_log_on_a_real_drivers_clock_replays_the_same(scenario, run, replayed, tmp_path):
     # A real driver's monotonic clock is far from 0 (here 1.7e12 us, off the camera's 4 ms
     # grid): the replay counts from the first status, so it is the same to the bit.
     shift = 1_700_000_001_500
@@ -333,7 +338,7 @@ def test_a_log_on_a_real_drivers_clock_replays_the_same(scenario, run, tmp_path)
             data = seal(frame)
         shifted.append((channel, data))
     result = replay(_write_log(tmp_path / "shifted.lcmlog", shifted))
-    reference = replay(run[0])
+    reference = replayed
     np.testing.assert_array_equal(result.t, reference.t)
     np.testing.assert_array_equal(result.estimate, reference.estimate)
     np.testing.assert_array_equal(result.residual, reference.residual)

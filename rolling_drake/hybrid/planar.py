@@ -65,6 +65,16 @@ normal work. (Poisson's law with friction is energy consistent in the plane; New
 v_n+ = -e v_n-, is not. The algebraic rule's compression followed by a Poisson restitution was
 not: it gained energy at e = 1 when sticking cannot hold through the restitution.)
 
+Impact with a movable hand (impact(x, hand_mobility), the arm's plate on the station). The
+object's impulse on the plate, -P at c, is the wrench (-(J c) . P, -P) about {h}'s origin = -D^T P
+with D = [J c, I_2] (the hand's body twist (w, v) -> the plate's point velocity v + w J c); it
+changes the hand's twist by Gamma_h (-D^T P), Gamma_h the hand's inverse effective mass in {h}
+(for an arm J M^-1 J^T, mapped to {h}), so the plate's point at c jumps by -D Gamma_h D^T P and
+the relative contact velocity by (K + D Gamma_h D^T) P. The same laws then apply with this
+compliance (symmetric positive definite, so neither gains the energy of object and arm together:
+the work of the impulse is still the integral of the relative contact velocity against dP), and
+Gamma_h -> 0 (an infinitely heavy hand) gives the fixed-hand impact.
+
 Zeno policy (capture rule): an impact whose normal separation speed would be <= capture_speed
 is taken as plastic (the object is captured into contact), so a bouncing object settles after
 finitely many impacts instead of an infinite sequence of ever smaller bounces.
@@ -135,7 +145,9 @@ class Impulse(NamedTuple):
     """An impact's result, in {h} (t = x_h, n = z_h for the plate; the corner's own basis there).
 
     impulse: (P_t, P_n) [N s] on the object; v_before, v_after: the contact point's velocity
-    relative to the hand (v_t, v_n) [m/s]; stuck: no slip at the end; x: the state after it.
+    relative to the hand (v_t, v_n) [m/s]; stuck: no slip at the end; x: the state after it;
+    plate_impulse: the impulse the object applies to the plate, (torque about {h}'s origin
+    [N m s], P_x, P_z [N s]) in {h} (minus the impulse, carried from the contact point).
     """
 
     impulse: np.ndarray
@@ -143,6 +155,7 @@ class Impulse(NamedTuple):
     v_after: np.ndarray
     stuck: bool
     x: np.ndarray
+    plate_impulse: np.ndarray
 
 
 class PlateContact(NamedTuple):
@@ -490,12 +503,25 @@ class PlanarHybridModel:
             return contact.distance + self.touchdown_margin
         return (-qb - math.sqrt(disc)) / (2.0 * qa) + self.touchdown_margin
 
-    def impact(self, x) -> Impulse:
+    def impact(self, x, hand_mobility=None) -> Impulse:
         """The impact of the free body at its nearest point to the plate (module docstring):
         Routh's method with Coulomb friction and Poisson's restitution, then the capture rule.
 
+        Args:
+            x: the hybrid state (16) at the touch-down.
+            hand_mobility: None for an infinitely heavy hand (its velocity does not jump), or
+                the hand's inverse effective mass Gamma_h (3x3, symmetric positive
+                semidefinite) in {h}'s body coordinates: an impulse wrench (torque about {h}'s
+                origin, P_x, P_z) on the plate changes the hand's body twist (w_y, v_x, v_z) by
+                Gamma_h times it (for an arm, Q^T J M^-1 J^T Q with Q = diag(-1, R_TH) taking
+                {h}'s wrench to T's). The plate's point at the contact c then jumps by
+                -D Gamma_h D^T P (D = [J c, I_2]), the contact's compliance is
+                K = I_2 / m + (J r)(J r)^T / I + D Gamma_h D^T, and the hand's twist in x jumps
+                by -Gamma_h D^T P.
+
         Returns:
-            Impulse with the free body's velocities after the impact (contact part untouched).
+            Impulse with the free body's velocities (and, with hand_mobility, the hand's twist)
+            after the impact (contact part untouched).
         """
         x = np.array(x, dtype=float)
         contact = self.plate_contact(x)
@@ -511,6 +537,15 @@ class PlanarHybridModel:
         arm = contact.point - r_h
         jr = _jay(arm)
         K = np.eye(2) / self.mass + np.outer(jr, jr) / self.inertia
+        # D: the hand's twist -> the velocity of the plate's point at the contact, v + w J c.
+        D = np.column_stack([_jay(contact.point), np.eye(2)])
+        if hand_mobility is not None:
+            mobility = np.asarray(hand_mobility, dtype=float)
+            if mobility.shape != (3, 3) or not np.all(np.isfinite(mobility)):
+                raise HybridError(
+                    f"impact: hand_mobility must be a finite 3x3 matrix, got {hand_mobility!r}"
+                )
+            K = K + D @ mobility @ D.T
         v_rel = u + omega * _jay(contact.point - r_h)
         Ktn = basis.T @ K @ basis
         v0 = basis.T @ v_rel
@@ -519,14 +554,25 @@ class PlanarHybridModel:
             # Capture rule: a slow bounce becomes contact, the impact taken as plastic.
             P, v1, stuck = self.impulse(Ktn, v0, 0.0)
         P_h = basis @ P
+        plate_impulse = -D.T @ P_h
         u_new = u + P_h / self.mass
         omega_new = omega + (jr @ P_h) / self.inertia
         beta, w = x[0], x[3]
+        # The object's velocity in {s}: relative to the hand's motion before the impact.
         v_s = _rot(beta) @ (u_new + x[4:6] + w * _jay(r_h))
         x[9:11] = v_s
         x[11] = omega_new + w
+        if hand_mobility is not None:
+            x[3:6] = x[3:6] + mobility @ plate_impulse
         stuck = stuck and abs(v1[0]) <= self.slip_tolerance
-        return Impulse(P, v0, v1, bool(stuck), x)
+        return Impulse(P, v0, v1, bool(stuck), x, plate_impulse)
+
+    def relative_contact_velocity(self, x) -> np.ndarray:
+        """The velocity (along x_h, along z_h) [m/s] in {h} of the free body's point nearest the
+        plate (plate_contact) relative to the plate's point there."""
+        contact = self.plate_contact(x)
+        r_h, v, omega = self.relative_motion(x)
+        return v + omega * _jay(contact.point - r_h)
 
     def impulse(self, K, v0, restitution: float):
         """(P, v after, stuck) by the model's impact_law for the compliance K and the approach
@@ -569,9 +615,7 @@ class PlanarHybridModel:
         return self.impact(x).x
 
     def _normal_speed(self, x) -> float:
-        contact = self.plate_contact(x)
-        r_h, v, omega = self.relative_motion(x)
-        return float(contact.normal @ (v + omega * _jay(contact.point - r_h)))
+        return float(self.plate_contact(x).normal @ self.relative_contact_velocity(x))
 
     def _captured(self, x) -> bool:
         return self.plate_contact(x).on_plate and self._normal_speed(x) <= self.capture_speed
@@ -583,9 +627,7 @@ class PlanarHybridModel:
             return -math.inf
 
     def _slip_after(self, x) -> float:
-        contact = self.plate_contact(x)
-        r_h, v, omega = self.relative_motion(x)
-        return float((v + omega * _jay(contact.point - r_h))[0])
+        return float(self.relative_contact_velocity(x)[0])
 
     def _impact_stick(self, x, u) -> bool:
         if not self._captured(x) or abs(self._slip_after(x)) > self.slip_tolerance:

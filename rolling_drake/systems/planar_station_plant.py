@@ -333,7 +333,7 @@ class PlanarStationPlant(LeafSystem):
         B = values[:2, 1:] - f0[:, None]
         W = values[2:, 1:] - w0[:, None]
         P, c, K = conversion_maps(phi, twist, u_h)
-        du = self._disturbance_input(xo, disturbance) if disturbance.any() else self._zero3
+        du = self.disturbance_input(xo, disturbance) if disturbance.any() else self._zero3
         tau, flags = saturate(torque, self._limits)
         J, Jt = terms.J, terms.J.T
         KW = K @ W
@@ -349,8 +349,9 @@ class PlanarStationPlant(LeafSystem):
         self._memo = (key, result)
         return result
 
-    def _disturbance_input(self, xo, disturbance):
-        """du: the input shift equivalent to the disturbance wrench (module docstring)."""
+    def disturbance_input(self, xo, disturbance):
+        """du (3): the shift of the hand acceleration the object sees equivalent to the
+        disturbance wrench (3) on it, at its planar state xo (10) (module docstring)."""
         model = self.object_model
         tau_d, fx, fz = disturbance.tolist()
         beta, xh, zh = xo[0], xo[1], xo[2]

@@ -31,7 +31,7 @@ DYNAMIC_BUILTINS = [
     "ball_on_tilted_rotating_plate",
     "ellipsoid_in_dish",
 ]
-STATION_BUILTINS = ["planar_station"]
+STATION_BUILTINS = ["planar_station", "planar_station_hybrid"]
 BUILTINS = sorted(KINEMATIC_BUILTINS + DYNAMIC_BUILTINS + STATION_BUILTINS)
 PI = math.pi
 

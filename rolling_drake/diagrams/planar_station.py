@@ -15,9 +15,10 @@ Conventions (rolling_drake.dynamics.planar_arm has them in full):
 - Contact wrench: (tau_y, f_x, f_z) of the hand on the object in {c_h} (axes of {h}), torque
   about the contact point; f_z > 0 while the plate pushes on the object (in contact).
 
-The station is the plant (PlanarStationPlant: the arm and the object coupled exactly), the
-camera (MocapCamera, seeded by `station.random_seed`) and the encoders (JointEncoders); in
-simulation the e-stop is a constant 0.
+The station is the plant (PlanarStationPlant: the arm and the object coupled exactly; with the
+scenario's `hybrid.enabled`, PlanarHybridStationPlant: the same coupling through rolling,
+sliding, flight and impacts), the camera (MocapCamera, seeded by `station.random_seed`) and the
+encoders (JointEncoders); in simulation the e-stop is a constant 0.
 """
 
 from __future__ import annotations
@@ -28,11 +29,11 @@ from pydrake.systems.primitives import ConstantVectorSource
 from rolling_drake.diagrams.planar_hardware_station import MakePlanarHardwareStation
 from rolling_drake.dynamics.station_truth import PlanarStationTruth, station_truth
 from rolling_drake.errors import ScenarioError
+from rolling_drake.hybrid.planar import ROLLING
 from rolling_drake.systems.joint_encoders import JointEncoders
 from rolling_drake.systems.mocap_camera import MocapCamera
-from rolling_drake.systems.planar_station_plant import (
-    PlanarStationPlant,
-)
+from rolling_drake.systems.planar_hybrid_station_plant import PlanarHybridStationPlant
+from rolling_drake.systems.planar_station_plant import PlanarStationPlant
 
 # The station's exported ports, name -> size: the contract shared with the hardware station.
 STATION_INPUTS = {"arm.torque": 3, "disturbance_wrench": 3}
@@ -49,6 +50,9 @@ STATION_OUTPUTS = {
     "truth.object_state": 10,
     "truth.contact_wrench": 3,
 }
+# The hybrid station's (scenario.hybrid.enabled) outputs beyond STATION_OUTPUTS, name -> size;
+# and `truth.mode_history` (abstract: the tuple of StationModeRecord).
+HYBRID_STATION_OUTPUTS = {"truth.mode": 1, "truth.object_body_state": 6}
 
 
 def MakePlanarStation(
@@ -92,15 +96,29 @@ def MakePlanarStation(
         camera.fresh: 1.0 when that frame is at most two camera periods old, else 0.0 (1).
         truth.arm_state: (q [rad], v [rad/s]) (6).
         truth.object_state: the planar state in {s} (10).
-        truth.contact_wrench: (tau_y [N m], f_x, f_z [N]) of the hand on the object (3).
+        truth.contact_wrench: (tau_y [N m], f_x, f_z [N]) of the hand on the object (3); zero
+            in flight.
+    With scenario.hybrid.enabled, also:
+        truth.mode: the plant's mode index (1) in PlanarHybridStationPlant.mode_names
+            (rolling, sliding_forward, sliding_backward, flight, impact, edge,
+            joint_velocity_limit).
+        truth.object_body_state: (x, z [m], theta [rad] and their rates) of the object in {s}
+            (6), in every mode (truth.object_state's contact part is held in flight).
+        truth.mode_history: the tuple of StationModeRecord (mode, time, guard, state,
+            state_before, impulse) (abstract).
 
-    A run ends through the plant's named termination events (contact_lost,
-    friction_cone_exceeded, off_plate_edge, joint_velocity_limit), never an exception.
+    Without hybrid a run ends through the plant's named termination events (contact_lost,
+    friction_cone_exceeded, off_plate_edge, joint_velocity_limit), never an exception. With
+    scenario.hybrid.enabled it goes on through the contact transitions (hybrid.mu_k,
+    restitution, capture_speed) and ends only at the plate's edge (`edge`) or a joint's
+    velocity limit (`joint_velocity_limit`), named in the simulator's status.
 
     Raises:
         ScenarioError: the scenario has no station (or its object is not a spheroid), or
             hardware=True with the simulation-only `truth` or `sensor_seed`, or an LCM URL
             that cannot be opened.
+        OptionsError: hybrid with a truth whose centre of mass is off the ellipse's centre
+            (`truth.com_offset`; set station.randomization.com_offset to 0).
     """
     if hardware:
         if scenario.station is None:
@@ -111,8 +129,21 @@ def MakePlanarStation(
     del lcm  # the simulated station talks to no LCM
     truth = station_truth(scenario) if truth is None else truth
     station = scenario.station
+    hybrid = getattr(scenario, "hybrid", None)
+    hybrid = hybrid if hybrid is not None and hybrid.enabled else None
     builder = DiagramBuilder()
-    plant = builder.AddNamedSystem("plant", PlanarStationPlant(truth))
+    if hybrid is None:
+        plant = builder.AddNamedSystem("plant", PlanarStationPlant(truth))
+    else:
+        plant = builder.AddNamedSystem(
+            "plant",
+            PlanarHybridStationPlant(
+                truth,
+                mu_k=hybrid.mu_k,
+                restitution=hybrid.restitution,
+                capture_speed=hybrid.capture_speed,
+            ),
+        )
     camera = builder.AddNamedSystem(
         "camera",
         MocapCamera(station.camera, station.random_seed if sensor_seed is None else sensor_seed),
@@ -136,6 +167,13 @@ def MakePlanarStation(
         (plant, "contact_wrench", "truth.contact_wrench"),
     ):
         builder.ExportOutput(system.GetOutputPort(port), name)
+    if hybrid is not None:
+        for port, name in (
+            ("mode", "truth.mode"),
+            ("object_body_state", "truth.object_body_state"),
+            ("mode_history", "truth.mode_history"),
+        ):
+            builder.ExportOutput(plant.GetOutputPort(port), name)
     builder.ExportOutput(estop.get_output_port(), "operator.estop")
     diagram = builder.Build()
     diagram.set_name("planar_station")
@@ -159,10 +197,15 @@ def SetPlanarStationInitialState(station, context, scenario, s_o=None, u_h=None)
     """
     initial = scenario.station.initial
     plant = station.GetSubsystemByName("plant")
-    x = plant.consistent_state(
-        initial.s_o if s_o is None else s_o, initial.u_h if u_h is None else u_h
-    )
-    plant.GetMyMutableContextFromRoot(context).SetContinuousState(x)
+    s_o = initial.s_o if s_o is None else s_o
+    u_h = initial.u_h if u_h is None else u_h
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    if isinstance(plant, PlanarHybridStationPlant):
+        x = plant.contact_state(s_o, u_h)
+        plant.set_state(plant_context, ROLLING, x)  # rolling at rest; the history restarts
+    else:
+        x = plant.consistent_state(s_o, u_h)
+        plant_context.SetContinuousState(x)
     # Initialization events all read the state from before any of them: hold the initial arm
     # sample in the encoders already, so a controller's initialization reads the true start.
     encoders = station.GetSubsystemByName("encoders")

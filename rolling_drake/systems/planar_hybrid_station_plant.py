@@ -43,10 +43,11 @@ Modes (the names of rolling_drake.hybrid.planar; witnesses > 0 inside the domain
       limit (witness v_limit_i - |v_i|), as PlanarStationPlant's named stop.
 A terminal mode ends the simulation (ReachedTermination naming it).
 
-Witnesses and input jumps. One witness per guard name of the current mode (kPositiveThenNonPositive)
-isolates crossings within a step; a sampled controller's torque that jumps between steps can put a
-witness below zero with no crossing to isolate, so a per-step unrestricted update at the start of
-each step takes any guard of the current mode whose witness is <= 0 (at most one step late).
+Witnesses and input jumps. One witness function per guard name of the current mode
+(kPositiveThenNonPositive; guard_margins lists their values) isolates crossings within a step. A
+sampled controller's torque that jumps between steps can put a witness below zero with no crossing
+to isolate, so a per-step unrestricted update at the start of each step takes the guard with the
+least witness if it is <= 0 (at most one step late).
 
 Scalar type: float only (a plain LeafSystem, for simulation). Python path: rolling goes through
 PlanarStationPlant.solve (compiled C when a compiler is available), sliding and flight evaluate the
@@ -119,6 +120,21 @@ class StationModeRecord(NamedTuple):
     state: tuple
     state_before: tuple
     impulse: tuple = ()
+
+
+class ModeHistory(tuple):
+    """The mode history: an immutable tuple of StationModeRecord. Drake copies the abstract state
+    before every unrestricted update (here every step: the per-step guard check), which for a
+    Python value is a deepcopy; an immutable history is its own copy, so the copy is O(1)
+    instead of walking every record."""
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def __copy__(self):
+        return self
 
 
 class HybridSolution(NamedTuple):
@@ -244,7 +260,7 @@ class PlanarHybridStationPlant(LeafSystem):
         self._mode_index = self.DeclareDiscreteState(
             np.array([float(self.transition_map.index(initial_mode))])
         )
-        self._history = self.DeclareAbstractState(AbstractValue.Make(()))
+        self._history = self.DeclareAbstractState(AbstractValue.Make(ModeHistory()))
         state = {self.all_state_ticket()}
         for name, size, calc in (
             ("arm_state", 6, lambda c, o: o.SetFromVector(self._state(c)[ARM])),
@@ -274,26 +290,33 @@ class PlanarHybridStationPlant(LeafSystem):
         )
         self.DeclareAbstractOutputPort(
             "mode_history",
-            lambda: AbstractValue.Make(()),
+            lambda: AbstractValue.Make(ModeHistory()),
             lambda c, o: o.set_value(self.mode_history(c)),
             prerequisites_of_calc=state,
         )
-        self._witnesses = {}
-        for mode in self.transition_map.modes.values():
-            if mode.dynamics is None:
-                continue
-            names = list(dict.fromkeys(g.name for g in mode.guards))
-            self._witnesses[mode.name] = [
-                self.MakeWitnessFunction(
-                    f"{mode.name}:{name}",
-                    WitnessFunctionDirection.kPositiveThenNonPositive,
-                    self._witness_calc(mode.name, name),
-                    UnrestrictedUpdateEvent(
-                        system_callback=self._transition_callback(mode.name, name)
-                    ),
-                )
-                for name in names
+        # One witness function per guard name of each continuous mode (a single one, the least
+        # of them, would miss crossings whenever another guard's witness starts at zero, as the
+        # slip does on entering sliding).
+        self._guard_witnesses = {
+            mode.name: [
+                (name, next(g.witness for g in mode.guards if g.name == name))
+                for name in dict.fromkeys(g.name for g in mode.guards)
             ]
+            for mode in self.transition_map.modes.values()
+            if mode.dynamics is not None
+        }
+        self._witnesses = {
+            mode: [
+                self.MakeWitnessFunction(
+                    f"{mode}:{name}",
+                    WitnessFunctionDirection.kPositiveThenNonPositive,
+                    self._witness_calc(witness),
+                    UnrestrictedUpdateEvent(system_callback=self._transition_callback(mode, name)),
+                )
+                for name, witness in guards
+            ]
+            for mode, guards in self._guard_witnesses.items()
+        }
         self.DeclareInitializationUnrestrictedUpdateEvent(self._initialize_history)
         self.DeclarePerStepUnrestrictedUpdateEvent(self._check_guards)
 
@@ -366,10 +389,10 @@ class PlanarHybridStationPlant(LeafSystem):
             self._mode_index, np.array([float(self.transition_map.index(mode))])
         )
         record = StationModeRecord(mode, float(context.get_time()), "", tuple(x), tuple(x))
-        context.SetAbstractState(self._history, (record,))
+        context.SetAbstractState(self._history, ModeHistory((record,)))
 
     def mode_history(self, context) -> tuple:
-        """The tuple of StationModeRecord since the initial state."""
+        """The ModeHistory (a tuple of StationModeRecord) since the initial state."""
         return context.get_abstract_state(self._history).get_value()
 
     # ---- the equations ------------------------------------------------------------------------
@@ -703,11 +726,14 @@ class PlanarHybridStationPlant(LeafSystem):
     def DoGetWitnessFunctions(self, context):
         return self._witnesses.get(self.mode(context), [])
 
-    def _witness_calc(self, mode_name, guard_name):
-        guard = next(g for g in self.transition_map[mode_name].guards if g.name == guard_name)
+    def guard_margins(self, mode: str, x, u) -> list[tuple[str, float]]:
+        """(guard name, witness value) for each guard of the continuous mode `mode` at state x
+        and inputs u = (torque, disturbance) (6); all > 0 inside the mode's domain."""
+        return [(name, float(witness(x, u))) for name, witness in self._guard_witnesses[mode]]
 
+    def _witness_calc(self, witness):
         def calc(context):
-            return float(guard.witness(self._state(context), self._input_vector(context)))
+            return float(witness(self._state(context), self._input_vector(context)))
 
         return calc
 
@@ -715,7 +741,7 @@ class PlanarHybridStationPlant(LeafSystem):
         if not context.get_abstract_state(self._history).get_value():
             x = tuple(self._state(context))
             record = StationModeRecord(self.mode(context), float(context.get_time()), "", x, x)
-            state.get_mutable_abstract_state(self._history).set_value((record,))
+            state.get_mutable_abstract_state(self._history).set_value(ModeHistory((record,)))
         return EventStatus.Succeeded()
 
     def _transition_callback(self, mode_name: str, guard_name: str):
@@ -725,15 +751,16 @@ class PlanarHybridStationPlant(LeafSystem):
         return callback
 
     def _check_guards(self, context, state):
-        mode = self.transition_map[self.mode(context)]
-        if mode.dynamics is None:
+        # At the start of each step: a guard that an input jump crossed between steps (no
+        # crossing within a step for its witness to see) is taken now, the least first.
+        name = self.mode(context)
+        if self.transition_map[name].dynamics is None:
             return EventStatus.DidNothing()
         x, u = self._state(context), self._input_vector(context)
-        for name in dict.fromkeys(g.name for g in mode.guards):
-            guard = next(g for g in mode.guards if g.name == name)
-            if guard.witness(x, u) <= 0.0:
-                return self._apply_transition(context, state, mode.name, name)
-        return EventStatus.DidNothing()
+        guard, value = min(self.guard_margins(name, x, u), key=lambda margin: margin[1])
+        if value > 0.0:
+            return EventStatus.DidNothing()
+        return self._apply_transition(context, state, name, guard)
 
     def _apply_transition(self, context, state, mode_name, guard_name):
         # Witnesses triggering together run their updates on one State: the first one taken
@@ -772,7 +799,7 @@ class PlanarHybridStationPlant(LeafSystem):
         state.get_mutable_discrete_state(self._mode_index).SetAtIndex(
             0, float(self.transition_map.index(target.name))
         )
-        state.get_mutable_abstract_state(self._history).set_value(tuple(records))
+        state.get_mutable_abstract_state(self._history).set_value(ModeHistory(records))
         if target.terminal:
             return EventStatus.ReachedTermination(
                 self, f"{target.name} at t = {t:.6g} s ({target.description}; guard {guard.name})"

@@ -390,3 +390,59 @@ def test_velocity_limit_and_bad_inputs_are_named(truth, plant):
         plant.set_state(plant.CreateDefaultContext(), FLIGHT, np.zeros(15))
     with pytest.raises(HybridError, match="mode must be one of"):
         plant.set_state(plant.CreateDefaultContext(), IMPACT, xc)
+
+
+@pytest.mark.parametrize("restitution, mu", [(0.5, 0.8), (1.0, 0.8), (1.0, 0.0)])
+def test_bounces_on_the_held_plate_never_gain_energy(truth, restitution, mu):
+    """Dropped from 2 cm with Poisson restitution: E - tau . q is constant in every flight and
+    never rises at an impact; with e = 0.5 the bounces are captured (the capture rule) and it
+    rolls; frictionless and elastic, no impact loses energy either."""
+    plant = PlanarHybridStationPlant(
+        dc.replace(truth, mu_s=mu), mu_k=mu, restitution=restitution, capture_speed=0.05
+    )
+    xc = plant.contact_state(1.3, 0.03)
+    torque = plant.holding_torque(xc)
+    body = plant.object_body_state(ROLLING, xc).copy()
+    body[1] += 0.02
+    x0 = plant.flight_state(body)
+    context, _ = _run(plant, FLIGHT, x0, torque, 0.4)
+    history = plant.mode_history(context)
+
+    def work(mode, x):
+        x = np.asarray(x)
+        return plant.energy(mode, x) - torque @ x[:3]
+
+    impacts = [r for r in history if r.mode == IMPACT]
+    assert len(impacts) >= 2
+    # The impact puts the object back from the touch-down margin's penetration (<= 2 nm) onto
+    # the plate: a potential energy of at most m g 2 nm.
+    slack = plant.model.mass * np.linalg.norm(plant.model.gravity) * 2e-9
+    level = work(FLIGHT, x0)
+    for record in impacts:
+        before, after = work(FLIGHT, record.state_before), work(FLIGHT, record.state)
+        assert before == pytest.approx(level, abs=1e-11)  # conserved in the flight before
+        assert after <= before + slack
+        if mu == 0.0:
+            assert after == pytest.approx(before, abs=slack)  # elastic and frictionless
+        level = after
+    final_mode = plant.mode(context)
+    if restitution < 1.0:
+        assert final_mode == ROLLING and history[-1].guard == "stick"
+        assert work(ROLLING, _state(context)) == pytest.approx(level, abs=1e-11)
+    else:
+        assert final_mode == FLIGHT and all(r.guard != "stick" for r in history)
+
+
+def test_flight_free_body_and_disturbance(plant):
+    x = plant.flight_state([0.01, 0.1, 0.3, 0.2, -0.1, 1.0])
+    torque, disturbance = np.array([1.0, -0.5, 0.2]), np.array([0.002, 0.1, -0.05])
+    sol = plant.solve(FLIGHT, x, torque, disturbance)
+    m, inertia, g = plant.model.mass, plant.model.inertia, plant.model.gravity
+    np.testing.assert_allclose(sol.xdot[6:9], x[9:12])
+    np.testing.assert_allclose(sol.xdot[9:11], g + disturbance[1:] / m, atol=1e-12)
+    assert sol.xdot[11] == pytest.approx(disturbance[0] / inertia)
+    np.testing.assert_allclose(sol.xdot[12:], 0.0)  # the contact part is held
+    np.testing.assert_allclose(sol.contact_wrench, 0.0)
+    # The arm alone: M vdot + b = tau.
+    terms = plant.station.kinematics(plant.station_state(x)).terms
+    np.testing.assert_allclose(terms.M @ sol.xdot[3:6] + terms.bias, torque, atol=1e-10)

@@ -36,6 +36,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "station_lcm",
         ),
         "planar_station": (
+            "HYBRID_STATION_OUTPUTS",
             "STATION_INPUTS",
             "STATION_OUTPUTS",
             "MakePlanarStation",

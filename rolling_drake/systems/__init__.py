@@ -24,6 +24,7 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "mocap_frame_draws",
         ),
         "planar_hybrid_plant": ("PlanarHybridPlant",),
+        "planar_hybrid_station_plant": ("PlanarHybridStationPlant",),
         "planar_station_plant": ("PlanarStationPlant",),
         "rolling_controller": ("PlanarRollingController",),
     },

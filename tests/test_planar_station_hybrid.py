@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
 
+from rolling_drake.control.planar_designs import design_damping
+from rolling_drake.diagrams import MakePlanarClosedLoop, MakePlanarController
 from rolling_drake.diagrams.planar_station import (
     HYBRID_STATION_OUTPUTS,
     STATION_INPUTS,
@@ -133,3 +135,30 @@ def test_drop_goes_on_through_the_impact_on_the_scenario_simulator(scenario, sta
     assert loss > 1e-4
     x_end = plant_context.get_continuous_state_vector().CopyToVector()
     assert work(FLIGHT, x0) - work(ROLLING, x_end) == pytest.approx(loss, rel=1e-4)
+
+
+def test_closed_loop_damping_rolls_exactly_as_the_plain_station(scenario):
+    """RD-6's damping controller on the hybrid station: while the object rolls the hybrid truth
+    is PlanarStationPlant's equations, so the closed loop matches the plain station's step for
+    step (same fixed-step RK3, same sensors)."""
+    design = design_damping(scenario)
+    plain = dc.replace(scenario, hybrid=dc.replace(scenario.hybrid, enabled=False))
+    finals = []
+    for s in (scenario, plain):
+        station = MakePlanarStation(s)
+        loop = MakePlanarClosedLoop(station, MakePlanarController(s, design))
+        simulator = Simulator(loop)
+        ApplySimulatorConfig(s.simulator, simulator)
+        context = simulator.get_mutable_context()
+        SetPlanarStationInitialState(station, context, s, s_o=math.pi / 2 + 0.2)
+        simulator.AdvanceTo(0.5)
+        finals.append(
+            [loop.GetOutputPort(n).Eval(context) for n in ("truth.arm_state", "truth.object_state")]
+        )
+        if s is scenario:
+            history = loop.GetOutputPort("truth.mode_history").Eval(context)
+            assert [r.mode for r in history] == [ROLLING]
+    for hybrid_value, plain_value in zip(*finals, strict=True):
+        np.testing.assert_allclose(hybrid_value, plain_value, atol=1e-10)
+    # It rocked: the object moved from its start.
+    assert abs(finals[0][1][3] - (math.pi / 2 + 0.2)) > 1e-3

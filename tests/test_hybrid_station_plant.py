@@ -446,3 +446,49 @@ def test_flight_free_body_and_disturbance(plant):
     # The arm alone: M vdot + b = tau.
     terms = plant.station.kinematics(plant.station_state(x)).terms
     np.testing.assert_allclose(terms.M @ sol.xdot[3:6] + terms.bias, torque, atol=1e-10)
+
+
+def test_landing_with_forward_speed_slides_then_rolls(truth):
+    """Thrown 1 cm above the held plate at 0.3 m/s with mu = 0.3: a sliding impact on the mu_k
+    cone's edge, a Coulomb slide (coupled) that dissipates, and the slip stopping (its witness
+    zero) into rolling, where E - tau . q is constant again."""
+    plant = PlanarHybridStationPlant(dc.replace(truth, mu_s=0.3), mu_k=0.24)
+    xc = plant.contact_state(math.pi / 2, -0.05)
+    torque = plant.holding_torque(xc)
+    body = plant.object_body_state(ROLLING, xc).copy()
+    body[1] += 0.01
+    body[3] = 0.3
+    context, _ = _run(plant, FLIGHT, plant.flight_state(body), torque, 0.15, accuracy=1e-8)
+    history = plant.mode_history(context)
+    assert [(r.mode, r.guard) for r in history] == [
+        (FLIGHT, ""),
+        (IMPACT, "touchdown"),
+        (SLIDING_FORWARD, "slip_forward"),
+        (ROLLING, "slip_stopped"),
+    ]
+    impact, slide, roll = history[1], history[2], history[3]
+    assert abs(impact.impulse[0]) == pytest.approx(0.24 * impact.impulse[1], rel=1e-12)
+    assert slide.time == impact.time < roll.time
+
+    def work(mode, x):
+        x = np.asarray(x)
+        return plant.energy(mode, x) - torque @ x[:3]
+
+    assert work(FLIGHT, impact.state) < work(FLIGHT, impact.state_before)
+    assert work(SLIDING_FORWARD, roll.state_before) < work(SLIDING_FORWARD, slide.state) - 1e-5
+    slip = plant.model.slip_velocity(plant.model_state(roll.state_before))
+    assert abs(slip) < 1e-8
+    assert work(ROLLING, _state(context)) == pytest.approx(work(ROLLING, roll.state), abs=1e-9)
+
+
+def test_landing_on_the_plate_corner_ends_the_run(truth, plant):
+    xc = plant.contact_state(math.pi / 2, 0.0)
+    body = plant.object_body_state(ROLLING, xc).copy()
+    body[0] += 0.5 * plant.model.plate_width + 0.01  # past the edge, over the corner
+    body[1] += 0.01
+    context, status = _run(plant, FLIGHT, plant.flight_state(body), plant.holding_torque(xc), 0.3)
+    assert status.reason() == status.ReturnReason.kReachedTerminationCondition
+    assert "edge_contact" in status.message()
+    assert [r.mode for r in plant.mode_history(context)] == [FLIGHT, IMPACT, "edge"]
+    before = np.array(plant.mode_history(context)[1].state_before)
+    assert not plant.model.plate_contact(plant.model_state(before)).on_plate

@@ -45,8 +45,9 @@ def _eq21_lagrange(theta_l):
         yo - ell * sin(to + theta_l) - (ym + wc * sin(tm)),
     ])  # fmt: skip
     A = Jacobian(phi, q)
-    qd_col = np.array(qd, dtype=object)
-    Adot_qd = Jacobian(A.dot(qd_col), q).dot(qd_col)
+    Aqd = [sum(A[i, k] * qd[k] for k in range(6)) for i in range(2)]
+    Jq = Jacobian(Aqd, q)
+    Adot_qd = [sum(Jq[i, k] * qd[k] for k in range(6)) for i in range(2)]
     m, j, g = MODEL.mass, MODEL.inertia, MODEL.g
 
     def solve(qv, qdv, u, wcv):
@@ -336,8 +337,9 @@ def test_transition_map_edges_and_kinds():
     flight = {(g.target, g.transition) for g in tm["flight"].guards}
     assert flight == {("plate.impact", "impact"), ("ledge.impact", "impact")}
     assert all(g.kind == "state_determined" for g in tm["ledge.corner2.F"].guards)
+    # Corner 1 lands while rolling about corner 0: a catch onto face 0 or a pivot switch.
     assert set(MODEL.impact_targets("FN", "touchdown_c1")) == {
-        "plate.face0.F", "plate.face0.L", "plate.face0.R"}  # fmt: skip
+        f"plate.{f}.{s}" for f in ("face0", "corner1") for s in "FLR"}  # fmt: skip
     assert "plate.face3.F" in MODEL.impact_targets("FN", "touchdown_c3")
     assert tm.reachable("plate.face0.F") >= {"ledge.face2.F", "flight"}
 

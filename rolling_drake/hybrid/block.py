@@ -397,7 +397,12 @@ class BlockModel:
             out[f"off_edge_c{c}"] = self.edge_margin(mode.surface, c, x)
         if mode.feature == "corner":
             for n in ((mode.index + 1) % 4, (mode.index - 1) % 4):
-                out[f"touchdown_c{n}"] = self.gap(mode.surface, n, x)
+                # A neighbour lands on the surface, or passes below its line past its end (the
+                # block's face would meet the surface's end corner: not modelled, terminal).
+                out[f"touchdown_c{n}"] = self.touchdown_witness(mode.surface, n, x)
+                out[f"over_edge_c{n}"] = self.gap(mode.surface, n, x) + max(
+                    0.0, self.edge_margin(mode.surface, n, x)
+                )
         if mode.state != "F":
             slip = float(self.corner_terms(mode.surface, mode.corners[0], x)[1][0])
             out["slip_stopped"] = -mode.slide_sign * slip
@@ -447,21 +452,37 @@ class BlockModel:
             if abs(self.gap(surface, c, x)) <= tol and self.edge_margin(surface, c, x) >= -tol
         )
 
+    def approach_speed(self, mode: ContactMode, x) -> float:
+        """The fastest approach -rho_n' of the mode's corners towards its surface at x."""
+        return max(-float(self.corner_terms(mode.surface, c, x)[1][1]) for c in mode.corners)
+
     def impact_fits(self, mode: ContactMode, x, tol: float = 1e-9) -> bool:
-        """Whether the plastic impact into `mode` is consistent at x: the touching corners are
-        the mode's, the impulses are unilateral and in the cone (F), or the slip after it keeps
-        the mode's direction with the impulse on the cone's edge (L, R)."""
-        if tuple(sorted(mode.corners)) != tuple(sorted(self.touching(mode.surface, x))):
+        """Whether the plastic impact into `mode` is consistent at x: the mode's corners are
+        touching, and any other touching corner separates after it (a rocking block's pivot
+        switch); the impulses are unilateral and in the cone (F), or the slip after it keeps
+        the mode's direction with the impulse on the cone's edge (L, R). A face landing at
+        most `capture_speed` fast is a catch (F) whatever the impulses."""
+        touching = set(self.touching(mode.surface, x))
+        if not set(mode.corners) <= touching:
             return False
+        if (
+            mode.feature == "face"
+            and mode.state == "F"
+            and self.approach_speed(mode, x) <= self.params.capture_speed
+        ):
+            return True
         try:
             sol = self.impact(mode, x)
         except BlockError:
             return False
         if not all(v >= -tol for v in self.force_witnesses(mode, sol).values()):
             return False
+        x_plus = self.impact_reset(mode, x)
+        for c in touching - set(mode.corners):
+            if self.corner_terms(mode.surface, c, x_plus)[1][1] < -tol:
+                return False
         if mode.state == "F":
             return True
-        x_plus = self.impact_reset(mode, x)
         slip = float(self.corner_terms(mode.surface, mode.corners[0], x_plus)[1][0])
         return -mode.slide_sign * slip > tol
 
@@ -573,6 +594,7 @@ class BlockModel:
                 add("slip_stopped", FLIGHT, "state_determined")
             for n in ((k + 1) % 4, (k - 1) % 4):
                 add(f"touchdown_c{n}", f"{surf}.impact", "state_determined", "impact")
+                add(f"over_edge_c{n}", f"{surf}.off_edge", "state_determined")
         else:
             a, b = mode.corners
             # The corner that lifts leaves the other one: rolling about it or sliding on it.
@@ -604,9 +626,12 @@ class BlockModel:
 
     def _impact_node(self, surface: str) -> Mode:
         guards = []
-        # Sticking first (a catch), then sliding; a corner before a face never conflicts (the
-        # touching set decides); if nothing is consistent the block is released into flight.
-        for mode in sorted(surface_modes(surface), key=lambda m: "FLR".index(m.state)):
+        # Sticking first (a catch: a face before a corner, then the pivot switch of a rocking
+        # block), then sliding; if nothing is consistent the block is released into flight.
+        order = sorted(
+            surface_modes(surface), key=lambda m: ("FLR".index(m.state), m.feature != "face")
+        )
+        for mode in order:
             guards.append(
                 Guard(
                     f"impact_{mode.name}",
@@ -631,15 +656,16 @@ class BlockModel:
         new = int(guard_name[-1])
         if source.surface is None:
             surface = guard_name.split("_")[0]
-            sets = [
-                (new,),
-                tuple(sorted((new, (new + 1) % 4))),
-                tuple(sorted((new, (new - 1) % 4))),
-            ]
+            touching = [{new}, {new, (new + 1) % 4}, {new, (new - 1) % 4}]
         else:
             surface = source.surface
-            sets = [tuple(sorted(set(source.corners) | {new}))]
-        return [m.name for m in surface_modes(surface) if tuple(sorted(m.corners)) in sets]
+            touching = [set(source.corners) | {new}]
+        # Every mode whose corners touch afterwards and include the landing corner.
+        return [
+            m.name
+            for m in surface_modes(surface)
+            if new in m.corners and any(set(m.corners) <= t for t in touching)
+        ]
 
     @staticmethod
     def describe(mode: ContactMode) -> str:

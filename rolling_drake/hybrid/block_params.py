@@ -109,18 +109,23 @@ class BlockTaskParams:
         ledge: the ledge.
         arm: RD-6's arm (gravity, incline, plate width, link lengths and home angles).
         contact_tolerance: |gap| [m] under which a corner counts as touching at an impact.
+        capture_speed: [m/s] a face landing whose corners approach at most this fast is a catch:
+            the block sticks flat (the limit of the Zeno sequence of rocking impacts a plastic
+            landing on a slender face would start; relative kinetic energy goes to zero).
     """
 
     block: BlockParams = dc.field(default_factory=BlockParams)
     ledge: LedgeParams = dc.field(default_factory=LedgeParams)
     arm: PlanarArmParams = dc.field(default_factory=PlanarArmParams)
     contact_tolerance: float = 1e-6
+    capture_speed: float = 0.05
 
     def validate(self, path: str = "block_task") -> None:
         self.block.validate(f"{path}.block")
         self.ledge.validate(f"{path}.ledge")
         self.arm.validate(f"{path}.arm")
         _positive(path, "contact_tolerance", self.contact_tolerance)
+        _positive(path, "capture_speed", self.capture_speed, zero_ok=True)
         if self.block.width > self.arm.plate_width:
             raise OptionsError(
                 f"{path}.block.width",

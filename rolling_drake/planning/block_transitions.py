@@ -1,0 +1,446 @@
+"""Transition-state planning for the block (thesis Ch. 2.4.3, RD-8 item 3): states and inputs
+on the guards of a mode sequence, found by optimization, and a hybrid executor that follows the
+state-determined modes (a landing) through their guards and resets.
+
+`find_transition_state(model, edge, x0, u0)` solves (SLSQP)
+    min |(x, u) - (x0, u0)|^2_scaled   s.t.  phi_i(x) = 0, A_i(x) x' = 0   (the source mode)
+                                             G(x, u) = 0                    (the edge's guard)
+                                             the source's other domain conditions >= 0
+                                             the target's domain >= 0 after the reset
+(a release into flight needs every contact force zero; an impact needs the landing corner to
+approach at >= `approach_speed` and the plastic impulse to fit the target's cone).
+
+`plan_throw(model, launch, landing)` finds the release state in `launch` (an FF mode: the hand
+accelerating with the block in free fall, every contact force zero) and the flight time T so
+the ballistic flight lands `landing`'s corner on the ledge (a transition state on the ledge
+touchdown guard), with the hand in the arm's reach and under speed limits.
+
+`run_modes(model, mode, x, u_fn, t_final)` integrates a mode's dynamics (scipy solve_ivp) with
+one event per guard witness and applies the guards' conditions and resets (impact modes chosen
+at once), until a terminal mode, a mode at rest, or t_final.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+from collections.abc import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize
+
+from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
+from rolling_drake.planning.mode_sequence import MapEdge
+
+SCALE = np.array([0.05, 0.05, 0.5, 0.05, 0.05, 0.5, 0.5, 0.5, 5.0, 0.5, 0.5, 5.0, 5.0, 5.0, 50.0])
+
+
+@dc.dataclass(frozen=True)
+class TransitionState:
+    """A state-control pair on an edge's guard.
+
+    Attributes:
+        edge: the transition.
+        x, u: the state and input on the guard (before the reset).
+        x_plus: the state after the reset (x for a smooth transition).
+        witness: the guard's witness at (x, u) (0 on the guard).
+        residual: max |phi_i|, |A_i q'| of the source mode at x.
+        margin: the smallest of the source's other domain conditions (>= 0 inside).
+        target_fits: the target's domain holds after the reset.
+    """
+
+    edge: MapEdge
+    x: np.ndarray
+    u: np.ndarray
+    x_plus: np.ndarray
+    witness: float
+    residual: float
+    margin: float
+    target_fits: bool
+
+    @property
+    def success(self) -> bool:
+        return (
+            abs(self.witness) <= 1e-6
+            and self.residual <= 1e-6
+            and self.margin >= -1e-6
+            and self.target_fits
+        )
+
+
+def _constraints_for(model: BlockModel, edge: MapEdge, approach_speed: float, force_margin=0.0):
+    source, target = parse_mode(edge.source), parse_mode(edge.target)
+
+    def split(z):
+        return z[:12], z[12:]
+
+    eq = [lambda z: model.constraint_residual(source, split(z)[0])]
+    if target.surface is None and source.surface is not None:
+        # A release: every contact force vanishes (the hand moves as the block falls freely).
+        eq.append(
+            lambda z: np.array(
+                list(model.force_witnesses(source, model.solve(source, *split(z))).values())
+            )
+        )
+    else:
+        eq.append(lambda z: np.array([model.witnesses(source, *split(z))[edge.guard]]))
+
+    def others(z):
+        # The source's other domain conditions: states >= 0, forces >= force_margin (robust).
+        x, u = split(z)
+        states = model.state_witnesses(source, x)
+        vals = [v for n, v in states.items() if n != edge.guard]
+        if source.surface is not None and target.surface is not None:
+            forces = model.force_witnesses(source, model.solve(source, x, u))
+            vals += [v - force_margin for n, v in forces.items() if n != edge.guard]
+        return np.array(vals)
+
+    ineq = [others]
+    if edge.transition == "impact":
+        new = int(edge.guard[-1])
+        surface = target.surface
+
+        capture = model.params.capture_speed
+        if target.feature == "face" and target.state == "F" and capture > 0:
+            # A catch: the landing corner approaches at most at the capture speed.
+            def catch_ok(z):
+                x = split(z)[0]
+                v = -model.corner_terms(surface, new, x)[1][1]
+                return np.array(
+                    [v - 0.2 * capture, capture - v, model.edge_margin(surface, new, x)]
+                )
+
+            ineq.append(catch_ok)
+            return eq, ineq
+
+        def impact_ok(z):
+            x = split(z)[0]
+            sol = model.impact(target, x)
+            vals = list(model.force_witnesses(target, sol).values())
+            rho_dot = model.corner_terms(surface, new, x)[1]
+            vals.append(-rho_dot[1] - approach_speed)
+            vals.append(model.edge_margin(surface, new, x))
+            if target.state != "F":
+                x_plus = model.impact_reset(target, x)
+                slip = model.corner_terms(surface, target.corners[0], x_plus)[1][0]
+                vals.append(-target.slide_sign * slip)
+            return np.array(vals)
+
+        ineq.append(impact_ok)
+    elif target.surface is not None:
+        ineq.append(
+            lambda z: np.array(
+                list(model.force_witnesses(target, model.solve(target, *split(z))).values())
+            )
+        )
+    return eq, ineq
+
+
+def _evaluate(model, edge, x, u) -> TransitionState:
+    source, target = parse_mode(edge.source), parse_mode(edge.target)
+    w = model.witnesses(source, x, u)
+    release = target.surface is None and source.surface is not None
+    if release:
+        forces = model.force_witnesses(source, model.solve(source, x, u))
+        witness = max(abs(v) for v in forces.values())
+        margin_names = list(model.state_witnesses(source, x))
+    else:
+        witness = w[edge.guard]
+        margin_names = [n for n in w if n != edge.guard]
+    margin = min((w[n] for n in margin_names), default=0.0)
+    residual = float(np.max(np.abs(model.constraint_residual(source, x)), initial=0.0))
+    if edge.transition == "impact":
+        x_plus = model.impact_reset(target, x)
+        fits = model.impact_fits(target, x, tol=1e-7)
+    else:
+        x_plus = x.copy()
+        fits = True if target.surface is None else model.fits(target, x, u, tol=1e-7)
+    return TransitionState(edge, x, u, x_plus, float(witness), residual, float(margin), fits)
+
+
+def find_transition_state(
+    model: BlockModel,
+    edge: MapEdge,
+    x0,
+    u0=(0.0, 0.0, 0.0),
+    *,
+    approach_speed: float = 0.05,
+    force_margin: float | None = None,
+    max_iterations: int = 300,
+) -> TransitionState:
+    """A state-control pair on `edge`'s guard near (x0, u0) (module doc): the source's other
+    force conditions keep at least `force_margin` (default 0.1 m g [N]) so the transition is
+    not taken at a vanishing contact force. The result's `success` says whether every condition
+    holds to 1e-6 (m, m/s, N)."""
+    x0, u0 = model.check_state(x0, "x0"), model.check_input(u0, "u0")
+    if not isinstance(edge, MapEdge):
+        raise BlockError(f"edge: expected a MapEdge, got {edge!r}")
+    if force_margin is None:
+        force_margin = 0.1 * model.mass * model.g
+    eq, ineq = _constraints_for(model, edge, approach_speed, force_margin)
+    z0 = np.concatenate([x0, u0])
+    cons = [{"type": "eq", "fun": f} for f in eq] + [{"type": "ineq", "fun": f} for f in ineq]
+    result = minimize(
+        lambda z: float(np.sum(((z - z0) / SCALE) ** 2)),
+        z0,
+        jac=lambda z: 2 * (z - z0) / SCALE**2,
+        constraints=cons,
+        method="SLSQP",
+        options={"maxiter": max_iterations, "ftol": 1e-12},
+    )
+    return _evaluate(model, edge, result.x[:12], result.x[12:])
+
+
+def ballistic(model: BlockModel, x, t: float) -> np.ndarray:
+    """The block's free flight for t seconds from x. The hand's motion after a release is not
+    planned here: it is taken as stopped at its release pose (a plate that has moved out of
+    the block's way; it no longer acts on the block)."""
+    x = np.array(x, dtype=float)
+    out = x.copy()
+    out[6:9] = 0.0
+    g = np.array([0.0, -model.g, 0.0])
+    out[3:6] = x[3:6] + t * x[9:12] + 0.5 * g * t * t
+    out[9:12] = x[9:12] + g * t
+    return out
+
+
+@dc.dataclass(frozen=True)
+class ThrowPlan:
+    """A throw: the release state-input in the launch mode, the flight time and the landing
+    state on the ledge touchdown guard, with the checks of `plan_throw`."""
+
+    release: TransitionState
+    flight_time: float
+    landing: TransitionState
+    hand_distance: float
+    clears_ledge: bool
+
+    @property
+    def success(self) -> bool:
+        return self.release.success and self.landing.success and self.clears_ledge
+
+
+def plan_throw(
+    model: BlockModel,
+    launch: str,
+    landing: str,
+    x0,
+    *,
+    flight_time: float = 0.4,
+    hand_speed_limit: float = 2.5,
+    hand_rate_limit: float = 6.0,
+    reach_margin: float = 0.05,
+    ledge_margin: float = 0.03,
+    approach_speed: float = 0.05,
+    min_roll_rate: float = 0.5,
+    plate_angle_limit: float = 1.0,
+) -> ThrowPlan:
+    """Release from `launch` (e.g. "plate.face3.F") and land `landing`'s corner k (e.g.
+    "ledge.corner3.F") on the ledge (module doc), starting from the nominal release state x0.
+    The landing must stick (the plastic impulse in the cone) with the block turning at
+    >= min_roll_rate [rad/s] towards face k - 1 (rolling onto it); cost: the launch and
+    landing velocities. The hand: within the arm's reach less `reach_margin` [m], speed
+    <= hand_speed_limit [m/s], |theta_m'| <= hand_rate_limit [rad/s], |theta_m| <=
+    plate_angle_limit [rad]."""
+    launch_mode, landing_mode = parse_mode(launch), parse_mode(landing)
+    if launch_mode.feature != "face" or launch_mode.surface != "plate":
+        raise BlockError(f"launch: must be a plate face mode, got {launch!r}")
+    if landing_mode.feature != "corner" or landing_mode.surface != "ledge":
+        raise BlockError(f"landing: must be a ledge corner mode, got {landing!r}")
+    x0 = model.check_state(x0, "x0")
+    corner = landing_mode.index
+    block = model.params.block
+    face_length = block.width if (corner - 1) % 2 == 0 else block.height
+    L = model.params.arm.link_lengths
+    reach = L[0] + L[1] + L[2] - reach_margin
+    release_edge = MapEdge(launch, FLIGHT, f"corner_lifts_c{launch_mode.index}",
+                           "controlled", "smooth", -launch_mode.constraints, 0)  # fmt: skip
+    landing_edge = MapEdge(FLIGHT, landing, f"ledge_touchdown_c{corner}", "state_determined",
+                           "impact", landing_mode.constraints, 1)  # fmt: skip
+    release_eq, release_ineq = _constraints_for(model, release_edge, approach_speed)
+
+    def land(z):
+        return ballistic(model, z[:12], z[15])
+
+    def landing_ineq(z):
+        x = land(z)
+        sol = model.impact(landing_mode, x)
+        vals = list(model.force_witnesses(landing_mode, sol).values())
+        # After the landing the block rolls about the corner onto face k - 1 (turning +z).
+        vals.append(sol.qdd_o[2] - min_roll_rate)
+        vals.append(-model.corner_terms("ledge", corner, x)[1][1] - approach_speed)
+        # On the ledge, with room for the face it rolls onto (to the corner's left).
+        t = model.corner_terms("ledge", corner, x)[0][0]
+        vals.append(model.ledge_length - t - ledge_margin)
+        vals.append(t - face_length - ledge_margin)
+        vals += [model.gap("ledge", c, x) for c in range(4) if c != corner]
+        return np.array(vals)
+
+    def limits(z):
+        x = z[:12]
+        return np.array([
+            reach - math.hypot(x[0], x[1]),
+            hand_speed_limit - math.hypot(x[6], x[7]),
+            hand_rate_limit - abs(x[8]),
+            plate_angle_limit - abs(x[2]),
+            z[15] - 0.05,
+        ])  # fmt: skip
+
+    cons = [{"type": "eq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_eq]
+    cons.append({"type": "eq", "fun": lambda z: np.array([model.gap("ledge", corner, land(z))])})
+    cons += [{"type": "ineq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_ineq]
+    cons += [{"type": "ineq", "fun": landing_ineq}, {"type": "ineq", "fun": limits}]
+    u_free = np.array([0.0, -model.g, 0.0])  # a first guess: the hand falls with the block
+    z0 = np.concatenate([x0, u_free, [flight_time]])
+    scale = np.concatenate([SCALE, [0.1]])
+
+    def cost(z):
+        # A gentle throw: small launch velocities, close to the nominal pose.
+        v_land = land(z)[9:12]
+        return float(np.sum((z[9:12] ** 2 + v_land**2) / np.array([1.0, 1.0, 100.0])) +
+                     1e-2 * np.sum(((z - z0) / scale) ** 2))  # fmt: skip
+
+    result = minimize(cost, z0, constraints=cons, method="SLSQP",
+                      options={"maxiter": 500, "ftol": 1e-12})  # fmt: skip
+    z = result.x
+    release = _evaluate(model, release_edge, z[:12], z[12:15])
+    landing_state = _evaluate(model, landing_edge, land(z), np.zeros(3))
+    return ThrowPlan(release, float(z[15]), landing_state, float(math.hypot(z[0], z[1])),
+                     clears_ledge(model, z[:12], float(z[15])))  # fmt: skip
+
+
+def clears_ledge(model: BlockModel, x_release, flight_time: float, samples: int = 200) -> bool:
+    """Whether no corner enters the ledge box during the flight before the landing (sampled)."""
+    ledge = model.params.ledge
+    for t in np.linspace(0.0, flight_time, samples, endpoint=False)[1:]:
+        x = ballistic(model, x_release, t)
+        R = np.array([[math.cos(x[5]), -math.sin(x[5])], [math.sin(x[5]), math.cos(x[5])]])
+        for r in model.corner_offsets:
+            p = x[3:5] + R @ r
+            if ledge.x_min < p[0] < ledge.x_max and ledge.bottom < p[1] < ledge.top - 1e-6:
+                return False
+    return True
+
+
+@dc.dataclass(frozen=True)
+class ModeRecord:
+    """One segment of a hybrid run: the mode and when it was entered, by which guard."""
+
+    mode: str
+    time: float
+    guard: str
+    state: np.ndarray
+
+
+def run_modes(
+    model: BlockModel,
+    mode: str,
+    x,
+    u_fn: Callable | None = None,
+    *,
+    t_final: float = 2.0,
+    rest_speed: float = 1e-4,
+    max_transitions: int = 50,
+) -> list[ModeRecord]:
+    """Integrate from `mode` at x through guards and resets (module doc) with the hand input
+    u_fn(t, x) (zero by default). Ends at t_final, a terminal mode, or a fixed contact mode on
+    the ledge with the block at rest (|q_o'| <= rest_speed)."""
+    tm = model.transition_map()
+    u_fn = u_fn or (lambda t, x: np.zeros(3))
+    x = model.check_state(x)
+    records = [ModeRecord(mode, 0.0, "start", x.copy())]
+    t = 0.0
+    for _ in range(max_transitions):
+        node = tm[mode]
+        cm = parse_mode(mode)
+        if node.terminal:
+            return records
+        if cm.surface == "ledge" and cm.state == "F" and np.max(np.abs(x[9:12])) <= rest_speed:
+            return records
+        if cm.surface == "ledge" and cm.feature == "face" and cm.state == "F":
+            # At rest on a fixed face of a fixed surface (the impact stopped it): stays.
+            return records
+        names = list(dict.fromkeys(g.name for g in node.guards))
+
+        def make_event(name, cm=cm):
+            def event(time, y):
+                return model.witnesses(cm, y, u_fn(time, y))[name]
+
+            event.terminal, event.direction = True, -1
+            return event
+
+        events = [make_event(n) for n in names]
+        sol = solve_ivp(
+            lambda t, y, cm=cm: model.derivative(cm, y, u_fn(t, y)),
+            (t, t_final),
+            x,
+            events=events,
+            rtol=1e-10,
+            atol=1e-12,
+            max_step=0.01,
+        )
+        x, t = sol.y[:, -1].copy(), float(sol.t[-1])
+        if sol.status != 1:
+            return records
+        fired = next(n for n, te in zip(names, sol.t_events, strict=True) if len(te))
+        u = u_fn(t, x)
+        guard = next(g for g in node.guards if g.name == fired and g.enabled(x, u))
+        x = guard.reset(x, u)
+        target = tm[guard.target]
+        if target.instantaneous:
+            guard2 = target.select_guard(x, u)
+            x = guard2.reset(x, u)
+            mode = guard2.target
+            fired = f"{fired}/{guard2.name}"
+        else:
+            mode = guard.target
+        if records[-1].time == t and records[-1].mode == mode:
+            raise BlockError(f"run_modes: stuck at t = {t} in mode {mode} (repeated event)")
+        records.append(ModeRecord(mode, t, fired, x.copy()))
+    return records
+
+
+def nominal_state(model: BlockModel, edge: MapEdge, x_prev) -> np.ndarray:
+    """A nominal for `edge`'s transition state from the previous one: for a touchdown out of a
+    corner mode, the block tilted onto the landing corner's face (rolling towards it at
+    1 rad/s); for a slip stopping, the block 2 cm further along the surface; otherwise the
+    previous state."""
+    source = parse_mode(edge.source)
+    if source.feature == "corner" and edge.guard.startswith("touchdown_c"):
+        new = int(edge.guard[-1])
+        s = float(model.corner_terms(source.surface, source.index, x_prev)[0][0])
+        towards_previous_face = new == (source.index - 1) % 4
+        tilt = math.pi / 2 - 0.05 if towards_previous_face else 0.05
+        rate = 1.0 if towards_previous_face else -1.0
+        return model.place(source, x_prev[0:3], x_prev[6:9], s=s, tilt=tilt, tilt_rate=rate)
+    if source.state in ("L", "R") and edge.guard == "slip_stopped":
+        # A regrasp: the block has slid 2 cm the mode's way along the plate.
+        s = float(model.corner_terms(source.surface, source.corners[0], x_prev)[0][0])
+        return model.place(source, x_prev[0:3], x_prev[6:9], s=s - 0.02 * source.slide_sign)
+    return np.array(x_prev, dtype=float)
+
+
+def plan_transition_states(model: BlockModel, edges, x_start) -> list[TransitionState]:
+    """Transition states along a chain of edges, each found from the nominal made from the
+    previous one's state after its reset (`nominal_state`)."""
+    out, x_prev, u_prev = [], model.check_state(x_start, "x_start"), np.zeros(3)
+    for edge in edges:
+        ts = find_transition_state(model, edge, nominal_state(model, edge, x_prev), u_prev)
+        out.append(ts)
+        x_prev, u_prev = ts.x_plus, ts.u
+    return out
+
+
+__all__ = [
+    "ModeRecord",
+    "ThrowPlan",
+    "TransitionState",
+    "ballistic",
+    "clears_ledge",
+    "find_transition_state",
+    "nominal_state",
+    "plan_throw",
+    "plan_transition_states",
+    "run_modes",
+]

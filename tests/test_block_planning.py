@@ -1,0 +1,174 @@
+"""Mode sequencing and transition states for the block-to-ledge task (RD-8 item 3)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rolling_drake.errors import OptionsError
+from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
+from rolling_drake.planning.block_transitions import (
+    find_transition_state,
+    plan_throw,
+    plan_transition_states,
+    run_modes,
+)
+from rolling_drake.planning.mode_sequence import (
+    GOAL_MODE,
+    START_MODE,
+    SequenceWeights,
+    cheapest_mode_sequences,
+    is_thesis_sequence,
+    mode_graph,
+    rank_of,
+)
+
+MODEL = BlockModel()
+GRAPH = mode_graph(MODEL)
+WEIGHTS = SequenceWeights()
+
+
+def _spin(a, b):
+    d = (b - a) % 4.0
+    return min(d, 4.0 - d)
+
+
+def _brute_force_cheapest(max_modes):
+    """Every path (DFS) from the start to the goal with at most max_modes modes: min cost."""
+    best = math.inf
+
+    def dfs(modes, cost, launch):
+        nonlocal best
+        if cost >= best:
+            return
+        node = modes[-1]
+        if node == GOAL_MODE:
+            best = cost
+            return
+        if len(modes) == max_modes:
+            return
+        for e in GRAPH[node]:
+            c = cost + e.cost(WEIGHTS)
+            new_launch = launch
+            if e.target == "flight":
+                new_launch = parse_mode(node).orientation()
+            elif node == "flight":
+                c += WEIGHTS.spin * _spin(launch, parse_mode(e.target).orientation())
+            dfs(modes + [e.target], c, new_launch)
+
+    dfs([START_MODE], 0.0, None)
+    return best
+
+
+def test_graph_edges_carry_kind_transition_and_constraint_changes():
+    ff = {e.target: e for e in GRAPH["plate.face0.F"]}
+    assert ff["plate.corner0.F"].constraints_gained == -2  # FF (9) -> FN (11)
+    assert ff["plate.corner0.F"].kind == "controlled"
+    assert ff["plate.face0.L"].kind == "partially_controlled"
+    assert ff["flight"].constraints_gained == -6
+    fn = {e.target: e for e in GRAPH["plate.corner0.F"]}
+    assert fn["plate.face3.F"].transition == "impact" and fn["plate.face3.F"].new_contacts == 1
+    flight = {e.target: e for e in GRAPH["flight"]}
+    assert flight["ledge.corner3.F"].transition == "impact"
+    assert flight["ledge.face2.F"].new_contacts == 2  # a flat landing: two corners at once
+    assert all(e.kind == "state_determined" for e in GRAPH["flight"])
+    assert all(not e.target.endswith("off_edge") for edges in GRAPH.values() for e in edges)
+
+
+def test_k_cheapest_sequences_are_ordered_valid_and_optimal():
+    seqs = cheapest_mode_sequences(MODEL, k=8, max_modes=8)
+    assert len(seqs) == 8
+    costs = [s.cost for s in seqs]
+    assert costs == sorted(costs)
+    for s in seqs:
+        assert s.modes[0] == START_MODE and s.modes[-1] == GOAL_MODE and len(s.modes) <= 8
+        assert all(e.source == a and e.target == b
+                   for e, a, b in zip(s.edges, s.modes[:-1], s.modes[1:], strict=True))  # fmt: skip
+        assert s.cost == pytest.approx(
+            sum(e.cost(WEIGHTS) for e in s.edges) + WEIGHTS.spin * s.spin_quarter_turns
+        )
+    # The search's cheapest equals an exhaustive enumeration's (its sequences have <= 6 modes).
+    assert len(seqs[0].modes) <= 6
+    assert seqs[0].cost == pytest.approx(_brute_force_cheapest(6))
+
+
+@pytest.fixture(scope="module")
+def thesis():
+    return rank_of(MODEL, is_thesis_sequence, limit=200000)
+
+
+def test_thesis_sequence_is_found_and_ranked(thesis):
+    assert thesis is not None
+    rank, seq = thesis
+    cheapest = cheapest_mode_sequences(MODEL, k=1)[0]
+    print(f"thesis sequence: rank {rank}, cost {seq.cost} (cheapest {cheapest.cost}): {seq.modes}")
+    assert seq.modes[:6] == ("plate.face0.F", "plate.corner0.F", "plate.face3.F",
+                             seq.modes[3], "plate.face3.F", "flight")  # fmt: skip
+    assert seq.cost > cheapest.cost  # its regrasp is not needed by the discrete goal
+    assert rank > 8
+
+
+def test_weights_and_arguments_are_validated():
+    with pytest.raises(OptionsError, match=r"weights\.impact"):
+        cheapest_mode_sequences(MODEL, weights=SequenceWeights(impact=-1.0))
+    with pytest.raises(OptionsError, match="k"):
+        cheapest_mode_sequences(MODEL, k=0)
+    with pytest.raises(BlockError, match="goal"):
+        cheapest_mode_sequences(MODEL, goal="ledge.face9.F")
+
+
+def test_transition_states_of_the_thesis_plate_modes_lie_on_their_guards(thesis):
+    x0 = MODEL.place("FF", MODEL.params.home_hand_pose(), s=-MODEL.params.block.width / 2)
+    states = plan_transition_states(MODEL, thesis[1].edges[:4], x0)
+    for ts in states:
+        assert ts.success, ts
+        source = parse_mode(ts.edge.source)
+        # Independently: on the guard the witness is zero and the source's constraints hold.
+        assert MODEL.witnesses(source, ts.x, ts.u)[ts.edge.guard] == pytest.approx(0.0, abs=1e-6)
+        np.testing.assert_allclose(MODEL.constraint_residual(source, ts.x), 0.0, atol=1e-6)
+        if ts.edge.transition == "impact":
+            assert MODEL.relative_kinetic_energy("plate", ts.x_plus) <= (
+                MODEL.relative_kinetic_energy("plate", ts.x) + 1e-12
+            )
+    # The catch onto face 3 approaches at most at the capture speed and stops the block.
+    catch = states[1]
+    assert catch.edge.target == "plate.face3.F"
+    assert MODEL.approach_speed(parse_mode("plate.face3.F"), catch.x) <= 0.05 + 1e-9
+    np.testing.assert_allclose(MODEL.corner_terms("plate", 3, catch.x_plus)[1], 0.0, atol=1e-9)
+
+
+def test_throw_lands_on_the_ledge_and_comes_to_rest_turned_by_pi():
+    x0 = MODEL.place("plate.face3.F", (0.7, 0.5, 0.2), (1.6, 1.0, 2.0))
+    throw = plan_throw(MODEL, "plate.face3.F", "ledge.corner3.F", x0)
+    assert throw.success and throw.clears_ledge
+    x_rel = throw.release.x
+    L = MODEL.params.arm.link_lengths
+    assert math.hypot(x_rel[0], x_rel[1]) <= sum(L) - 0.05 + 1e-9
+    assert abs(x_rel[2]) <= 1.0 + 1e-9
+    # The release: the hand accelerates with the block in free fall (every contact force 0).
+    sol = MODEL.solve("plate.face3.F", x_rel, throw.release.u)
+    np.testing.assert_allclose(sol.multipliers, 0.0, atol=1e-6)
+    np.testing.assert_allclose(sol.qdd_o, [0.0, -MODEL.g, 0.0], atol=1e-5)
+    # Then the state-determined landing, simulated through its guards and resets.
+    records = run_modes(MODEL, "ledge.corner3.F", throw.landing.x_plus, t_final=3.0)
+    assert records[-1].mode == GOAL_MODE
+    x = records[-1].state
+    assert np.max(np.abs(x[9:12])) <= 1e-4
+    assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
+    ledge = MODEL.params.ledge
+    R = np.array([[math.cos(x[5]), -math.sin(x[5])], [math.sin(x[5]), math.cos(x[5])]])
+    corners = x[3:5] + (R @ MODEL.corner_offsets.T).T
+    assert np.all((corners[:, 0] >= ledge.x_min) & (corners[:, 0] <= ledge.x_max))
+    assert np.all(corners[:, 1] >= ledge.top - 1e-6)
+    # Energy never rises along the landing (a fixed surface, plastic impacts, Coulomb slip).
+    energies = [MODEL.energy(r.state) for r in records]
+    assert all(b <= a + 1e-9 for a, b in zip(energies, energies[1:], strict=False))
+
+
+def test_bad_transition_arguments_are_named():
+    with pytest.raises(BlockError, match="edge"):
+        find_transition_state(MODEL, "not an edge", np.zeros(12))
+    with pytest.raises(BlockError, match="x0"):
+        find_transition_state(MODEL, GRAPH["flight"][0], np.zeros(3))
+    with pytest.raises(BlockError, match="launch"):
+        plan_throw(MODEL, "flight", "ledge.corner3.F", np.zeros(12))

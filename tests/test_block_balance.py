@@ -20,7 +20,7 @@ from rolling_drake.control.block_balance import (
     tilt,
     tvlqr_gains,
 )
-from rolling_drake.hybrid.block import BlockError, BlockModel
+from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
 
 MODEL = BlockModel()
 ELL = math.hypot(0.03, 0.015)
@@ -133,6 +133,22 @@ def test_tvlqr_with_projection_balances_where_open_loop_falls(roll_up):
     opened = simulate_rolling(MODEL, x_start, open_loop, 1.5, **LIMITS)
     assert closed.success
     assert not opened.success
+
+
+def test_roll_over_plan_ends_on_the_catch_guard():
+    # Balance -> rolled over onto face 3, its corner 3 landing at 0.03 m/s: the thesis's
+    # FN -> impact into FF (catch) transition, planned in the rolling mode.
+    x_eq, _ = balance_equilibrium(MODEL)
+    x_goal = _on_corner(x_eq, math.pi / 2 - x_eq[2], rate=1.0)
+    plan = plan_rolling(MODEL, x_eq, x_goal, duration=0.8, knots=41, **LIMITS)
+    assert plan.success and plan.defect < 1e-5
+    assert np.all(plan.inputs[:, :2] >= 0.01 - 1e-9)
+    x12 = full_state(MODEL, 0, 0.0, plan.states[-1])
+    assert MODEL.touching("plate", x12) == (0, 3)
+    face3 = parse_mode("plate.face3.F")
+    assert MODEL.approach_speed(face3, x12) == pytest.approx(0.03)  # 1 rad/s x 0.03 m
+    guard = MODEL.transition_map()["plate.impact"].select_guard(x12, None)
+    assert guard.target == "plate.face3.F"
 
 
 def test_projection_clips_forces_and_saturates_the_hand():

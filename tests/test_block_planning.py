@@ -9,6 +9,7 @@ from rolling_drake.errors import OptionsError
 from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
 from rolling_drake.planning.block_transitions import (
     find_transition_state,
+    plan_sequence,
     plan_throw,
     plan_transition_states,
     run_modes,
@@ -163,6 +164,22 @@ def test_throw_lands_on_the_ledge_and_comes_to_rest_turned_by_pi():
     # Energy never rises along the landing (a fixed surface, plastic impacts, Coulomb slip).
     energies = [MODEL.energy(r.state) for r in records]
     assert all(b <= a + 1e-9 for a, b in zip(energies, energies[1:], strict=False))
+
+
+@pytest.mark.slow
+def test_cheapest_and_thesis_sequences_are_feasible_end_to_end(thesis):
+    x0 = MODEL.place("FF", MODEL.params.home_hand_pose(), s=-MODEL.params.block.width / 2)
+    cheapest = cheapest_mode_sequences(MODEL, k=1)[0]
+    for seq in (cheapest, thesis[1]):
+        plan = plan_sequence(MODEL, seq, x0)
+        assert plan.feasible, plan.reason
+        assert all(ts.success for ts in plan.transitions) and plan.throw.success
+        # The landing starts in the sequence's landing mode and rests in the goal, turned by pi.
+        i = seq.modes.index("flight")
+        assert plan.landing_modes[0] == seq.modes[i + 1]
+        assert plan.landing_modes[-1] == GOAL_MODE
+        x = plan.landing[-1].state
+        assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
 
 
 def test_bad_transition_arguments_are_named():

@@ -31,7 +31,12 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
-from rolling_drake.planning.mode_sequence import MapEdge
+from rolling_drake.planning.mode_sequence import (
+    GOAL_MODE,
+    MapEdge,
+    ModeSequence,
+    enumerate_mode_sequences,
+)
 
 SCALE = np.array([0.05, 0.05, 0.5, 0.05, 0.05, 0.5, 0.5, 0.5, 5.0, 0.5, 0.5, 5.0, 5.0, 5.0, 50.0])
 
@@ -215,10 +220,24 @@ class ThrowPlan:
     landing: TransitionState
     hand_distance: float
     clears_ledge: bool
+    limit_margin: float  # the smallest margin of the hand's limits at the release (>= 0)
 
     @property
     def success(self) -> bool:
-        return self.release.success and self.landing.success and self.clears_ledge
+        return (
+            self.release.success
+            and self.landing.success
+            and self.clears_ledge
+            and self.limit_margin >= 0.0
+        )
+
+
+def release_guard(mode) -> str:
+    """The guard through which a plate mode releases the block into flight."""
+    mode = parse_mode(mode) if isinstance(mode, str) else mode
+    if mode.feature == "face":
+        return f"corner_lifts_c{mode.index}"
+    return "cone_left_edge" if mode.state == "F" else "contact_lost"
 
 
 def plan_throw(
@@ -227,6 +246,7 @@ def plan_throw(
     landing: str,
     x0,
     *,
+    roll_direction: float = 1.0,
     flight_time: float = 0.4,
     hand_speed_limit: float = 2.5,
     hand_rate_limit: float = 6.0,
@@ -236,29 +256,34 @@ def plan_throw(
     min_roll_rate: float = 0.5,
     plate_angle_limit: float = 1.0,
 ) -> ThrowPlan:
-    """Release from `launch` (e.g. "plate.face3.F") and land `landing`'s corner k (e.g.
-    "ledge.corner3.F") on the ledge (module doc), starting from the nominal release state x0.
-    The landing must stick (the plastic impulse in the cone) with the block turning at
-    >= min_roll_rate [rad/s] towards face k - 1 (rolling onto it); cost: the launch and
-    landing velocities. The hand: within the arm's reach less `reach_margin` [m], speed
-    <= hand_speed_limit [m/s], |theta_m'| <= hand_rate_limit [rad/s], |theta_m| <=
-    plate_angle_limit [rad]."""
+    """Release from the plate mode `launch` (e.g. "plate.face3.F") and land `landing`'s corner
+    k (e.g. "ledge.corner3.F") on the ledge (module doc), starting from the nominal release
+    state x0. The landing impact must fit the landing mode (sticking in the cone, or sliding
+    its way) with the block turning at >= min_roll_rate [rad/s] in `roll_direction` (+1:
+    counter-clockwise, onto face k - 1; -1: clockwise, onto face k), with room on the ledge for
+    that face; cost: the launch and landing velocities. The hand: within the arm's reach less
+    `reach_margin` [m], speed <= hand_speed_limit [m/s], |theta_m'| <= hand_rate_limit [rad/s],
+    |theta_m| <= plate_angle_limit [rad]."""
     launch_mode, landing_mode = parse_mode(launch), parse_mode(landing)
-    if launch_mode.feature != "face" or launch_mode.surface != "plate":
-        raise BlockError(f"launch: must be a plate face mode, got {launch!r}")
+    if launch_mode.surface != "plate":
+        raise BlockError(f"launch: must be a plate mode, got {launch!r}")
     if landing_mode.feature != "corner" or landing_mode.surface != "ledge":
         raise BlockError(f"landing: must be a ledge corner mode, got {landing!r}")
+    if roll_direction not in (1.0, -1.0):
+        raise BlockError(f"roll_direction: must be +1 or -1, got {roll_direction!r}")
     x0 = model.check_state(x0, "x0")
     corner = landing_mode.index
     block = model.params.block
-    face_length = block.width if (corner - 1) % 2 == 0 else block.height
+    face = corner - 1 if roll_direction > 0 else corner
+    face_length = block.width if face % 2 == 0 else block.height
     L = model.params.arm.link_lengths
     reach = L[0] + L[1] + L[2] - reach_margin
-    release_edge = MapEdge(launch, FLIGHT, f"corner_lifts_c{launch_mode.index}",
-                           "controlled", "smooth", -launch_mode.constraints, 0)  # fmt: skip
+    release_edge = MapEdge(launch, FLIGHT, release_guard(launch_mode), "controlled", "smooth",
+                           -launch_mode.constraints, 0)  # fmt: skip
     landing_edge = MapEdge(FLIGHT, landing, f"ledge_touchdown_c{corner}", "state_determined",
                            "impact", landing_mode.constraints, 1)  # fmt: skip
     release_eq, release_ineq = _constraints_for(model, release_edge, approach_speed)
+    _, landing_impact = _constraints_for(model, landing_edge, approach_speed)
 
     def land(z):
         return ballistic(model, z[:12], z[15])
@@ -266,14 +291,16 @@ def plan_throw(
     def landing_ineq(z):
         x = land(z)
         sol = model.impact(landing_mode, x)
-        vals = list(model.force_witnesses(landing_mode, sol).values())
-        # After the landing the block rolls about the corner onto face k - 1 (turning +z).
-        vals.append(sol.qdd_o[2] - min_roll_rate)
-        vals.append(-model.corner_terms("ledge", corner, x)[1][1] - approach_speed)
-        # On the ledge, with room for the face it rolls onto (to the corner's left).
+        # The impact fits the landing mode (approach, impulse, slip); the other corners are
+        # above the ledge; the block turns the planned way after it.
+        vals = [*landing_impact[-1](np.concatenate([x, np.zeros(3)]))]
+        vals.append(roll_direction * sol.qdd_o[2] - min_roll_rate)
+        # On the ledge, with room for the face it rolls onto (left of the corner if it turns
+        # counter-clockwise, right if clockwise).
         t = model.corner_terms("ledge", corner, x)[0][0]
-        vals.append(model.ledge_length - t - ledge_margin)
-        vals.append(t - face_length - ledge_margin)
+        left, right = (face_length, 0.0) if roll_direction > 0 else (0.0, face_length)
+        vals.append(model.ledge_length - t - right - ledge_margin)
+        vals.append(t - left - ledge_margin)
         vals += [model.gap("ledge", c, x) for c in range(4) if c != corner]
         return np.array(vals)
 
@@ -290,24 +317,35 @@ def plan_throw(
     cons = [{"type": "eq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_eq]
     cons.append({"type": "eq", "fun": lambda z: np.array([model.gap("ledge", corner, land(z))])})
     cons += [{"type": "ineq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_ineq]
-    cons += [{"type": "ineq", "fun": landing_ineq}, {"type": "ineq", "fun": limits}]
+    # The solver meets inequalities to ~1e-5: ask for 1e-4 more so the limits themselves hold.
+    cons += [
+        {"type": "ineq", "fun": landing_ineq},
+        {"type": "ineq", "fun": lambda z: limits(z) - 1e-4},
+    ]
     u_free = np.array([0.0, -model.g, 0.0])  # a first guess: the hand falls with the block
-    z0 = np.concatenate([x0, u_free, [flight_time]])
     scale = np.concatenate([SCALE, [0.1]])
+    plan = None
+    # SLSQP is local: start from the given flight time, then from longer ones.
+    for t0 in (flight_time, 1.5 * flight_time, 2.0 * flight_time):
+        z0 = np.concatenate([x0, u_free, [t0]])
 
-    def cost(z):
-        # A gentle throw: small launch velocities, close to the nominal pose.
-        v_land = land(z)[9:12]
-        return float(np.sum((z[9:12] ** 2 + v_land**2) / np.array([1.0, 1.0, 100.0])) +
-                     1e-2 * np.sum(((z - z0) / scale) ** 2))  # fmt: skip
+        def cost(z, z0=z0):
+            # A gentle throw: small launch and landing velocities, close to the nominal.
+            v_land = land(z)[9:12]
+            return float(np.sum((z[9:12] ** 2 + v_land**2) / np.array([1.0, 1.0, 100.0])) +
+                         1e-2 * np.sum(((z - z0) / scale) ** 2))  # fmt: skip
 
-    result = minimize(cost, z0, constraints=cons, method="SLSQP",
-                      options={"maxiter": 500, "ftol": 1e-12})  # fmt: skip
-    z = result.x
-    release = _evaluate(model, release_edge, z[:12], z[12:15])
-    landing_state = _evaluate(model, landing_edge, land(z), np.zeros(3))
-    return ThrowPlan(release, float(z[15]), landing_state, float(math.hypot(z[0], z[1])),
-                     clears_ledge(model, z[:12], float(z[15])))  # fmt: skip
+        result = minimize(cost, z0, constraints=cons, method="SLSQP",
+                          options={"maxiter": 500, "ftol": 1e-12})  # fmt: skip
+        z = result.x
+        release = _evaluate(model, release_edge, z[:12], z[12:15])
+        landing_state = _evaluate(model, landing_edge, land(z), np.zeros(3))
+        clear = clears_ledge(model, z[:12], float(z[15]))
+        distance, margin = float(math.hypot(z[0], z[1])), float(np.min(limits(z)))
+        plan = ThrowPlan(release, float(z[15]), landing_state, distance, clear, margin)
+        if plan.success:
+            break
+    return plan
 
 
 def clears_ledge(model: BlockModel, x_release, flight_time: float, samples: int = 200) -> bool:
@@ -432,8 +470,104 @@ def plan_transition_states(model: BlockModel, edges, x_start) -> list[Transition
     return out
 
 
+@dc.dataclass(frozen=True)
+class SequencePlan:
+    """The transition states of a mode sequence with one throw: the plate transitions before
+    the launch, the throw (release and landing states) and the simulated landing.
+
+    Attributes:
+        landing: the simulated landing's ModeRecords (its modes may differ from the
+            sequence's predicted ledge modes: `landing_modes`).
+        feasible: every transition state was found and the simulated landing comes to rest in
+            the goal.
+        reason: why not ("" if feasible).
+    """
+
+    sequence: ModeSequence
+    transitions: tuple
+    throw: ThrowPlan | None
+    landing: tuple
+    feasible: bool
+    reason: str
+
+    @property
+    def landing_modes(self) -> tuple:
+        return tuple(r.mode for r in self.landing)
+
+
+def _relative_tilt(model: BlockModel, mode, x) -> float:
+    mode = parse_mode(mode) if isinstance(mode, str) else mode
+    theta_s = model.surface_state(mode.surface, x)[1]
+    return float(math.remainder(x[5] - theta_s + mode.index * math.pi / 2, 2 * math.pi))
+
+
+def plan_sequence(
+    model: BlockModel,
+    sequence: ModeSequence,
+    x_start,
+    *,
+    throw_pose=(0.7, 0.5, 0.2),
+    throw_velocity=(1.6, 1.0, 2.0),
+) -> SequencePlan:
+    """Transition states along `sequence` (one free flight from the plate to a ledge corner):
+    the plate edges by `plan_transition_states`, the throw by `plan_throw` from a nominal
+    release with the hand at `throw_pose` moving at `throw_velocity` (the block as after the
+    last plate transition), then the landing simulated by `run_modes`."""
+    modes = sequence.modes
+    if modes.count(FLIGHT) != 1:
+        return SequencePlan(sequence, (), None, (), False, "needs exactly one free flight")
+    i = modes.index(FLIGHT)
+    if i == 0 or i + 1 >= len(modes) or not modes[i + 1].startswith("ledge.corner"):
+        return SequencePlan(sequence, (), None, (), False,
+                            "the flight must go from the plate to a ledge corner (a flat "
+                            "landing on two corners at once is not planned)")  # fmt: skip
+    transitions = plan_transition_states(model, sequence.edges[: i - 1], x_start)
+    for ts in transitions:
+        if not ts.success:
+            why = f"no transition state for {ts.edge.source} -> {ts.edge.target}"
+            return SequencePlan(sequence, tuple(transitions), None, (), False, why)
+    x_prev = transitions[-1].x_plus if transitions else model.check_state(x_start, "x_start")
+    launch, landing = parse_mode(modes[i - 1]), parse_mode(modes[i + 1])
+    s_prev = float(model.corner_terms("plate", launch.corners[0], x_prev)[0][0])
+    tilt = _relative_tilt(model, launch, x_prev) if launch.feature == "corner" else 0.0
+    tilt = min(max(tilt, 0.05), math.pi / 2 - 0.05) if launch.feature == "corner" else 0.0
+    x0 = model.place(launch, throw_pose, throw_velocity, s=s_prev, tilt=tilt)
+    direction = 1.0
+    if i + 2 < len(modes):
+        others = set(parse_mode(modes[i + 2]).corners) - {landing.index}
+        direction = -1.0 if (landing.index + 1) % 4 in others else 1.0
+    throw = plan_throw(model, launch.name, landing.name, x0, roll_direction=direction)
+    if not throw.success:
+        return SequencePlan(sequence, tuple(transitions), throw, (), False, "no throw found")
+    records = tuple(run_modes(model, landing.name, throw.landing.x_plus, t_final=3.0))
+    visited = tuple(r.mode for r in records)
+    # The landing is state determined: it may slide or rock through other ledge modes than
+    # the sequence predicted; it is feasible if it comes to rest in the goal.
+    ok = visited[-1] == GOAL_MODE and np.max(np.abs(records[-1].state[9:12])) <= 1e-4
+    reason = "" if ok else f"the landing went {' -> '.join(visited)}"
+    return SequencePlan(sequence, tuple(transitions), throw, records, ok, reason)
+
+
+def cheapest_feasible_sequence(model: BlockModel, x_start, *, attempts: int = 10, **kwargs):
+    """Plan the sequences in cost order (`enumerate_mode_sequences` kwargs) until one is
+    feasible; returns (the feasible SequencePlan or None, every plan tried)."""
+    tried = []
+    for seq in enumerate_mode_sequences(model, **kwargs):
+        plan = plan_sequence(model, seq, x_start)
+        tried.append(plan)
+        if plan.feasible:
+            return plan, tried
+        if len(tried) >= attempts:
+            break
+    return None, tried
+
+
 __all__ = [
     "ModeRecord",
+    "SequencePlan",
+    "cheapest_feasible_sequence",
+    "plan_sequence",
+    "release_guard",
     "ThrowPlan",
     "TransitionState",
     "ballistic",

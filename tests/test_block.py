@@ -106,6 +106,23 @@ def test_eq_2_3_matches_lagrange_multipliers_from_eq_2_1(corner, theta_l):
                                    atol=1e-9)  # fmt: skip
 
 
+def test_pfaffian_rows_of_a_fixed_corner_are_eq_2_2():
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        x = MODEL.place("FN", (0.5, 0.45, rng.uniform(-0.5, 0.5)), rng.normal(size=3),
+                        s=rng.uniform(-0.1, 0.1), tilt=rng.uniform(0.1, 1.4))  # fmt: skip
+        tm, w_c = x[2], MODEL.corner_terms("plate", 0, x)[0][0]
+        psi = MODEL.centerline_angle(0, x[5])
+        ell = math.hypot(W, H)
+        A2 = np.array([
+            [1, 0, -w_c * math.sin(tm), -1, 0, -ell * math.sin(psi)],
+            [0, 1, w_c * math.cos(tm), 0, -1, ell * math.cos(psi)],
+        ])  # fmt: skip
+        R = np.array([[math.cos(tm), -math.sin(tm)], [math.sin(tm), math.cos(tm)]])
+        np.testing.assert_allclose(-R @ MODEL.pfaffian("FN", x), A2, atol=1e-12)
+        np.testing.assert_allclose(MODEL.pfaffian("FN", x) @ x[6:12], 0.0, atol=1e-12)
+
+
 def test_fig_2_3_free_dimensions():
     expected = {"NN": 15, "FF": 9, "FN": 11, "NF": 11, "LN": 13, "NL": 13, "RN": 13, "NR": 13,
                 "LL": 11, "RR": 11}  # fmt: skip

@@ -515,6 +515,13 @@ class BlockModel:
         x[9:11], x[11] = v_c - omega_o * (S @ r_T), omega_o
         return x
 
+    def pfaffian(self, mode, x) -> np.ndarray:
+        """A_i(q) (rows x 6, columns (q_m, q_o)): the mode's Pfaffian rows, A_i(q) q' = 0 (for
+        a fixed corner on the plate, -R(theta_m) A_i is Eq 2.2 with h_m = 0)."""
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        C, Cm, _, _ = self.constraint_terms(mode, self.check_state(x))
+        return np.hstack([Cm, C])
+
     def constraint_residual(self, mode, x) -> np.ndarray:
         """phi(q) and A(q) q' of the mode's rows (gap rows and, for F, the slip rows' rates;
         the location rows' phi is the free parameter w_c, so only their rates are constrained).

@@ -25,7 +25,10 @@ theta_o - theta_s = -k pi/2, its corner k on the left. With the KKT system of th
 (W = C^T for fixed rows; a sliding row's column is A_o^T (s mu, 1), s = +1 for L, -1 for R),
 a mode's dynamics are q_o'' and its domain is lambda in the friction cone. The plastic impact
 into a mode is the same system at the velocity level:
-  [[M, -W], [C, 0]] [q_o'^+; P] = [M q_o'^-; -C_m q_s'].
+  [[M, -W], [C, 0]] [q_o'^+; P] = [M q_o'^-; -C_m q_s'],
+taken when the impulses fit the target's cone (or slide its way) and any other touching corner
+separates (a rocking block's pivot switch); a face landing at most `capture_speed` fast is a
+catch (the block sticks flat: the limit of the Zeno sequence of rocking impacts).
 
 Fig 2.3's names (two corners of face 0): NN flight, FF face0.F, FN corner0.F, NF corner1.F,
 LN/RN corner0.L/R, NL/NR corner1.L/R, LL/RR face0.L/R (`FIG_2_3`).

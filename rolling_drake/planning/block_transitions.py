@@ -15,6 +15,10 @@ accelerating with the block in free fall, every contact force zero) and the flig
 the ballistic flight lands `landing`'s corner on the ledge (a transition state on the ledge
 touchdown guard), with the hand in the arm's reach and under speed limits.
 
+`plan_sequence(model, sequence, x_start)` chains them for a sequence with one throw (the plate
+transitions, the throw, the simulated landing); `cheapest_feasible_sequence` plans sequences in
+cost order until one is feasible.
+
 `run_modes(model, mode, x, u_fn, t_final)` integrates a mode's dynamics (scipy solve_ivp) with
 one event per guard witness and applies the guards' conditions and resets (impact modes chosen
 at once), until a terminal mode, a mode at rest, or t_final.

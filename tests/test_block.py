@@ -196,6 +196,26 @@ def _bisect(f, a, b, n=60):
     return 0.5 * (a + b)
 
 
+def test_mode_estimator_recovers_every_mode_from_noisy_poses():
+    rng = np.random.default_rng(11)
+    modes = list(plate_modes()) + [ContactMode("ledge", "face", 2, "F"),
+                                          ContactMode("ledge", "corner", 3, "L")]  # fmt: skip
+    for mode in modes:
+        for _ in range(5):
+            hand = (0.55, 0.5, rng.uniform(-0.3, 0.3))
+            surface_s = 0.05 if mode.surface == "ledge" else rng.uniform(-0.1, 0.05)
+            x = MODEL.place(mode, hand, rng.normal(size=3) * 0.2, s=surface_s,
+                            s_dot={"L": -0.2, "R": 0.2}.get(mode.state, 0.0),
+                            tilt=rng.uniform(0.3, 1.2), tilt_rate=rng.normal())  # fmt: skip
+            if mode.surface is None:
+                x[4] += 0.05  # in flight, 5 cm above the plate
+            # The camera's noise (0.2 mm, 0.003 rad; velocities to 5 mm/s).
+            x[3:5] += rng.normal(size=2) * 2e-4
+            x[5] += rng.normal() * 3e-3
+            x[9:12] += rng.normal(size=3) * np.array([5e-3, 5e-3, 0.05])
+            assert MODEL.estimate_mode(x) == mode.name
+
+
 def test_fixed_face_guards_fire_where_the_wrench_leaves_the_cone():
     rng = np.random.default_rng(3)
     mode = parse_mode("FF")

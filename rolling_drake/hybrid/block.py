@@ -489,6 +489,33 @@ class BlockModel:
         slip = float(self.corner_terms(mode.surface, mode.corners[0], x_plus)[1][0])
         return -mode.slide_sign * slip > tol
 
+    def estimate_mode(self, x, *, gap_tolerance: float = 1e-3, slip_tolerance: float = 0.02):
+        """The contact mode a measured state is in (a mode estimator for the camera's block pose
+        and the hand's state): the corners within gap_tolerance [m] of the plate or the ledge,
+        on its extent, touch (two adjacent: a face; one: a corner; none: flight); the contact
+        is fixed if the first corner's slip |rho_t'| <= slip_tolerance [m/s], else sliding
+        left or right. Ties between surfaces go to the plate."""
+        x = self.check_state(x)
+        for surface in SURFACES:
+            touching = [
+                c
+                for c in range(4)
+                if abs(self.gap(surface, c, x)) <= gap_tolerance
+                and self.edge_margin(surface, c, x) >= -gap_tolerance
+            ]
+            if not touching:
+                continue
+            if len(touching) >= 2:
+                a, b = touching[0], touching[1]
+                k = a if (a + 1) % 4 == b else b
+                feature, first = "face", k
+            else:
+                feature, first = "corner", touching[0]
+            slip = float(self.corner_terms(surface, first, x)[1][0])
+            state = "F" if abs(slip) <= slip_tolerance else ("L" if slip < 0 else "R")
+            return ContactMode(surface, feature, first, state).name
+        return FLIGHT
+
     # ---- consistent states ------------------------------------------------------------------
     def place(self, mode, hand_pose, hand_velocity=(0.0, 0.0, 0.0), *, s=0.0, s_dot=0.0,
               tilt=0.0, tilt_rate=0.0) -> np.ndarray:  # fmt: skip

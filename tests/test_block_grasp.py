@@ -1,0 +1,53 @@
+"""Dynamic grasp (a face fixed on the plate) as a per-mode plan (RD-8 item 4)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rolling_drake.hybrid.block import BlockError, BlockModel
+from rolling_drake.planning.block_grasp import grasp_forces, plan_grasp
+
+MODEL = BlockModel()
+
+
+@pytest.mark.parametrize("face", [0, 1, 2, 3])
+def test_closed_form_grasp_forces_equal_the_kkt(face):
+    rng = np.random.default_rng(face)
+    for _ in range(10):
+        s = rng.uniform(-0.1, 0.05)
+        x = MODEL.place(f"plate.face{face}.F", (0.6, 0.5, rng.uniform(-0.5, 0.5)),
+                        rng.normal(size=3), s=s)  # fmt: skip
+        u = rng.normal(size=3) * np.array([3.0, 3.0, 30.0])
+        sol = MODEL.solve(f"plate.face{face}.F", x, u)
+        n_a, n_b, f_t, f_n = grasp_forces(MODEL, face, s, np.r_[x[0:3], x[6:9]], u, math)
+        a, b = face, (face + 1) % 4
+        np.testing.assert_allclose([n_a, n_b, f_t], [sol.normal(a), sol.normal(b),
+                                   sol.tangential(a)], atol=1e-12)  # fmt: skip
+        assert f_n == pytest.approx(n_a + n_b)
+
+
+def test_grasp_plan_to_a_release_keeps_the_face_fixed():
+    # From rest at home (face 3 down, as after the thesis's regrasp) to a release throwing the
+    # block up and right: at the release the hand falls with the block (every force zero).
+    x0 = MODEL.place("plate.face3.F", MODEL.params.home_hand_pose(), s=-0.01)
+    x1 = MODEL.place("plate.face3.F", (0.65, 0.45, 0.0), (1.0, 1.0, 0.0), s=-0.01)
+    u1 = np.array([0.0, -MODEL.g, 0.0])
+    np.testing.assert_allclose(MODEL.solve("plate.face3.F", x1, u1).multipliers, 0.0, atol=1e-12)
+    plan = plan_grasp(MODEL, x0, x1, u1, face=3)
+    margin = 0.1 * MODEL.mass * MODEL.g
+    assert plan.success and plan.min_force_margin >= margin - 1e-7
+    # The full model (KKT) at every interior knot: in FF's domain with the margin.
+    for k in range(1, len(plan.times) - 1):
+        hand, u = plan.hand[k], plan.inputs[k]
+        x = MODEL.place("plate.face3.F", hand[:3], hand[3:], s=-0.01)
+        w = MODEL.witnesses("plate.face3.F", x, u)
+        assert min(w[n] for n in w if not n.startswith("off_edge")) >= margin - 1e-7
+    np.testing.assert_allclose(plan.hand[-1], np.r_[x1[0:3], x1[6:9]], atol=1e-9)
+
+
+def test_grasp_plan_rejects_a_moved_block():
+    x0 = MODEL.place("plate.face3.F", MODEL.params.home_hand_pose(), s=-0.01)
+    x1 = MODEL.place("plate.face3.F", (0.65, 0.45, 0.0), s=0.02)
+    with pytest.raises(BlockError, match="x_end"):
+        plan_grasp(MODEL, x0, x1, np.zeros(3), face=3)

@@ -180,6 +180,9 @@ def test_cheapest_and_thesis_sequences_are_feasible_end_to_end(thesis):
         assert plan.landing_modes[-1] == GOAL_MODE
         x = plan.landing[-1].state
         assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
+    # The thesis's throw is from a fixed face: a dynamic grasp joins the regrasp to the release.
+    assert plan.grasp is not None and plan.grasp.success
+    assert plan.grasp.min_force_margin >= 0.1 * MODEL.mass * MODEL.g - 1e-7
 
 
 def test_bad_transition_arguments_are_named():

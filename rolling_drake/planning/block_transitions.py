@@ -35,6 +35,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
+from rolling_drake.planning.block_grasp import GraspPlan, plan_grasp
 from rolling_drake.planning.mode_sequence import (
     GOAL_MODE,
     MapEdge,
@@ -259,6 +260,7 @@ def plan_throw(
     approach_speed: float = 0.05,
     min_roll_rate: float = 0.5,
     plate_angle_limit: float = 1.0,
+    contact_location: float | None = None,
 ) -> ThrowPlan:
     """Release from the plate mode `launch` (e.g. "plate.face3.F") and land `landing`'s corner
     k (e.g. "ledge.corner3.F") on the ledge (module doc), starting from the nominal release
@@ -267,7 +269,8 @@ def plan_throw(
     counter-clockwise, onto face k - 1; -1: clockwise, onto face k), with room on the ledge for
     that face; cost: the launch and landing velocities. The hand: within the arm's reach less
     `reach_margin` [m], speed <= hand_speed_limit [m/s], |theta_m'| <= hand_rate_limit [rad/s],
-    |theta_m| <= plate_angle_limit [rad]."""
+    |theta_m| <= plate_angle_limit [rad]. `contact_location` [m], if given, fixes where the
+    launch mode's first corner sits on the plate at the release."""
     launch_mode, landing_mode = parse_mode(launch), parse_mode(landing)
     if launch_mode.surface != "plate":
         raise BlockError(f"launch: must be a plate mode, got {launch!r}")
@@ -319,6 +322,11 @@ def plan_throw(
         ])  # fmt: skip
 
     cons = [{"type": "eq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_eq]
+    if contact_location is not None:
+        # The block released from where it sits on the plate (the grasp does not move it).
+        first = launch_mode.corners[0]
+        cons.append({"type": "eq", "fun": lambda z: np.array(
+            [model.corner_terms("plate", first, z[:12])[0][0] - contact_location])})  # fmt: skip
     cons.append({"type": "eq", "fun": lambda z: np.array([model.gap("ledge", corner, land(z))])})
     cons += [{"type": "ineq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_ineq]
     # The solver meets inequalities to ~1e-5: ask for 1e-4 more so the limits themselves hold.
@@ -480,6 +488,8 @@ class SequencePlan:
     the launch, the throw (release and landing states) and the simulated landing.
 
     Attributes:
+        grasp: for a launch from a fixed face, the dynamic-grasp plan from the last plate
+            transition (or the start) to the release (`plan_grasp`).
         landing: the simulated landing's ModeRecords (its modes may differ from the
             sequence's predicted ledge modes: `landing_modes`).
         feasible: every transition state was found and the simulated landing comes to rest in
@@ -493,6 +503,7 @@ class SequencePlan:
     landing: tuple
     feasible: bool
     reason: str
+    grasp: GraspPlan | None = None
 
     @property
     def landing_modes(self) -> tuple:
@@ -516,7 +527,8 @@ def plan_sequence(
     """Transition states along `sequence` (one free flight from the plate to a ledge corner):
     the plate edges by `plan_transition_states`, the throw by `plan_throw` from a nominal
     release with the hand at `throw_pose` moving at `throw_velocity` (the block as after the
-    last plate transition), then the landing simulated by `run_modes`."""
+    last plate transition), from a fixed face the dynamic grasp joining them (`plan_grasp`),
+    then the landing simulated by `run_modes`."""
     modes = sequence.modes
     if modes.count(FLIGHT) != 1:
         return SequencePlan(sequence, (), None, (), False, "needs exactly one free flight")
@@ -540,16 +552,24 @@ def plan_sequence(
     if i + 2 < len(modes):
         others = set(parse_mode(modes[i + 2]).corners) - {landing.index}
         direction = -1.0 if (landing.index + 1) % 4 in others else 1.0
-    throw = plan_throw(model, launch.name, landing.name, x0, roll_direction=direction)
+    grasped = launch.feature == "face" and launch.state == "F"
+    throw = plan_throw(model, launch.name, landing.name, x0, roll_direction=direction,
+                       contact_location=s_prev if grasped else None)  # fmt: skip
     if not throw.success:
         return SequencePlan(sequence, tuple(transitions), throw, (), False, "no throw found")
+    grasp = None
+    if grasped:
+        grasp = plan_grasp(model, x_prev, throw.release.x, throw.release.u, face=launch.index)
+        if not grasp.success:
+            return SequencePlan(sequence, tuple(transitions), throw, (), False,
+                                "no dynamic grasp to the release", grasp)  # fmt: skip
     records = tuple(run_modes(model, landing.name, throw.landing.x_plus, t_final=3.0))
     visited = tuple(r.mode for r in records)
     # The landing is state determined: it may slide or rock through other ledge modes than
     # the sequence predicted; it is feasible if it comes to rest in the goal.
     ok = visited[-1] == GOAL_MODE and np.max(np.abs(records[-1].state[9:12])) <= 1e-4
     reason = "" if ok else f"the landing went {' -> '.join(visited)}"
-    return SequencePlan(sequence, tuple(transitions), throw, records, ok, reason)
+    return SequencePlan(sequence, tuple(transitions), throw, records, ok, reason, grasp)
 
 
 def cheapest_feasible_sequence(model: BlockModel, x_start, *, attempts: int = 10, **kwargs):

@@ -161,6 +161,21 @@ def test_throw_lands_on_the_ledge_and_comes_to_rest_turned_by_pi():
     corners = x[3:5] + (R @ MODEL.corner_offsets.T).T
     assert np.all((corners[:, 0] >= ledge.x_min) & (corners[:, 0] <= ledge.x_max))
     assert np.all(corners[:, 1] >= ledge.top - 1e-6)
+    # Each guard fired where its domain ends: the slip is zero where it stopped, the landing
+    # corner's gap is zero at a touchdown, and the cone's edge force is zero where it left it.
+    for prev, rec in zip(records, records[1:], strict=False):
+        mode = parse_mode(rec.mode)
+        if rec.guard == "slip_stopped":
+            slip = MODEL.corner_terms("ledge", mode.corners[0], rec.state)[1][0]
+            assert abs(slip) <= 1e-8
+        elif rec.guard.startswith("touchdown_c"):
+            corner = int(rec.guard.split("/")[0][-1])
+            assert abs(MODEL.gap("ledge", corner, rec.state)) <= 1e-9
+        elif rec.guard.startswith("cone_"):
+            w = MODEL.witnesses(prev.mode, rec.state, np.zeros(3))[rec.guard]
+            assert abs(w) <= 1e-8
+    fired = {r.guard.split("/")[0].rstrip("0123456789") for r in records[1:]}
+    assert {"slip_stopped", "touchdown_c", "cone_left_edge"} <= fired
     # Energy never rises along the landing (a fixed surface, plastic impacts, Coulomb slip).
     energies = [MODEL.energy(r.state) for r in records]
     assert all(b <= a + 1e-9 for a, b in zip(energies, energies[1:], strict=False))

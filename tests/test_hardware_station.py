@@ -58,6 +58,7 @@ def _frame(utime, number, pose=(0.55, 0.52, 0.1), tracked=True):
 def _control(sequence, command, trial=0, seed=0):
     e = experiment_control_t()
     e.utime, e.sequence, e.command, e.trial_number, e.seed = 0, sequence, command, trial, seed
+    e.experiment = "damping" if command == experiment_control_t.START_TRIAL else ""
     return seal(e)
 
 

@@ -15,6 +15,7 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
     arm_status_t,
     experiment_control_t,
     mocap_frame_t,
+    object_truth_t,
 )
 
 LCMTYPES = Path(messages.__file__).parent / "lcmtypes"
@@ -35,6 +36,7 @@ def test_generated_modules_are_lcm_gen_output(tmp_path):
         "arm_status_t",
         "experiment_control_t",
         "mocap_frame_t",
+        "object_truth_t",
     ]
     version = subprocess.run([_lcm_gen(), "--version"], capture_output=True, text=True)
     assert "1.5.3" in version.stdout + version.stderr
@@ -64,8 +66,12 @@ def _examples():
     m.tracking_valid = True
     e = experiment_control_t()
     e.utime, e.sequence, e.command = 4_000, 1, experiment_control_t.START_TRIAL
-    e.trial_number, e.seed = 3, 12345
-    return [c, s, m, e]
+    e.trial_number, e.seed, e.experiment = 3, 12345, "flip_up"
+    o = object_truth_t()
+    o.utime, o.sequence, o.trial_number, o.x_T, o.theta_T = 5_000, 2, 1, 0.55, -1.6
+    o.object_state, o.arm_state = [0.1 * i for i in range(10)], [0.5] * 6
+    o.stop_event = object_truth_t.EVENT_CONTACT_LOST
+    return [c, s, m, e, o]
 
 
 @pytest.mark.parametrize("message", _examples(), ids=lambda m: type(m).__name__)
@@ -98,14 +104,32 @@ def test_seal_round_trip_and_corruptions(message):
 
 
 def test_invalid_fields_are_named():
-    c, s, m, e = _examples()
+    c, s, m, e, o = _examples()
     c.joint_torque = [math.nan, 0.0, 0.0]
     s.reason = 99
     m.theta_T = math.inf
     e.command = 0
-    for message, field in ((c, "joint_torque"), (s, "reason"), (m, "pose"), (e, "command")):
+    o.object_state = [math.nan] * 10
+    for message, field in (
+        (c, "joint_torque"),
+        (s, "reason"),
+        (m, "pose"),
+        (e, "command"),
+        (o, "object_state"),
+    ):
         with pytest.raises(messages.MessageRejected) as info:
             messages.decode_checked(type(message), messages.seal(message))
         assert info.value.reason == "invalid" and field in str(info.value)
     m.tracking_valid = False  # an untracked frame's pose is not checked
     assert messages.decode_checked(mocap_frame_t, messages.seal(m)).tracking_valid is False
+
+
+def test_start_trial_names_its_experiment():
+    e = _examples()[3]
+    for name in ("", "Damping", "x" * 65, "flip-up"):
+        e.experiment = name
+        with pytest.raises(messages.MessageRejected) as info:
+            messages.decode_checked(experiment_control_t, messages.seal(e))
+        assert info.value.reason == "invalid" and "experiment" in str(info.value), name
+    e.command, e.experiment = experiment_control_t.STOP, ""  # only START_TRIAL needs one
+    assert messages.decode_checked(experiment_control_t, messages.seal(e)).experiment == ""

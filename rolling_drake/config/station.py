@@ -229,12 +229,14 @@ class LcmChannels:
         arm_status: arm driver -> controller (arm_status_t, 1 kHz).
         mocap_frame: camera -> controller (mocap_frame_t, one per frame).
         experiment_control: operator -> station (experiment_control_t).
+        truth: hardware simulator -> judge (object_truth_t, 250 Hz; simulation only).
     """
 
     arm_command: str = "PLANAR_ARM_COMMAND"
     arm_status: str = "PLANAR_ARM_STATUS"
     mocap_frame: str = "PLANAR_MOCAP_FRAME"
     experiment_control: str = "PLANAR_EXPERIMENT_CONTROL"
+    truth: str = "PLANAR_TRUTH"
 
 
 @dc.dataclass

@@ -15,7 +15,11 @@ publishes one mocap_frame_t per delivered camera frame. Driver-side safety, ever
   tau_g(q_hold)) + M(q) (w^2 (q_hold - q) - 2 zeta w v), with tau_hold the torque applied
   when holding began, and M, tau_g the mass matrix and gravity torque of the driver's own arm
   model (the driver knows nothing of the object), saturated;
-- an e-stop (experiment_control_t ESTOP) latches holding until the driver restarts.
+- an e-stop (experiment_control_t ESTOP) latches holding until the driver restarts;
+- a STOP (experiment_control_t, the end of a trial: RequestHold) holds with hold_requested
+  until the driver restarts (the hardware simulator builds a new driver per trial).
+
+TruthPublisher publishes the simulated truth (object_truth_t, the hardware simulator only).
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
     arm_command_t,
     arm_status_t,
     mocap_frame_t,
+    object_truth_t,
 )
 
 # Rejections counted by the driver itself (output `rejections`, then the receiver's drops).
@@ -45,7 +50,8 @@ _MODE = 15  # the last accepted command's mode
 _LAST_STATUS = 16
 _NSTATUS = 17  # statuses published
 _THOLD = slice(18, 21)  # the torque applied when holding began
-_SIZE = 21
+_STOPPED = 21  # 1.0 once RequestHold was called (a trial's STOP)
+_SIZE = 22
 _NONE = -1.0
 DRIVER_PHASE = 0.1  # the driver's update offset [periods]
 
@@ -164,6 +170,29 @@ class ArmDriver(LeafSystem):
         x[_TAU] = tau
         context.get_mutable_discrete_state(self._xd).SetFromVector(x)
 
+    def RequestHold(self, context) -> None:
+        """Holds the arm from the next period on (REASON_HOLD_REQUESTED), whatever the
+        commands, until the driver restarts: a trial's STOP (this system's context)."""
+        x = context.get_discrete_state(self._xd).value().copy()
+        x[_STOPPED] = 1.0
+        context.get_mutable_discrete_state(self._xd).SetFromVector(x)
+
+    def PublishStopped(self, context, t_status: float) -> None:
+        """Publishes a status after the (simulated) plant stopped: the last encoder sample,
+        zero torque, STATE_FAULTED with REASON_PLANT_STOPPED, utime from t_status [s] (later
+        than every status before; this system's context)."""
+        x = context.get_discrete_state(self._xd).value().copy()
+        status = arm_status_t()
+        status.utime = utime_from_seconds(t_status)
+        status.joint_position = self._q.Eval(context).tolist()
+        status.joint_velocity = [0.0, 0.0, 0.0]
+        status.joint_torque = [0.0, 0.0, 0.0]
+        status.last_command_sequence = int(x[_APPLIED])
+        status.commands_rejected = int(np.sum(x[_REJ]) + self._dropped(context))
+        status.driver_state = arm_status_t.STATE_FAULTED
+        status.reason = arm_status_t.REASON_PLANT_STOPPED
+        self._lcm.Publish(self.channel, messages.seal(status), t_status)
+
     def _examine(self, x, command, t) -> None:
         """A new command: accept it (x updated) or count why not."""
         if x[_FIRST] == _NONE:
@@ -191,6 +220,8 @@ class ArmDriver(LeafSystem):
         reason = arm_status_t.REASON_NONE
         if self._estop.Eval(context)[0] > 0.5:
             reason = arm_status_t.REASON_ESTOP
+        elif x[_STOPPED] > 0.5:
+            reason = arm_status_t.REASON_HOLD_REQUESTED
         elif x[_APPLIED] == 0:
             reason = arm_status_t.REASON_NO_COMMAND
         elif t - x[_ACCEPT_TIME] > self.command_timeout * (1 + 1e-9):
@@ -274,3 +305,75 @@ class MocapPublisher(LeafSystem):
         frame.tracking_valid = True
         self._lcm.Publish(self.channel, messages.seal(frame), context.get_time())
         discrete_state.get_mutable_vector(self._xd).SetFromVector([capture_time, count + 1])
+
+
+# The plant's termination events (PlanarStationPlant) -> object_truth_t.stop_event.
+STOP_EVENTS = {
+    "contact_lost": object_truth_t.EVENT_CONTACT_LOST,
+    "friction_cone_exceeded": object_truth_t.EVENT_FRICTION_CONE_EXCEEDED,
+    "off_plate_edge": object_truth_t.EVENT_OFF_PLATE_EDGE,
+    "joint_velocity_limit": object_truth_t.EVENT_JOINT_VELOCITY_LIMIT,
+}
+
+
+class TruthPublisher(LeafSystem):
+    """Publishes the simulated truth as object_truth_t every period (the hardware simulator
+    only: what a run against it is judged by; docs/hardware.md).
+
+    Args:
+        lcm, channel: where to publish.
+        model: the truth's object model (dynamics.PlanarRollingModel, with the trial's draws).
+        home: the home hand position (x, y) in T [m], the origin of {s}.
+        period: [s] (250 Hz: the camera's rate).
+        trial_number: the trial (-1: none started).
+        sequence: an iterator of sequence numbers shared by every publisher of the process
+            (next() gives 1, 2, ...), so the order key increases across trials.
+
+    Input ports:
+        object_state (10): the planar state in {s}; arm_state (6); contact_wrench (3).
+    """
+
+    def __init__(self, lcm, channel: str, model, home, period: float, trial_number, sequence):
+        super().__init__()
+        self._lcm, self.channel, self.model = lcm, channel, model
+        self.home = np.asarray(home, dtype=float)
+        self.trial_number, self._sequence = int(trial_number), sequence
+        self._object = self.DeclareVectorInputPort("object_state", 10)
+        self._arm = self.DeclareVectorInputPort("arm_state", 6)
+        self._wrench = self.DeclareVectorInputPort("contact_wrench", 3)
+        self.DeclarePeriodicPublishEvent(float(period), 0.0, self._publish)
+
+    def message(self, t: float, xo, arm_state, wrench, stop_event: int):
+        """The object_truth_t at time t [s] (its sequence drawn from the shared iterator)."""
+        xo = np.asarray(xo, dtype=float)
+        px, pz, theta = (float(v) for v in self.model.object_pose_planar(xo))
+        vx, vz, dtheta = (float(v) for v in self.model.object_velocity(xo))
+        m = object_truth_t()
+        m.utime, m.sequence, m.trial_number = (
+            utime_from_seconds(t),
+            next(self._sequence),
+            self.trial_number,
+        )
+        m.x_T, m.y_T, m.theta_T = float(self.home[0] + px), float(self.home[1] + pz), -theta
+        m.vx_T, m.vy_T, m.omega_T = vx, vz, -dtheta
+        m.s_o, m.u_h, m.ds_o, m.du_h = (float(xo[i]) for i in (3, 4, 8, 9))
+        m.object_state = xo.tolist()
+        m.arm_state = np.asarray(arm_state, dtype=float).tolist()
+        m.contact_wrench = np.asarray(wrench, dtype=float).tolist()
+        m.stop_event = int(stop_event)
+        return m
+
+    def publish_at(self, context, t: float, stop_event: int) -> None:
+        """Publishes the truth of this system's context stamped t [s] with stop_event (after
+        the plant stopped: its last state, the event named)."""
+        m = self.message(
+            t,
+            self._object.Eval(context),
+            self._arm.Eval(context),
+            self._wrench.Eval(context),
+            stop_event,
+        )
+        self._lcm.Publish(self.channel, messages.seal(m), t)
+
+    def _publish(self, context):
+        self.publish_at(context, context.get_time(), object_truth_t.EVENT_NONE)

@@ -78,6 +78,7 @@ class LcmMessageReceiver(LeafSystem):
         self._pending: deque[bytes] = deque()
         self._queue_limit = int(queue_limit)
         self._overflow = 0
+        self._attached = True
         lcm.Subscribe(channel, self._on_message)
         # Abstract state: (latest usable message or None, the last accepted order key or None).
         self._latest = self.DeclareAbstractState(AbstractValue.Make((None, None)))
@@ -96,7 +97,23 @@ class LcmMessageReceiver(LeafSystem):
         self.DeclareInitializationUnrestrictedUpdateEvent(self._drain)
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._drain)
 
+    def discard_pending(self) -> int:
+        """Drops the messages received and not yet decoded (e.g. those of an earlier trial,
+        before a new context starts); returns how many."""
+        count = len(self._pending) + self._overflow
+        self._pending.clear()
+        self._overflow = 0
+        return count
+
+    def detach(self) -> None:
+        """Ignores every message from now on (a DrakeLcm subscription cannot be removed: a
+        retired diagram's receivers detach)."""
+        self._attached = False
+        self.discard_pending()
+
     def _on_message(self, data: bytes) -> None:  # called from LCM: must never raise
+        if not self._attached:
+            return
         self._pending.append(data)
         if len(self._pending) > self._queue_limit:
             self._pending.popleft()

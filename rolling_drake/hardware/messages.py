@@ -20,9 +20,12 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
     arm_status_t,
     experiment_control_t,
     mocap_frame_t,
+    object_truth_t,
 )
 
-MESSAGE_TYPES = (arm_command_t, arm_status_t, mocap_frame_t, experiment_control_t)
+MESSAGE_TYPES = (arm_command_t, arm_status_t, mocap_frame_t, experiment_control_t, object_truth_t)
+# experiment_control_t.experiment: a name of lower-case letters, digits and underscores.
+EXPERIMENT_NAME_LIMIT = 64  # [characters]
 
 # Why a message was dropped (the receivers' counters, in this order after `accepted`).
 MALFORMED, BAD_CHECKSUM, INVALID, OUT_OF_SEQUENCE = (
@@ -129,6 +132,50 @@ def _check_experiment_control(m) -> None:
     )
     _non_negative(m.trial_number, "trial_number")
     _non_negative(m.seed, "seed")
+    name = m.experiment
+    if len(name) > EXPERIMENT_NAME_LIMIT or not all(c in _NAME_CHARACTERS for c in name):
+        raise MessageRejected(
+            INVALID,
+            f"experiment must be at most {EXPERIMENT_NAME_LIMIT} of [a-z0-9_], got {name!r}",
+        )
+    if m.command == experiment_control_t.START_TRIAL and not name:
+        raise MessageRejected(INVALID, "experiment must be named for START_TRIAL")
+
+
+_NAME_CHARACTERS = frozenset("abcdefghijklmnopqrstuvwxyz0123456789_")
+_EVENTS = {
+    object_truth_t.EVENT_NONE,
+    object_truth_t.EVENT_CONTACT_LOST,
+    object_truth_t.EVENT_FRICTION_CONE_EXCEEDED,
+    object_truth_t.EVENT_OFF_PLATE_EDGE,
+    object_truth_t.EVENT_JOINT_VELOCITY_LIMIT,
+    object_truth_t.EVENT_OTHER,
+}
+
+
+def _check_object_truth(m) -> None:
+    _non_negative(m.utime, "utime")
+    if m.sequence < 1:
+        raise MessageRejected(INVALID, f"sequence must be >= 1, got {m.sequence}")
+    if m.trial_number < -1:
+        raise MessageRejected(INVALID, f"trial_number must be >= -1, got {m.trial_number}")
+    for name in (
+        "x_T",
+        "y_T",
+        "theta_T",
+        "vx_T",
+        "vy_T",
+        "omega_T",
+        "s_o",
+        "u_h",
+        "ds_o",
+        "du_h",
+        "object_state",
+        "arm_state",
+        "contact_wrench",
+    ):
+        _finite(getattr(m, name), name)
+    _one_of(m.stop_event, _EVENTS, "stop_event")
 
 
 _CHECKS = {
@@ -136,12 +183,14 @@ _CHECKS = {
     arm_status_t: _check_arm_status,
     mocap_frame_t: _check_mocap_frame,
     experiment_control_t: _check_experiment_control,
+    object_truth_t: _check_object_truth,
 }
 _ORDER = {
     arm_command_t: lambda m: m.sequence,
     arm_status_t: lambda m: m.utime,
     mocap_frame_t: lambda m: m.frame_number,
     experiment_control_t: lambda m: m.sequence,
+    object_truth_t: lambda m: m.sequence,
 }
 
 
@@ -169,6 +218,6 @@ def decode_checked(message_type, data: bytes):
 
 def order_key(message) -> int:
     """The message's sequence key (must strictly increase from one accepted message to the
-    next): arm_command_t and experiment_control_t `sequence`, arm_status_t `utime`,
-    mocap_frame_t `frame_number`."""
+    next): arm_command_t, experiment_control_t and object_truth_t `sequence`, arm_status_t
+    `utime`, mocap_frame_t `frame_number`."""
     return _ORDER[type(message)](message)

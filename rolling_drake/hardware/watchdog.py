@@ -72,6 +72,14 @@ class StreamWatchdog:
         self.estopped = False
         self.dropped = 0
 
+    def reset(self) -> None:
+        """Forgets the status and camera streams (a new trial: the driver's clock restarted);
+        an e-stop and the experiment-control sequence stay."""
+        self._status_arrival = self._driver_time = None
+        self._frame_arrivals.clear()
+        self._keys.pop(arm_status_t, None)
+        self._keys.pop(mocap_frame_t, None)
+
     def subscribe(self, lcm, channels, clock=time.monotonic) -> StreamWatchdog:
         """Feeds this watchdog from `lcm`'s channels (config.station.LcmChannels), arrival
         times from `clock` [s]; the subscriptions last as long as `lcm`. Returns self."""

@@ -8,3 +8,4 @@ from .arm_command_t import arm_command_t as arm_command_t
 from .arm_status_t import arm_status_t as arm_status_t
 from .experiment_control_t import experiment_control_t as experiment_control_t
 from .mocap_frame_t import mocap_frame_t as mocap_frame_t
+from .object_truth_t import object_truth_t as object_truth_t

@@ -10,18 +10,18 @@ import struct
 
 class experiment_control_t(object):
 
-    __slots__ = ["utime", "sequence", "command", "trial_number", "seed", "checksum"]
+    __slots__ = ["utime", "sequence", "command", "trial_number", "seed", "experiment", "checksum"]
 
-    __typenames__ = ["int64_t", "int64_t", "int8_t", "int32_t", "int64_t", "int32_t"]
+    __typenames__ = ["int64_t", "int64_t", "int8_t", "int32_t", "int64_t", "string", "int32_t"]
 
-    __dimensions__ = [None, None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None]
 
     START_TRIAL = 1
     """ command """
     STOP = 2
-    """ start trial trial_number with seed (not yet acted on) """
+    """ start trial trial_number of `experiment` with seed """
     ESTOP = 3
-    """ end the current trial (not yet acted on) """
+    """ end the current trial (the driver holds) """
 
     def __init__(self):
         self.utime = 0
@@ -54,9 +54,15 @@ class experiment_control_t(object):
         LCM Type: int64_t
         """
 
-        self.checksum = 0
+        self.experiment = ""
         """
         START_TRIAL: the trial's seed (>= 0), else 0
+        LCM Type: string
+        """
+
+        self.checksum = 0
+        """
+        START_TRIAL: the experiment's name (damping, flip_up), else ""
         LCM Type: int32_t
         """
 
@@ -68,7 +74,12 @@ class experiment_control_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqbiqi", self.utime, self.sequence, self.command, self.trial_number, self.seed, self.checksum))
+        buf.write(struct.pack(">qqbiq", self.utime, self.sequence, self.command, self.trial_number, self.seed))
+        __experiment_encoded = self.experiment.encode('utf-8')
+        buf.write(struct.pack('>I', len(__experiment_encoded)+1))
+        buf.write(__experiment_encoded)
+        buf.write(b"\0")
+        buf.write(struct.pack(">i", self.checksum))
 
     @staticmethod
     def decode(data: bytes):
@@ -83,13 +94,16 @@ class experiment_control_t(object):
     @staticmethod
     def _decode_one(buf):
         self = experiment_control_t()
-        self.utime, self.sequence, self.command, self.trial_number, self.seed, self.checksum = struct.unpack(">qqbiqi", buf.read(33))
+        self.utime, self.sequence, self.command, self.trial_number, self.seed = struct.unpack(">qqbiq", buf.read(29))
+        __experiment_len = struct.unpack('>I', buf.read(4))[0]
+        self.experiment = buf.read(__experiment_len)[:-1].decode('utf-8', 'replace')
+        self.checksum = struct.unpack(">i", buf.read(4))[0]
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if experiment_control_t in parents: return 0
-        tmphash = (0x6fa4bb555355e68b) & 0xffffffffffffffff
+        tmphash = (0x4fa81fb4fbb74e49) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

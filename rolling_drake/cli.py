@@ -105,8 +105,27 @@ def _cmd_experiment(args) -> int:
     from rolling_drake.scenarios import LoadScenario
 
     experiments.experiment_spec(args.name)  # an unknown name is bad input before any work
+    if args.lcm_url is not None and not args.hardware:
+        from rolling_drake.errors import OptionsError
+
+        raise OptionsError("--lcm-url", "only with --hardware")
     scenario = LoadScenario(args.scenario)
     default = workflows.default_output_dir("experiment", args.name)
+    if args.hardware:
+        from rolling_drake.experiments.hardware import LOG_NAME, run_hardware_experiment
+
+        with _claim(args, default) as out:
+            out.clean()  # the earlier run's files (its LCM log too) before this run's log
+            result = run_hardware_experiment(
+                args.name,
+                scenario,
+                trials=args.trials,
+                seed=args.seed,
+                lcm_url=args.lcm_url,
+                log=out.path / LOG_NAME,
+                progress=_progress,
+            )
+            return _write(args, result, out)
     with _claim(args, default) as out:
         result = experiments.run_experiment(
             args.name, scenario, trials=args.trials, seed=args.seed, progress=_progress
@@ -141,17 +160,24 @@ def _cmd_batch(args) -> int:
 
 
 def _cmd_hardware_sim(args) -> int:
+    import functools
+
+    from rolling_drake.experiments.hardware import hardware_trial_setup
     from rolling_drake.scenarios import LoadScenario
     from rolling_drake.workflows.hardware_sim import hardware_sim
 
     # SIGTERM ends the run cleanly (the workflow's own handler, inside its loop); outside the
     # loop (before it starts, while the summary is printed) it must not kill the process.
     signal.signal(signal.SIGTERM, lambda *_: None)
+    scenario = LoadScenario(args.scenario)
     result = hardware_sim(
-        LoadScenario(args.scenario),
+        scenario,
         lcm_url=args.lcm_url,
         duration=args.duration,
+        realtime_rate=args.realtime_rate,
+        lockstep=args.lockstep,
         log=args.log,
+        trial_setup=functools.partial(hardware_trial_setup, scenario),
         progress=_progress,
     )
     print(result.summary())
@@ -321,6 +347,20 @@ def _make_parser() -> argparse.ArgumentParser:
         metavar="SCENARIO",
         help="the station scenario (default the built-in planar_station)",
     )
+    experiment.add_argument(
+        "--hardware",
+        action="store_true",
+        help="run the trials through LCM against the hardware simulator (`rolling-drake "
+        "hardware-sim`) or a rig (docs/hardware.md): closed loop, paced to the wall clock, "
+        "judged from the simulator's TRUTH channel when present, else the camera; also writes "
+        "hardware.lcmlog",
+    )
+    experiment.add_argument(
+        "--lcm-url",
+        metavar="URL",
+        help="with --hardware: the LCM URL (default the scenario's station.lcm.url, else "
+        "udpm://239.255.76.67:7667?ttl=0)",
+    )
     output_dir(experiment, "./rolling_drake_out/experiment-NAME/")
     no_animation(experiment)
     experiment.set_defaults(run=_cmd_experiment)
@@ -379,6 +419,22 @@ def _make_parser() -> argparse.ArgumentParser:
     )
     hardware_sim.add_argument(
         "--duration", type=float, metavar="S", help="simulated seconds to run (default: forever)"
+    )
+    hardware_sim.add_argument(
+        "--realtime-rate",
+        type=float,
+        default=1.0,
+        metavar="R",
+        help="pace the simulated world at R times the wall clock (default 1; below 1 a slow "
+        "host keeps up: the driver's limits are in simulated time, and a controller run with "
+        "`experiment --hardware` follows the driver's clock)",
+    )
+    hardware_sim.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="simulation only: never run more than 2 ms ahead of the latest arm command "
+        "(waiting up to 1 s of wall time for it), for hosts too slow to run the simulator and "
+        "a 1 kHz controller in real time side by side (CI)",
     )
     hardware_sim.add_argument(
         "--log",

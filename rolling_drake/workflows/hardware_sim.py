@@ -44,6 +44,12 @@ from rolling_drake.workflows.common import Progress
 DEFAULT_CLI_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
 SCENARIO_CHANNEL = "ROLLING_DRAKE_SCENARIO"  # the run's scenario as UTF-8 YAML (not an LCM type)
 _CHUNK = 0.005  # [s] of simulation between checks of `stop` and of experiment control
+# Lockstep (simulation only, for hosts too slow for two 1 kHz processes): the simulation runs
+# at most LOCKSTEP_LEAD ahead of the latest arm command's utime, waiting for the controller at
+# most LOCKSTEP_WAIT of wall time before running on without it (the driver's command timeout
+# then applies as usual).
+LOCKSTEP_LEAD = 0.002  # [s]
+LOCKSTEP_WAIT = 1.0  # [s] of wall time
 
 
 @dc.dataclass
@@ -333,8 +339,20 @@ class HardwareSimLoop:
         trials, refused: as HardwareSimResult's.
     """
 
-    def __init__(self, scenario, lcm, realtime_rate=1.0, trial_setup=None, progress=None):
+    def __init__(
+        self,
+        scenario,
+        lcm,
+        realtime_rate=1.0,
+        trial_setup=None,
+        progress=None,
+        *,
+        lockstep: bool = False,
+    ):
         self.scenario, self.lcm, self.realtime_rate = scenario, lcm, realtime_rate
+        self.lockstep = bool(lockstep)
+        self._last_command: tuple[float, float] | None = None  # (utime [s], wall arrival [s])
+        self.lockstep_waits = 0  # times the simulation waited for a command
         self.trial_setup, self.progress = trial_setup, progress or (lambda line: None)
         self.truth_sequence = itertools.count(1)
         self.trial: TrialStart | None = None
@@ -349,7 +367,20 @@ class HardwareSimLoop:
         self._control_key = None
         self._retired: list = []
         lcm.Subscribe(scenario.station.lcm.channels.experiment_control, self._control.append)
+        if self.lockstep:
+            lcm.Subscribe(scenario.station.lcm.channels.arm_command, self._on_command)
         self._build(None)
+
+    def _on_command(self, data: bytes) -> None:  # from LCM: must never raise
+        from rolling_drake.hardware import messages
+        from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import arm_command_t
+
+        try:
+            command = messages.decode_checked(arm_command_t, data)
+        except messages.MessageRejected:
+            return
+        if self._last_command is None or command.utime / 1e6 > self._last_command[0]:
+            self._last_command = (command.utime / 1e6, time.monotonic())
 
     # ---- the current diagram ------------------------------------------------------------------
     def _build(self, start: TrialStart | None) -> None:
@@ -429,6 +460,7 @@ class HardwareSimLoop:
 
     def _stop_trial(self) -> None:
         self._end("stop")
+        self._last_command = None  # lockstep: no controller to wait for
         if self.frozen is None:
             driver, context = self.subsystem("driver")
             driver.RequestHold(context)
@@ -453,6 +485,7 @@ class HardwareSimLoop:
             return
         self._end("next_trial")
         self._retire()
+        self._last_command = None  # the clock restarts
         self.trial, self.frozen = TrialStart(name, trial, seed, setup, draw), None
         self.trials.append(
             {
@@ -477,7 +510,7 @@ class HardwareSimLoop:
         if self.frozen is not None:
             self._advance_frozen(dt)
             return None
-        outcome = self.simulator.AdvanceTo(self.context.get_time() + dt)
+        outcome = self._advance_to(self.context.get_time() + dt)
         if outcome.reason() != outcome.ReturnReason.kReachedTerminationCondition:
             return None
         message = outcome.FormatMessage()
@@ -485,6 +518,28 @@ class HardwareSimLoop:
             return message
         self._plant_stopped(message)
         return None
+
+    def _advance_to(self, target: float):
+        """AdvanceTo(target), in lockstep with the controller's commands when asked."""
+        if not self.lockstep:
+            return self.simulator.AdvanceTo(target)
+        period = 1.0 / self.scenario.station.encoders.rate
+        while True:
+            t = self.context.get_time()
+            last = self._last_command
+            if last is None or time.monotonic() - last[1] > LOCKSTEP_WAIT:
+                return self.simulator.AdvanceTo(target)  # no controller to wait for
+            allowed = last[0] + LOCKSTEP_LEAD
+            if t + period > allowed + 1e-9:
+                self.lockstep_waits += 1
+                self.lcm.HandleSubscriptions(1)
+                continue
+            outcome = self.simulator.AdvanceTo(min(target, allowed))
+            if (
+                outcome.reason() == outcome.ReturnReason.kReachedTerminationCondition
+                or self.context.get_time() >= target - 1e-12
+            ):
+                return outcome
 
     def _plant_stopped(self, message: str) -> None:
         """Freezes the plant of the current trial at its stop (named by `message`)."""
@@ -563,6 +618,7 @@ def hardware_sim(
     stop: threading.Event | None = None,
     log=None,
     trial_setup=None,
+    lockstep: bool = False,
     progress: Progress = None,
 ) -> HardwareSimResult:
     """Runs the hardware simulator (the module docstring) and returns what it did.
@@ -580,6 +636,9 @@ def hardware_sim(
         trial_setup: callable(experiment, trial, seed) -> (TrialSetup, TrialDraw) for
             START_TRIAL (HardwareSimLoop; the CLI passes
             rolling_drake.experiments.hardware.hardware_trial_setup); None refuses trials.
+        lockstep: simulation only: never run more than LOCKSTEP_LEAD ahead of the latest arm
+            command (waiting up to LOCKSTEP_WAIT of wall time for it), for hosts that cannot
+            run the simulator and a 1 kHz controller in real time side by side (CI).
         progress: gets a line once a second of simulated time and one per trial.
     Raises:
         ScenarioError: not a station scenario, or an LCM URL that cannot be opened.
@@ -600,7 +659,9 @@ def hardware_sim(
     status = "duration"
     writer = LcmLogWriter(log, lcm, scenario) if log is not None else contextlib.nullcontext()
     with writer, StopOnSignals(stop):
-        run = HardwareSimLoop(scenario, lcm, realtime_rate, trial_setup, progress)
+        run = HardwareSimLoop(
+            scenario, lcm, realtime_rate, trial_setup, progress, lockstep=lockstep
+        )
         wall0 = time.perf_counter()
         end = math.inf if duration is None else duration
         next_progress = 1.0

@@ -179,3 +179,24 @@ def test_a_plant_stop_in_a_trial_freezes_and_is_named(scenario):
     bus.control(experiment_control_t.START_TRIAL, trial=2, seed=1, experiment="damping")
     run.advance(0.001)
     assert run.refused["estopped"] == 1 and run.trial.trial == 1
+
+
+def test_a_hold_command_holds_bumplessly(scenario):
+    bus = _Bus(scenario)
+    run = HardwareSimLoop(scenario, bus.lcm, 0.0)
+    run.advance(0.003)
+    tau = _out(run, "driver", "torque") + np.array([0.0, 0.0, 0.001])
+    for k in range(1, 6):
+        bus.command(k, round(run.context.get_time() * 1e6), tau)
+        run.advance(0.001)
+    assert _out(run, "driver", "driver")[0] == arm_status_t.STATE_RUNNING
+    c = arm_command_t()  # MODE_HOLD: its joint_torque (zeros) is not applied
+    c.utime, c.sequence, c.mode = round(run.context.get_time() * 1e6), 6, arm_command_t.MODE_HOLD
+    bus.lcm.Publish(bus.channels.arm_command, messages.seal(c))
+    run.advance(0.0025)
+    assert tuple(_out(run, "driver", "driver")[:2]) == (
+        arm_status_t.STATE_HOLDING,
+        arm_status_t.REASON_HOLD_REQUESTED,
+    )
+    # The hold starts from the torque applied (the arm barely moved in a millisecond).
+    np.testing.assert_allclose(_out(run, "driver", "torque"), tau, atol=0.05)

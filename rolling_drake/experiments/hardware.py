@@ -542,6 +542,8 @@ class _Run:
         station = self.scenario.station
         setup = self.spec.setup(self.scenario, self.design, draw)
         loop = self._loop(closed)
+        # The restart shows as a status older than the latest: wait for one after utime 0.
+        _wait(lcm, lambda: (streams.latest_utime or 0) > 0, options.gate_timeout)
         streams.arm_restart()
         _send_control(
             lcm,

@@ -207,7 +207,8 @@ class ArmDriver(LeafSystem):
             x[_REJ.start + REJECTION_NAMES.index("out_of_limits")] += 1
             return
         x[_APPLIED], x[_ACCEPT_TIME], x[_MODE] = command.sequence, t, command.mode
-        x[_TAU] = tau
+        if command.mode == arm_command_t.MODE_TORQUE:
+            x[_TAU] = tau  # a MODE_HOLD's joint_torque is ignored: the hold starts bumplessly
 
     def _update(self, context, discrete_state):
         t = context.get_time()

@@ -119,7 +119,8 @@ class HardwareSimResult:
 
 
 class LcmLogWriter:
-    """Writes every message on an LCM bus to an LCM log file (lcm.EventLog: readable by
+    """Writes every message on the station's channels (scenario.station.lcm.channels) to an
+    LCM log file (lcm.EventLog: readable by
     lcm-logplayer, lcm-spy and DrakeLcm("file://PATH?speed=0")), with wall-clock event times
     [us] like lcm-logger; the first event is the scenario on SCENARIO_CHANNEL, so the log is
     self-contained. Needs the `lcm` package (the `hardware` extra).
@@ -144,7 +145,12 @@ class LcmLogWriter:
         except (OSError, ValueError) as e:
             raise OptionsError("log", f"cannot write {self.path!r}: {e}") from None
         self._open = True
-        lcm.SubscribeAllChannels(self._on_message)
+        # One subscription per channel: LCM queues at most 30 messages per subscription between
+        # handlings, and one subscription for every channel (~2500 messages/s) overflows.
+        channels = scenario.station.lcm.channels
+        for field in dc.fields(channels):
+            name = getattr(channels, field.name)
+            lcm.Subscribe(name, lambda data, n=name: self._write(n, data))
         self._write(SCENARIO_CHANNEL, DumpScenario(scenario).encode())
 
     def _write(self, channel: str, data: bytes) -> None:
@@ -155,9 +161,6 @@ class LcmLogWriter:
             self.events += 1
         except (OSError, ValueError):
             self.errors += 1
-
-    def _on_message(self, channel: str, data: bytes) -> None:  # from LCM: must never raise
-        self._write(channel, data)
 
     def close(self) -> None:
         if self._open:

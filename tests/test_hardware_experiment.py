@@ -3,9 +3,11 @@
 channel and checked again here from the run's LCM log; and the controller side's clear errors.
 
 CI limits (two Python 1 kHz processes on two shared cores miss deadlines): the simulator runs
-in lockstep with the commands (`--lockstep`: at most 2 ms ahead of the latest command) and the
-scenario relaxes the limits to status 50 ms, camera 100 ms, driver command timeout 50 ms (the
-real ones: 5, 20, 10 ms)."""
+in lockstep with the commands (`--lockstep`: at most 2 ms ahead of the latest command, so in
+simulated time statuses, frames and commands stay fresh) and the scenario relaxes the limits to
+status 250 ms, camera 250 ms, driver command timeout 50 ms (the real ones: 5, 20, 10 ms): the
+controller's wall-clock stall detection (no status for the status limit) must ride out the
+host's scheduling hiccups, which reach ~50 ms under load here."""
 
 import dataclasses as dc
 import json
@@ -42,7 +44,7 @@ from rolling_drake.workflows.hardware_sim import SCENARIO_CHANNEL
 
 PORT = 20000 + (os.getpid() + 5003) % 10000
 URL = f"udpm://239.255.76.67:{PORT}?ttl=0"
-RELAXED = {"status_stale_limit": 0.05, "camera_stale_limit": 0.1, "command_timeout": 0.05}
+RELAXED = {"status_stale_limit": 0.25, "camera_stale_limit": 0.25, "command_timeout": 0.05}
 
 
 def _udp_or_skip():

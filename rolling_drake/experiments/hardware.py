@@ -258,6 +258,13 @@ class _Streams:
         return -math.inf if self.latest_utime is None else self.latest_utime / 1e6
 
 
+def _drain(lcm, limit: int = 100_000) -> None:
+    """Handles every message already received (the backlog of a busy stretch)."""
+    for _ in range(limit):
+        if lcm.HandleSubscriptions(0) == 0:
+            return
+
+
 def _wait(lcm, condition, timeout: float, clock=time.monotonic) -> bool:
     deadline = clock() + timeout
     while not condition():
@@ -522,14 +529,14 @@ class _Run:
         return self.loops[closed]
 
     def stop_commanding(self) -> None:
-        """A MODE_HOLD command after the last one sent, then STOP."""
+        """A MODE_HOLD command after the last one sent, then STOP. (Its sequence skips one: a
+        Ctrl-C inside a step can leave the sender's count behind the command it published.)"""
         if self.current is not None:
             loop, simulator = self.current
             context = loop.sender.GetMyContextFromRoot(simulator.get_context())
             sent = int(loop.sender.GetOutputPort("sent").Eval(context)[0])
-            _send_hold(
-                self.lcm, self.channels.arm_command, sent + 1, simulator.get_context().get_time()
-            )
+            t = simulator.get_context().get_time()
+            _send_hold(self.lcm, self.channels.arm_command, sent + 2, t)
         _send_control(self.lcm, self.channels.experiment_control, next(self.control), 2)
         self.current = None
 
@@ -544,6 +551,7 @@ class _Run:
         loop = self._loop(closed)
         # The restart shows as a status older than the latest: wait for one after utime 0.
         _wait(lcm, lambda: (streams.latest_utime or 0) > 0, options.gate_timeout)
+        _drain(lcm)  # a full socket buffer would drop our own START_TRIAL from the log
         streams.arm_restart()
         _send_control(
             lcm,
@@ -605,6 +613,7 @@ class _Run:
 
         _wait(lcm, truth_done, options.truth_wait)
         self.stop_commanding()
+        _drain(lcm)
         self._latencies(sent)
         truths = [
             m

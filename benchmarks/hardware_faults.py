@@ -190,8 +190,9 @@ def main():
     for r in rows:
         age = r.get("status_age_at_safe_s")
         age = "-" if age is None else f"{1e3 * age:.0f}"
+        safe = "-" if r.get("safe_at_s") is None else f"{r['safe_at_s']:.3f}"
         print(
-            f"| {r['fault']} | {r.get('outcome')} | {r.get('safe_at_s') or '-'} | {age} | "
+            f"| {r['fault']} | {r.get('outcome')} | {safe} | {age} | "
             f"{r.get('rejected', '-')} | {r['log']} |"
         )
     print(f"(outputs in {work}; limits {rows[0].get('limits') if rows else '-'})")

@@ -5,6 +5,7 @@ conserve the angular momentum about the contact, drops that land at the analytic
 every guard firing where its domain ends."""
 
 import dataclasses as dc
+import json
 import math
 from types import SimpleNamespace as NS
 
@@ -501,3 +502,61 @@ def test_named_errors():
     plant.GetInputPort("hand_acceleration").FixValue(context, [np.nan] * 6)
     with pytest.raises(HybridError, match="hand_acceleration"):
         plant.hand_acceleration(context)
+
+
+# ---- simulate through transitions --------------------------------------------------------------
+def test_simulate_cli_tosses_catches_slides_and_rolls(tmp_path, capsys):
+    """`rolling-drake simulate ball_toss_slide_roll` (hybrid.enabled): flight after the toss,
+    a sliding impact on the sideways-moving hand, sliding, rolling. The slide lasts
+    2 |v_slip| / (7 mu_k g) (the hand no longer accelerates), and the angular momentum about the
+    contact point (relative to the hand) makes the ball roll at 5/7 of its landing's sideways
+    speed relative to the hand: 0.7 - 5/7 0.7 = 0.2 m/s in space."""
+    from rolling_drake.cli import main
+    from rolling_drake.scenarios import LoadScenario
+    from rolling_drake.workflows.simulate import MakeHybridModel
+
+    out = tmp_path / "toss"
+    argv = ["simulate", "ball_toss_slide_roll", "--no-animation", "--output-dir", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "(hybrid): rolling -> flight (contact_lost" in printed
+    result = json.loads((out / "result.json").read_text())
+    for name in result["artifacts"]:
+        assert (out / name).is_file()
+    history = result["mode_history"]
+    assert [h["mode"] for h in history] == [ROLLING, FLIGHT, IMPACT, SLIDING, ROLLING]
+    assert [h["guard"] for h in history] == [
+        "",
+        "contact_lost",
+        "touchdown",
+        "slip",
+        "slip_stopped",
+    ]
+    assert result["status"] == "completed" and result["final_mode"] == ROLLING
+    assert result["hybrid"]["mu_k"] == 0.12 and result["hybrid"]["impact_law"] == "algebraic"
+    names = result["state_names"]
+    model = MakeHybridModel(LoadScenario("ball_toss_slide_roll"))
+    slide = np.array([history[3]["state"][n] for n in names])
+    slip = np.linalg.norm(model.slip_velocity_hand(slide))
+    assert history[4]["time"] - history[3]["time"] == pytest.approx(
+        2 * slip / (7 * 0.12 * G), rel=1e-6
+    )
+    final = result["final_state"]
+    assert final["vy_o"] == pytest.approx(0.7 - 5 / 7 * 0.7, abs=1e-6)
+    assert final["vx_o"] == pytest.approx(0.0, abs=1e-9)
+    data = np.load(out / "trajectory.npz")
+    assert data["x"].shape == (data["t"].size, 38) and data["mode"].size == data["t"].size
+    assert set(data["mode"]) == {ROLLING, FLIGHT, SLIDING}
+
+
+def test_simulate_without_hybrid_keeps_the_named_stop(tmp_path):
+    """hybrid.enabled false: the same toss stops at contact_lost (the rolling plant's event)."""
+    from rolling_drake.scenarios import LoadScenario
+    from rolling_drake.workflows.simulate import simulate
+
+    scenario = LoadScenario("ball_toss_slide_roll")
+    scenario = dc.replace(scenario, hybrid=dc.replace(scenario.hybrid, enabled=False))
+    result = simulate(scenario)
+    assert result.status == "stopped"
+    assert [e["event"] for e in result.run.events] == ["contact_lost"]
+    assert "mode_history" not in result.to_json_dict()

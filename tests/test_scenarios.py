@@ -29,6 +29,7 @@ DYNAMIC_BUILTINS = [
     "ball_on_plate_reorient",
     "ball_on_rotating_plate",
     "ball_on_tilted_rotating_plate",
+    "ball_toss_slide_roll",
     "ellipsoid_in_dish",
 ]
 STATION_BUILTINS = ["planar_station"]

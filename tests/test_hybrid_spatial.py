@@ -18,6 +18,8 @@ from rolling_drake.dynamics.rolling_dynamics import RollingDynamics
 from rolling_drake.geometry import Ellipsoid, Plane, Sphere
 from rolling_drake.hybrid import HybridError, TransitionMap
 from rolling_drake.hybrid.spatial import (
+    CHART_MARGIN,
+    CHART_STOP,
     EDGE,
     FLIGHT,
     IMPACT,
@@ -384,7 +386,7 @@ def test_model_impacts(kind):
     contact point), the relative kinetic energy never grows (plastic and Poisson), and a
     plastic impact leaves no normal approach (no slip either when it sticks)."""
     rng = np.random.default_rng(21)
-    laws = [_model(kind, mu=0.5), _model(kind, mu=0.5, restitution=0.5)]
+    laws = [_model(kind, mu=0.5)] + [_model(kind, mu=0.5, restitution=e) for e in (0.5, 1.0)]
     for _ in range(8):
         x = _touching_state(laws[0], rng)
         for model in laws:
@@ -448,16 +450,16 @@ def test_bounces_are_captured_after_the_predicted_impacts():
 
 # ---- the contact guards ------------------------------------------------------------------------
 def test_tilting_plate_roll_slide_and_lift_off():
-    """A sphere at rest on a plate that turns about its x axis at 4 rad/s: it rolls until the
+    """A sphere at rest on a plate that turns about its x axis at 6 rad/s: it rolls until the
     required friction leaves the cone, slides, and leaves the plate where f_z reaches zero;
     each guard's witness is zero at its transition."""
     model = _model("sphere_plane", mu=0.3)
     log = _record_resets(model)
     s = np.zeros(22)
     s[6:11] = [math.pi / 2, 0.0, 0.0, 0.0, 0.0]
-    s[11] = 4.0
+    s[11] = 6.0
     x = model.from_rolling_state(s)
-    plant, context = _simulate(model, ROLLING, x, 0.6)
+    plant, context = _simulate(model, ROLLING, x, 0.4)
     modes = [h.mode for h in plant.mode_history(context)]
     assert modes[:3] == [ROLLING, SLIDING, FLIGHT]
     names = [guard.name for _, guard, _ in log]
@@ -479,6 +481,44 @@ def test_rolling_off_a_finite_plate_ends_the_run():
     (last,) = plant.mode_history(context)[-1:]
     assert last.mode == EDGE and last.time == pytest.approx(0.1, rel=1e-7)
     assert _assert_guards_fire(log, np.zeros(6), 1e-8) == 1
+
+
+def test_rolling_to_a_chart_pole_ends_the_run():
+    """Rolling along x_h moves the contact along the sphere chart's u_o towards its pole (at
+    the rolling speed over the radius); the run ends within CHART_MARGIN of it."""
+    model = _model("sphere_plane", mu=0.5)
+    log = _record_resets(model)
+    s = np.zeros(22)
+    s[6:11] = [2.9, 0.0, 0.0, 0.0, 0.0]
+    s[17:22] = model.pair.first_order(s[6:11], [0.0, 2.0, 0.0])
+    if s[17] < 0:
+        s[17:22] = -s[17:22]
+    x = model.from_rolling_state(s)
+    plant, context = _simulate(model, ROLLING, x, 1.0)
+    last = plant.mode_history(context)[-1]
+    assert last.mode == CHART_STOP and last.guard == "chart_boundary"
+    assert last.state[6] == pytest.approx(math.pi - CHART_MARGIN, abs=1e-9)
+    assert last.time == pytest.approx((math.pi - CHART_MARGIN - 2.9) / abs(s[17]), rel=1e-6)
+    assert _assert_guards_fire(log, np.zeros(6), 1e-9) == 1
+
+
+def test_drop_onto_the_plates_edge_ends_the_run():
+    """A sphere dropped with its centre 0.6 r past a 0.2 m plate's edge touches the edge
+    when its centre is 0.8 r above it: t = sqrt(2 (z0 - 0.8 r) / g), edge_contact (terminal)."""
+    model = _model("sphere_plane", mu=0.5, plate=(0.2, 0.2))
+    r = model.body.a
+    R = RotationMatrix(RollPitchYaw(0.0, math.pi / 2, 0.0))
+    pose = RigidTransform(R, [0.1 + 0.6 * r, 0.0, 0.2])
+    x = model.from_free_body(np.zeros(22), pose, [0, 0, 0], [0] * 3)
+    contact = model.hand_contact(x)
+    assert not contact.on_plate
+    assert contact.distance == pytest.approx(math.hypot(0.6 * r, 0.2) - r, abs=1e-9)
+    plant, context = _simulate(model, FLIGHT, x, 0.5)
+    history = plant.mode_history(context)
+    assert [h.mode for h in history] == [FLIGHT, IMPACT, EDGE]
+    assert history[-1].guard == "edge_contact"
+    dz = 0.8 * r - model.touchdown_margin  # the witness: the height above the edge, + margin
+    assert history[1].time == pytest.approx(math.sqrt(2 * (0.2 - dz) / G), rel=1e-7)
 
 
 def test_named_errors():
@@ -560,3 +600,23 @@ def test_simulate_without_hybrid_keeps_the_named_stop(tmp_path):
     assert result.status == "stopped"
     assert [e["event"] for e in result.run.events] == ["contact_lost"]
     assert "mode_history" not in result.to_json_dict()
+
+
+def test_simulate_hybrid_with_an_unsupported_pair_is_a_one_line_error(tmp_path, capsys):
+    from rolling_drake.cli import main
+
+    path = tmp_path / "torus.yaml"
+    path.write_text(
+        """\
+name: torus_hybrid
+pair: {object: {shape: sphere, radius: 0.1}, hand: {shape: torus, R: 1.0, r: 0.2},
+       friction_model: rolling}
+object_inertia: {mass: 1.0, inertia: [0.004, 0.004, 0.004]}
+initial: {q: [1.5707963267948966, 0, 0, 1.5707963267948966, 0]}
+hybrid: {enabled: true}
+duration: 0.1
+"""
+    )
+    assert main(["simulate", str(path), "--no-animation", "--output-dir", str(tmp_path / "o")]) != 0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "pair.hand" in err[0] and "Traceback" not in err[0]

@@ -73,6 +73,7 @@ from typing import NamedTuple
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.math import RigidTransform, RotationMatrix
+from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
 from rolling_drake.dynamics.guards import (
@@ -127,8 +128,9 @@ CONTACT_MODES = (ROLLING, SLIDING)
 SLIP_STOPPED = "slip_stopped"
 OFF_PLATE_EDGE = "off_plate_edge"
 TOUCHDOWN = "touchdown"
-# A slip speed below this [m/s] has no direction: friction then opposes the stored one.
-SLIP_FLOOR = 1e-12
+# Below this slip speed [m/s] friction opposes the stored slip direction (the slip's own is
+# round-off at its start).
+SLIP_FLOOR = 1e-7
 # A bounded chart coordinate within this of its range's end ends the run [rad or m].
 CHART_MARGIN = 1e-3
 _E3 = np.eye(3)
@@ -352,8 +354,13 @@ def _contact_frames(ev: ContactEvaluation):
 
 def relative_twist(ev: ContactEvaluation, qd) -> np.ndarray:
     """V_r = Ad_{T_oc} (omega_rel, v, 0): the body twist of o relative to h, in {o} (6)."""
-    omega, v = slip_kinematics(ev, qd)
     _, _, _, R_oc, p_oc = _contact_frames(ev)
+    return _twist_from(R_oc, p_oc, slip_kinematics(ev, qd))
+
+
+def _twist_from(R_oc, p_oc, motion) -> np.ndarray:
+    """Ad_{T_oc} (omega, v, 0) for motion = (omega (3), v (2)) in {c_h}."""
+    omega, v = motion
     w = R_oc @ np.array(omega)
     return np.concatenate([w, _cross(p_oc, w) + R_oc @ np.array([v[0], v[1], 0.0 * v[0]])])
 
@@ -618,21 +625,17 @@ class SpatialHybridModel:
             HybridError: the sliding equations are singular at the state.
         """
         q, qd = [float(v) for v in x[Q]], [float(v) for v in x[QD]]
-        # One forward pass: direction 0 moves q along q' (the dM/dq . q' term), 1..5 are q'.
-        q_ad = [AutoDiffXd(q[i], np.r_[qd[i], np.zeros(5)]) for i in range(5)]
-        qd_ad = [AutoDiffXd(qd[i], np.eye(6)[i + 1]) for i in range(5)]
-        ev = ContactEvaluation(self.pair, q_ad, math_namespace(*q_ad), False, False)
+        # V_r = M(q) q': one forward-mode pass moving q along q' gives (dM/dq . q') q'; the
+        # float evaluation gives M's columns (V_r is linear in q') and the frames.
+        q_ad = [AutoDiffXd(q[i], [qd[i]]) for i in range(5)]
+        ev_ad = ContactEvaluation(self.pair, q_ad, math_namespace(*q_ad), False, False)
+        drift = np.array([e.derivatives()[0] for e in relative_twist(ev_ad, qd)])
+        ev = ContactEvaluation(self.pair, q, math, False, False)
         R_ho, p_ho, R_hc, R_oc, p_oc = _contact_frames(ev)
-        omega, v = slip_kinematics(ev, qd_ad)
-        w_r = R_oc @ np.array(omega)
-        V_r = np.concatenate([w_r, _cross(p_oc, w_r) + R_oc @ np.array([v[0], v[1], 0.0 * v[0]])])
-        D = np.array([e.derivatives() for e in V_r])
-        V_r = np.array([e.value() for e in V_r])
-        drift, M = D[:, 0], D[:, 1:]
-        val = np.vectorize(lambda e: e.value() if isinstance(e, AutoDiffXd) else float(e))
-        R_ho, p_ho, R_oc, p_oc = val(R_ho), val(p_ho), val(R_oc), val(p_oc)
-        omega = np.array([val(e) for e in omega], dtype=float)
-        v = np.array([val(e) for e in v], dtype=float)
+        omega, v = slip_kinematics(ev, qd)
+        omega, v = np.array(omega, dtype=float), np.array(v, dtype=float)
+        M = np.column_stack([_twist_from(R_oc, p_oc, slip_kinematics(ev, e)) for e in np.eye(5)])
+        V_r = M @ np.array(qd)
         R_sh, _ = self.hand_pose(x)
         R_oh = R_ho.T
         p_oh = -(R_oh @ p_ho)
@@ -648,7 +651,7 @@ class SpatialHybridModel:
         if speed > SLIP_FLOOR:
             s_hat = v / speed
         else:
-            d0 = val(R_hc).T @ x[SLIP_DIR]
+            d0 = R_hc.T @ x[SLIP_DIR]
             n0 = math.hypot(d0[0], d0[1])
             s_hat = d0[:2] / n0 if n0 > 0 else np.zeros(2)
         fdir = np.array([-self.mu_k * s_hat[0], -self.mu_k * s_hat[1], 1.0])
@@ -783,14 +786,7 @@ class SpatialHybridModel:
             return HandContact(float(local[2]), True, lowest, normal)
         # Past the plate: the distance to its boundary (the convex distance along each edge).
         best = None
-        for corner, direction, length in (
-            ((-half[0], -half[1]), (1.0, 0.0), 2 * half[0]),
-            ((-half[0], half[1]), (1.0, 0.0), 2 * half[0]),
-            ((-half[0], -half[1]), (0.0, 1.0), 2 * half[1]),
-            ((half[0], -half[1]), (0.0, 1.0), 2 * half[1]),
-        ):
-            start = p_sh + axes @ np.array([corner[0], corner[1], 0.0])
-            step = axes @ np.array([direction[0], direction[1], 0.0])
+        for start, step, length in self._edges(axes, p_sh, p_so):
 
             def sd(t, start=start, step=step):
                 return body.signed_distance(R_so.T @ (start + t * step - p_so))
@@ -815,8 +811,74 @@ class SpatialHybridModel:
         return self.hand_contact(x).distance
 
     def touchdown_witness(self, x) -> float:
-        """The flight mode's touchdown witness: the signed distance plus touchdown_margin [m]."""
-        return self.signed_distance(x) + self.touchdown_margin
+        """The flight mode's touchdown witness [m] (plus touchdown_margin), zero exactly where
+        the body touches the hand surface or a plate's edge, negative past it.
+
+        Over the plate (or on a sphere hand) it is the signed distance. Past a plate's edge it
+        is, over the edge's points P, the least height of the body's lower boundary above P
+        along the plate's normal where P's normal line meets the body (negative once P is
+        inside or above the body, so an integration step that carries the body past the edge
+        still sees the crossing, as the Euclidean distance, positive again after, would not),
+        and the Euclidean distance where the line misses the body.
+        """
+        x = np.asarray(x, dtype=float)
+        contact = self.hand_contact(x)
+        if contact.on_plate:
+            return contact.distance + self.touchdown_margin
+        R_so, p_so = self.body_pose(x)
+        R_sh, p_sh = self.hand_pose(x)
+        axes = R_sh @ self.hand.axes
+        normal = axes[:, 2]
+        body = self.body
+        scale = np.array([1 / body.a**2, 1 / body.a**2, 1 / body.c**2])
+
+        def height(point):
+            q0 = body.axes.T @ (R_so.T @ (point - p_so))
+            d = body.axes.T @ (R_so.T @ normal)
+            qa, qb = d @ (scale * d), 2.0 * q0 @ (scale * d)
+            qc = q0 @ (scale * q0) - 1.0
+            disc = qb * qb - 4.0 * qa * qc
+            if disc < 0.0:
+                return body.signed_distance(R_so.T @ (point - p_so))
+            return (-qb - math.sqrt(disc)) / (2.0 * qa)
+
+        best = math.inf
+        for start, step, length in self._edges(axes, p_sh, p_so):
+            ts = np.linspace(0.0, length, 9)
+            values = [height(start + t * step) for t in ts]
+            k = int(np.argmin(values))
+            lo, hi = ts[max(k - 1, 0)], ts[min(k + 1, len(ts) - 1)]
+            res = minimize_scalar(lambda t, start=start, step=step: height(start + t * step),
+                                  bounds=(lo, hi), method="bounded",
+                                  options={"xatol": 1e-12})  # fmt: skip
+            best = min(best, values[k], float(res.fun))
+        return best + self.touchdown_margin
+
+    def _edges(self, axes, p_sh, center=None):
+        """The plate's four edges: (start point, unit direction, length) in {s}; with the
+        body's centre, only those that its bounding sphere's distance does not rule out."""
+        half = self.hand.half_size
+        edges = []
+        for corner, direction, length in (
+            ((-half[0], -half[1]), (1.0, 0.0), 2 * half[0]),
+            ((-half[0], half[1]), (1.0, 0.0), 2 * half[0]),
+            ((-half[0], -half[1]), (0.0, 1.0), 2 * half[1]),
+            ((half[0], -half[1]), (0.0, 1.0), 2 * half[1]),
+        ):
+            start = p_sh + axes @ np.array([corner[0], corner[1], 0.0])
+            edges.append((start, axes @ np.array([direction[0], direction[1], 0.0]), length))
+        if center is None:
+            return edges
+        radius = max(self.body.a, self.body.c)
+
+        def gap(edge):
+            start, step, length = edge
+            t = min(max((center - start) @ step, 0.0), length)
+            return float(np.linalg.norm(center - start - t * step))
+
+        gaps = [gap(e) for e in edges]
+        near = min(gaps)
+        return [e for e, g in zip(edges, gaps, strict=True) if g - radius <= near + radius]
 
     def impact(self, x) -> SpatialImpulse:
         """The impact of the free body at its nearest point to the hand (module docstring),
@@ -1092,13 +1154,14 @@ def plastic_impulse_3d(K, v0, mu_s: float, mu_k: float, samples: int = 720):
     return P, v, False
 
 
-def routh_impulse_3d(K, v0, mu_s: float, mu_k: float, restitution: float, steps: int = 2000):
+def routh_impulse_3d(K, v0, mu_s: float, mu_k: float, restitution: float):
     """Poisson's impact with Coulomb friction in 3D (Routh's method generalized: the
     Darboux-Keller integration in the normal impulse p_n). While slipping, dv/dp_n =
-    K (-mu_k v_t/|v_t|, 1); when the slip stops it sticks if the sticking ratio -K_tt^-1 K_tn
-    fits in mu_s, else slips again where dv_t/dp_n is along the slip; compression ends at
-    v_n = 0 and restitution adds e times the compression's normal impulse. RK4 in p_n; the
-    impulse is K^-1 (v - v0) (the velocity change is linear in the impulse).
+    K (-mu_k v_t/|v_t|, 1) (integrated by scipy's RK45 with events); when the slip stops it
+    sticks if the sticking ratio -K_tt^-1 K_tn fits in mu_s (then v is linear in p_n), else
+    slips again where dv_t/dp_n is along the slip; compression ends at v_n = 0 and restitution
+    adds e times the compression's normal impulse. The impulse is K^-1 (v - v0) (the velocity
+    change is linear in the impulse).
 
     Returns:
         (P, v after, stuck).
@@ -1111,62 +1174,75 @@ def routh_impulse_3d(K, v0, mu_s: float, mu_k: float, restitution: float, steps:
     v = v0.copy()
     if v[2] >= 0.0:
         return np.zeros(3), v, bool(v[0] == 0.0 and v[1] == 0.0)
-    h = -v[2] / K[2, 2] / steps
-    tiny = 1e-12 * max(float(np.linalg.norm(v0)), 1e-12)
+    scale = -v[2] / K[2, 2]  # the frictionless compression impulse
+    speed = max(float(np.linalg.norm(v0)), 1e-12)
+    tiny = 1e-9 * speed
     stick_ratio = -np.linalg.solve(K[:2, :2], K[:2, 2])
     can_stick = float(np.linalg.norm(stick_ratio)) <= mu_s
-    state = {"stuck": False, "reslip": None}
+    stick_rate = K @ np.array([stick_ratio[0], stick_ratio[1], 1.0])
+    p, compression_end, target, stuck = 0.0, None, None, False
 
-    def rate(vel):
-        if state["stuck"]:
-            d = np.array([stick_ratio[0], stick_ratio[1], 1.0])
-        else:
-            s = math.hypot(vel[0], vel[1])
-            t = vel[:2] / s if s > tiny else state["reslip"]
-            d = np.array([-mu_k * t[0], -mu_k * t[1], 1.0])
-        return K @ d
+    def slide_rate(_, vel):
+        t = vel[:2] / max(math.hypot(vel[0], vel[1]), 1e-300)
+        return K @ np.array([-mu_k * t[0], -mu_k * t[1], 1.0])
 
-    p, compression_end, target = 0.0, None, None
-    for _ in range(100 * steps):
-        if not state["stuck"] and math.hypot(v[0], v[1]) <= tiny:
+    def normal_zero(_, vel):
+        return vel[2]
+
+    normal_zero.terminal, normal_zero.direction = True, 1.0
+
+    def slip_small(_, vel):
+        return math.hypot(vel[0], vel[1]) - tiny
+
+    slip_small.terminal, slip_small.direction = True, -1.0
+    for _ in range(64):
+        end = target if target is not None else p + 100.0 * scale
+        if end - p <= 1e-14 * scale:
+            break
+        if not stuck and math.hypot(v[0], v[1]) <= tiny:
             v[:2] = 0.0
             if can_stick:
-                state["stuck"] = True
-            else:
-                state["reslip"] = _reslip_direction(K, mu_k)
-        dp = h if target is None else min(h, target - p)
-        if dp <= 1e-15 * h * steps:
+                stuck = True
+            else:  # slip again, along the direction its rate keeps
+                t = _reslip_direction(K, mu_k)
+                rate = K @ np.array([-mu_k * t[0], -mu_k * t[1], 1.0])
+                dp = min(100.0 * tiny / max(abs(rate[:2] @ t), 1e-300), 1e-6 * scale)
+                v, p = v + dp * rate, p + dp
+                continue
+        if stuck:  # v is linear in p_n
+            if compression_end is None:
+                if stick_rate[2] <= 0.0:
+                    raise HybridError("impact: the normal impulse does not stop the approach")
+                dp = -v[2] / stick_rate[2]
+                v, p = v + dp * stick_rate, p + dp
+                v[2], compression_end = 0.0, p
+                if restitution == 0.0:
+                    break
+                target = (1.0 + restitution) * compression_end
+                continue
+            v, p = v + (target - p) * stick_rate, target
             break
-        k1 = rate(v)
-        k2 = rate(v + 0.5 * dp * k1)
-        k3 = rate(v + 0.5 * dp * k2)
-        k4 = rate(v + dp * k3)
-        dv = dp * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
-        new = v + dv
-        frac, event = 1.0, None
-        if compression_end is None and new[2] >= 0.0:
-            frac, event = v[2] / (v[2] - new[2]), "compression"
-        vt2 = float(v[:2] @ v[:2])
-        if not state["stuck"] and vt2 > 0.0 and new[:2] @ v[:2] <= 0.0:
-            f = vt2 / float(v[:2] @ (v[:2] - new[:2]))
-            if f < frac:
-                frac, event = f, "slip_stops"
-        v = v + frac * dv
-        p += frac * dp
-        if event == "slip_stops":
-            v[:2] = 0.0
-        elif event == "compression":
-            v[2] = 0.0
-            compression_end = p
+        events = [slip_small] if compression_end is not None else [normal_zero, slip_small]
+        sol = solve_ivp(slide_rate, (p, end), v, method="RK45", events=events,
+                        rtol=1e-11, atol=1e-13 * speed)  # fmt: skip
+        v, p = sol.y[:, -1].copy(), float(sol.t[-1])
+        hit = [len(e) > 0 for e in sol.t_events]
+        if compression_end is None and hit[0]:
+            v[2], compression_end = 0.0, p
             if restitution == 0.0:
                 break
             target = (1.0 + restitution) * compression_end
+        elif hit[-1]:
+            v[:2] = 0.0  # the slip stopped: stick or slip again
+            continue
+        elif compression_end is None:
+            raise HybridError("impact: the normal impulse does not stop the approach")
+        else:
+            break
     else:
-        raise HybridError("impact: the normal impulse does not stop the approach")
-    if compression_end is None:
-        raise HybridError("impact: the normal impulse does not stop the approach")
+        raise HybridError("impact: Routh's integration did not end")
     P = np.linalg.solve(K, v - v0)
-    return P, v, bool(state["stuck"] or math.hypot(v[0], v[1]) <= tiny)
+    return P, v, bool(stuck or math.hypot(v[0], v[1]) <= tiny)
 
 
 def _reslip_direction(K, mu_k: float) -> np.ndarray:

@@ -298,6 +298,11 @@ def MakeHybridModel(scenario):
     from rolling_drake.hybrid.spatial import SpatialHybridModel, shapes_from_spec
 
     options = scenario.hybrid
+    if scenario.pair.friction_model != "rolling":
+        raise ScenarioError(
+            "pair.friction_model: hybrid.enabled needs 'rolling' (free spin: the sliding mode's "
+            f"spin torque is zero), got {scenario.pair.friction_model!r}"
+        )
     try:
         body, hand = shapes_from_spec(scenario.pair.object, scenario.pair.hand)
         return SpatialHybridModel(

@@ -22,6 +22,7 @@ from rolling_drake.hybrid.planar import (
     plastic_impulse,
     routh_impulse,
 )
+from rolling_drake.hybrid.spatial import SpatialHybridModel
 
 __all__ = [
     "DIRECTIONS",
@@ -36,6 +37,7 @@ __all__ = [
     "PainleveError",
     "PlanarHybridModel",
     "PlateContact",
+    "SpatialHybridModel",
     "TransitionMap",
     "identity_reset",
     "plastic_impulse",

@@ -26,5 +26,6 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "planar_hybrid_plant": ("PlanarHybridPlant",),
         "planar_station_plant": ("PlanarStationPlant",),
         "rolling_controller": ("PlanarRollingController",),
+        "spatial_hybrid_plant": ("SpatialHybridPlant",),
     },
 )

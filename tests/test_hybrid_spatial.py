@@ -126,6 +126,29 @@ def test_montana_with_slip_is_the_pose_derivative(kind):
         )
 
 
+@pytest.mark.parametrize("kind", ["ellipsoid_plane", "sphere_sphere"])
+def test_sliding_qdd_is_the_second_order_kinematics_with_a_rel(kind):
+    """At the instant slip starts (v = 0), and with slip on a flat hand, the sliding q'' is Ch.
+    4's second-order kinematics (RollingPair.second_order) at the dynamics' alpha_rel and
+    a_rel; on a curved hand with slip the two differ (the implemented Eq 4.1-4.3 take no slip
+    velocity), and the exact derivative is the one Newton-Euler confirms (below)."""
+    model = _model(kind, mu=0.4)
+    rng = np.random.default_rng(2)
+    for _ in range(4):
+        for no_slip in (True, False):
+            x = _random_contact_state(model, rng)
+            if no_slip:
+                omega, _ = model.contact_motion(x)
+                x[17:22] = slip_first_order(model.evaluation(x), list(omega), [0.0, 0.0])
+            terms = model.sliding_terms(x, rng.uniform(-2, 2, 6))
+            qdd = model.pair.second_order(x[6:11], terms.omega, terms.alpha_rel, terms.a_rel)
+            error = np.abs(qdd - terms.qdd).max() / np.abs(terms.qdd).max()
+            if no_slip or model.hand.kind == "plate":
+                assert error < 1e-9
+            else:
+                assert error > 1e-3
+
+
 # ---- sliding against maximal coordinates --------------------------------------------------------
 def _expmap(theta) -> np.ndarray:
     """exp([theta]x) (Rodrigues)."""

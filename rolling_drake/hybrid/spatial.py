@@ -23,9 +23,14 @@ v = (v_x, v_y) (the velocity of o's material point at the contact relative to h,
 z_h = z_o + v. The relative twist of o in {o} is V_r = Ad_{T_oc} (omega, v, 0) = M(q) q'.
 
 Second-order kinematics with a_rel. V_r = M(q) q', so V_r' = M(q) q'' + (dM/dq . q') q' (the term
-from one forward-mode AutoDiffXd pass of the first-order map along q'); the relative acceleration
-of the contact point, a_rel = R_co (V_r' linear part + V_r's w x (material point velocity)), is
-reported by `sliding_terms`. The object's body acceleration is
+from one forward-mode AutoDiffXd pass of the first-order map along q'); V_r' = (R_oc alpha_rel,
+p_oc x R_oc alpha_rel + R_oc a_rel - w_r x v_point) with a_rel the acceleration of o's material
+point at the contact relative to h (in {c_h}; `sliding_terms` reports alpha_rel and a_rel). With
+no slip this q'' is Ch. 4's second-order kinematics (RollingPair.second_order) at this a_rel
+(tested), and with slip on a flat hand too; on a curved hand with slip the two differ (Eq 4.1-4.3
+as implemented take no slip velocity), so q'' comes from the exact derivative above, which the
+tests check against Newton-Euler in maximal coordinates.
+The object's body acceleration is
     V_o' = Ad_{T_oh} u + ad_{Ad_{T_oh} V_sh} V_r + V_r'
 (the rolling model's Eq 5.5 with V_r' in place of Ad_{T_oc} (alpha_rel, a_roll)), and
 Newton-Euler G V_o' = ad_{V_o}^T G V_o + F_gravity + Ad_{T_co}^T F_c with Coulomb friction
@@ -41,8 +46,9 @@ Modes and guards (transition_map; witnesses > 0 inside the domain):
       |v| <= stick_speed there and the rolling wrench fits the mu_s cone (reset: v = 0 at the
       same omega_rel), else sliding again (d0 reset to the current slip direction, or against
       the required friction when v = 0); contact_lost, off_plate_edge, chart_boundary.
-  flight (free body under gravity): touchdown: the signed distance to the hand surface (a
-      plate's top over it, its boundary edges past it) plus touchdown_margin -> impact.
+  flight (free body under gravity): touchdown (touchdown_witness: the signed distance to the
+      hand surface over a plate's top or a sphere, past a plate's edge the height of the body's
+      lower boundary above the edge) plus touchdown_margin -> impact.
   impact (instantaneous): edge_contact -> edge (the touch-down point is on the plate's edge);
       bounce (normal separation speed > capture_speed) -> flight; stick -> rolling; slip ->
       sliding (f_z > 0 at entry); released -> flight.
@@ -367,13 +373,14 @@ def _twist_from(R_oc, p_oc, motion) -> np.ndarray:
 
 class SlidingTerms(NamedTuple):
     """The sliding dynamics' result: qdd (5), the contact wrench in {c_h} (6), omega_rel (3),
-    the slip velocity v (2) and the relative acceleration a_rel (3) of o's material point at
-    the contact, in {c_h}."""
+    the slip velocity v (2), alpha_rel (3: omega_rel's derivative in a frame fixed to h) and
+    the relative acceleration a_rel (3) of o's material point at the contact, in {c_h}."""
 
     qdd: np.ndarray
     wrench: np.ndarray
     omega: np.ndarray
     slip: np.ndarray
+    alpha_rel: np.ndarray
     a_rel: np.ndarray
 
 
@@ -677,7 +684,7 @@ class SpatialHybridModel:
         # a_rel of the material point at the contact: V_r' plus w x (its velocity), in {c_h}.
         v_point = R_oc @ np.array([v[0], v[1], 0.0])
         a_point = dV[3:] + _cross(dV[:3], p_oc) + _cross(V_r[:3], v_point)
-        return SlidingTerms(qdd, wrench, omega, v, R_oc.T @ a_point)
+        return SlidingTerms(qdd, wrench, omega, v, R_oc.T @ dV[:3], R_oc.T @ a_point)
 
     def contact_derivative_and_wrench(self, mode: str, x, u):
         """(x' (38), contact wrench in {c_h} (6)) in a contact mode; the held parts' x' zero."""

@@ -544,6 +544,30 @@ def test_drop_onto_the_plates_edge_ends_the_run():
     assert history[1].time == pytest.approx(math.sqrt(2 * (0.2 - dz) / G), rel=1e-7)
 
 
+def test_plant_ports_and_history():
+    model = _model("sphere_plane")
+    plant = SpatialHybridPlant(model, initial_mode=FLIGHT)
+    assert plant.num_continuous_states() == 38
+    assert plant.GetInputPort("hand_acceleration").size() == 6
+    for name, size in (("object_state", 13), ("contact_wrench", 6), ("hybrid_state", 38)):
+        assert plant.GetOutputPort(name).size() == size
+    context = plant.CreateDefaultContext()
+    plant.GetInputPort("hand_acceleration").FixValue(context, np.zeros(6))
+    pose = RigidTransform(RotationMatrix(RollPitchYaw(0.1, 0.2, 0.3)), [0.0, 0.1, 0.3])
+    x = model.from_free_body(np.zeros(22), pose, [1.0, 0.0, 0.0], [0.0, 0.0, 2.0])
+    plant.set_state(context, FLIGHT, x)
+    X = plant.GetOutputPort("object_pose").Eval(context)
+    np.testing.assert_allclose(X.GetAsMatrix4(), pose.GetAsMatrix4(), atol=1e-12)
+    state = plant.GetOutputPort("object_state").Eval(context)
+    np.testing.assert_allclose(pose.rotation().matrix() @ state[10:13], [0, 0, 2], atol=1e-12)
+    np.testing.assert_allclose(plant.GetOutputPort("contact_wrench").Eval(context), 0.0)
+    assert plant.GetOutputPort("mode").Eval(context)[0] == model.transition_map.index(FLIGHT)
+    (record,) = plant.GetOutputPort("mode_history").Eval(context)
+    assert record.mode == FLIGHT and record.time == 0.0 and record.guard == ""
+    with pytest.raises(HybridError, match="mode"):
+        plant.set_state(context, IMPACT, x)
+
+
 def test_named_errors():
     with pytest.raises(HybridError, match="rolling"):
         pair = RollingPair(Sphere(0.05), Plane())

@@ -281,7 +281,7 @@ def check_values(s: Scenario, ctx: FieldContext) -> None:
         path = f"pair.{which}"
         for name in SHAPE_PARAMETERS[spec.shape]:
             value = getattr(spec, name)
-            if not (math.isfinite(value) and value > 0):
+            if value is None or not (math.isfinite(value) and value > 0):
                 raise ctx.error(
                     f"{path}.{name}", f"{path}.{name}: must be positive and finite, got {value}"
                 )

@@ -599,8 +599,8 @@ def test_simulate_cli_tosses_catches_slides_and_rolls(tmp_path, capsys):
     contact point (relative to the hand) makes the ball roll at 5/7 of its landing's sideways
     speed relative to the hand: 0.7 - 5/7 0.7 = 0.2 m/s in space."""
     from rolling_drake.cli import main
+    from rolling_drake.diagrams.hybrid_rolling import MakeHybridModel
     from rolling_drake.scenarios import LoadScenario
-    from rolling_drake.workflows.simulate import MakeHybridModel
 
     out = tmp_path / "toss"
     argv = ["simulate", "ball_toss_slide_roll", "--no-animation", "--output-dir", str(out)]

@@ -19,6 +19,12 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "MakeHandAccelerationSource",
             "SimulateDynamicScenario",
         ),
+        "hybrid_rolling": (
+            "HybridRun",
+            "MakeHybridModel",
+            "MakeHybridRollingDiagram",
+            "SimulateHybridScenario",
+        ),
         "kinematic_rolling": (
             "KinematicRun",
             "MakeKinematicRollingDiagram",

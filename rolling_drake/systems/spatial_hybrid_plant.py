@@ -9,7 +9,8 @@ takes the first guard of that name whose condition holds, applies its reset, and
 instantaneous impact mode, the first of that mode's guards that holds. Entering a terminal mode
 (the plate's edge, a chart boundary) ends the simulation (ReachedTermination naming it). The
 mode history (ModeRecord: mode, entry time, guard, entry state) is abstract state, read with
-mode_history(context) or the `mode_history` output port.
+mode_history(context) or the `mode_history` output port. Not scalar-convertible (a plain
+LeafSystem: it is for simulation, as PlanarHybridPlant).
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorC
 
 from rolling_drake.dynamics.rolling_dynamics import RollingDynamics
 from rolling_drake.geometry import Ellipsoid, Plane, Sphere
-from rolling_drake.hybrid import HybridError, TransitionMap
+from rolling_drake.hybrid import HybridError, PainleveError, TransitionMap
 from rolling_drake.hybrid.spatial import (
     CHART_MARGIN,
     CHART_STOP,
@@ -147,6 +147,22 @@ def test_sliding_qdd_is_the_second_order_kinematics_with_a_rel(kind):
                 assert error < 1e-9
             else:
                 assert error > 1e-3
+
+
+def test_painleve_is_a_named_error():
+    """With a friction coefficient large enough, sliding at an ellipsoid's off-axis contact has
+    no consistent motion (the normal force's rate along the cone's edge n . K (n - mu s) <= 0):
+    PainleveError, never a silent negative-compliance solve."""
+    model = _model("ellipsoid_plane", mu=50.0)
+    rng = np.random.default_rng(4)
+    raised = 0
+    for _ in range(20):
+        x = _random_contact_state(model, rng)
+        try:
+            model.sliding_terms(x, np.zeros(6))
+        except PainleveError:
+            raised += 1
+    assert 0 < raised < 20
 
 
 # ---- sliding against maximal coordinates --------------------------------------------------------

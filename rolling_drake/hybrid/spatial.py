@@ -95,6 +95,7 @@ from rolling_drake.errors import RollingDrakeError
 from rolling_drake.estimation.contact import contact_coordinates
 from rolling_drake.geometry.surface import math_namespace
 from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
+from rolling_drake.hybrid.planar import PainleveError
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
 
 SPATIAL_STATE_NAMES = (
@@ -629,6 +630,8 @@ class SpatialHybridModel:
         """The sliding dynamics at the state (module docstring).
 
         Raises:
+            PainleveError: the normal force's rate along the friction cone's edge is not
+                positive (Painleve's paradox: no consistent sliding motion).
             HybridError: the sliding equations are singular at the state.
         """
         q, qd = [float(v) for v in x[Q]], [float(v) for v in x[QD]]
@@ -662,6 +665,14 @@ class SpatialHybridModel:
             n0 = math.hypot(d0[0], d0[1])
             s_hat = d0[:2] / n0 if n0 > 0 else np.zeros(2)
         fdir = np.array([-self.mu_k * s_hat[0], -self.mu_k * s_hat[1], 1.0])
+        # Painleve: the contact point's normal acceleration must grow with f_z along fdir.
+        K_o = np.eye(3) / self.mass - _skew(p_oc) @ self.inertia_inv @ _skew(p_oc)
+        rate = R_oc[:, 2] @ K_o @ (R_oc @ fdir)
+        if rate <= 1e-12 * np.trace(K_o):
+            raise PainleveError(
+                f"sliding: n . K (n - mu_k s) = {rate:.4g} <= 0 at q = {q} (Painleve's paradox: "
+                f"mu_k = {self.mu_k:g} too large for this contact)"
+            )
         g_o = (R_sh @ R_ho).T @ self.gravity
         J, m = self.inertia, self.mass
         rhs_w = -_cross(w_o, J @ w_o) - J @ a0_w

@@ -506,6 +506,34 @@ def test_tilting_plate_roll_slide_and_lift_off():
     _assert_guards_fire(log[:2], np.zeros(6), 1e-6)
 
 
+def test_ball_rolling_off_a_sphere_leaves_at_the_analytic_angle():
+    """A solid ball released at rest at theta0 from the top of a fixed sphere rolls down
+    ((7/10) v^2 = g (R + r)(cos theta0 - cos theta)) until the normal force vanishes
+    (v^2 = g (R + r) cos theta): cos theta = 10/17 cos theta0. The required friction grows
+    without bound there, so with mu = 1000 it slips just before (roll -> slide -> flight); the
+    hand sphere's chart is turned so that the path is on its equator. Every transition's state
+    describes the ball, and each guard's witness is zero at it."""
+    r, R, mu, theta0 = 0.05, 0.3, 1000.0, 0.05
+    rpy = [math.pi / 2, 0.0, 0.0]
+    hand = NS(shape="sphere", radius=R, inward=False, rotation_rpy=rpy)
+    pair = RollingPair(Sphere(r), Sphere(R, rotation_rpy=rpy))
+    dyn = RollingDynamics(pair, 1.0, [0.4 * r * r] * 3, "rolling", mu_s=mu)
+    model = SpatialHybridModel(dyn, *shapes_from_spec(_sphere_spec(r), hand), mu_k=mu)
+    log = _record_resets(model)
+    s = np.zeros(22)
+    s[6:11] = [math.pi / 2, 0.0, math.pi / 2, math.pi / 2 - theta0, 0.0]
+    x = model.from_rolling_state(s)
+    G = x[22:25]
+    assert G[2] / np.linalg.norm(G) == pytest.approx(math.cos(theta0), rel=1e-12)
+    plant, context = _simulate(model, ROLLING, x, 0.9)
+    history = plant.mode_history(context)
+    assert [h.mode for h in history] == [ROLLING, SLIDING, FLIGHT]
+    cosines = [h.state[24] / np.linalg.norm(h.state[22:25]) for h in history[1:]]
+    assert cosines[1] == pytest.approx(10 / 17 * math.cos(theta0), rel=1e-4)
+    assert cosines[0] == pytest.approx(cosines[1], rel=1e-3)  # the slip starts just before
+    assert _assert_guards_fire(log, np.zeros(6), 1e-6) == 2
+
+
 def test_rolling_off_a_finite_plate_ends_the_run():
     """Rolling at 0.5 m/s from the centre of a 0.1 m plate reaches its edge at 0.1 s
     (off_plate_edge, terminal)."""

@@ -963,7 +963,7 @@ class SpatialHybridModel:
         return -f / norm if norm > 0 else R_hc[:, 0]
 
     def _to_sliding_from_roll(self, x, u):
-        x = np.array(x, dtype=float)
+        x = self.free_body_from_contact(x)
         x[SLIP_DIR] = self._against_friction(x, u)
         return x
 
@@ -986,7 +986,7 @@ class SpatialHybridModel:
         """Sliding again: d0 the current slip direction, or, stopped, against the friction."""
         v = self.slip_velocity_hand(x)
         if np.linalg.norm(v) > self.stick_speed:
-            x = np.array(x, dtype=float)
+            x = self.free_body_from_contact(x)
             x[SLIP_DIR] = v / np.linalg.norm(v)
             return x
         x = self._stick(x, u)

@@ -27,5 +27,6 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "planar_hybrid_station_plant": ("PlanarHybridStationPlant",),
         "planar_station_plant": ("PlanarStationPlant",),
         "rolling_controller": ("PlanarRollingController",),
+        "spatial_hybrid_plant": ("SpatialHybridPlant",),
     },
 )

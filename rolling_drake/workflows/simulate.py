@@ -243,12 +243,155 @@ class DynamicSimulationResult(WorkflowResult):
         )
 
 
+def mode_history_json(model, history) -> list[dict]:
+    """The mode history as result.json records: mode, entry time [s], guard, entry state."""
+    names = list(model.state_names)
+    return [
+        {
+            "mode": record.mode,
+            "time": float(record.time),
+            "guard": record.guard,
+            "state": dict(zip(names, floats(record.state), strict=True)),
+        }
+        for record in history
+    ]
+
+
+@dc.dataclass
+class HybridSimulationResult(WorkflowResult):
+    """A dynamic scenario run through contact transitions (diagrams.hybrid_rolling.HybridRun)
+    and its report.
+
+    status: `completed`, `stopped` (a terminal mode ended it: the plate's edge, a chart
+    boundary; see `events`) or `interrupted`.
+    """
+
+    scenario: object
+    run: object
+    requested_duration: float
+    command: str = "simulate"
+
+    @property
+    def status(self) -> str:
+        return _run_status(self.run.events)
+
+    @property
+    def success(self) -> bool:
+        return self.status != "interrupted"
+
+    def to_json_dict(self) -> dict:
+        s, run, model = self.scenario, self.run, self.run.model
+        names = list(model.state_names)
+        return {
+            "command": self.command,
+            "kind": "dynamic",
+            "scenario": s.name,
+            "description": s.description,
+            "friction_model": s.pair.friction_model,
+            "hybrid": {
+                "enabled": True,
+                "mu_s": model.mu_s,
+                "mu_k": model.mu_k,
+                "restitution": model.restitution,
+                "capture_speed": model.capture_speed,
+                "impact_law": model.impact_law,
+            },
+            "duration": float(self.requested_duration),
+            "simulated_duration": float(run.t[-1]),
+            "stopped_early": run.stopped_early,
+            "events": run.events,
+            "status": self.status,
+            "simulator_status": run.status,
+            "num_samples": int(run.t.size),
+            "mode_history": mode_history_json(model, run.mode_history),
+            "final_mode": run.modes[-1],
+            "state_names": names,
+            "initial_state": dict(zip(names, floats(run.x[0]), strict=True)),
+            "final_state": dict(zip(names, floats(run.x[-1]), strict=True)),
+            "final_contact_wrench": floats(run.contact_wrench[-1]),
+            "energy_initial": float(run.energy[0]),
+            "energy_final": float(run.energy[-1]),
+            "integration_scheme": s.simulator.integration_scheme,
+            "accuracy": float(s.simulator.accuracy),
+            "wall_time_s": float(run.wall_time),
+            "real_time_factor": run.real_time_factor,
+        }
+
+    def _write_files(self, writer, animation: bool) -> dict:
+        from rolling_drake.scenarios import DumpScenario
+        from rolling_drake.visualization import (
+            ExportDynamicMeshcatAnimation,
+            SaveDynamicTrajectoryFigure,
+        )
+
+        s, run, model = self.scenario, self.run, self.run.model
+        q = run.x[:, 6:11]
+        writer.add("scenario.yaml", lambda p: DumpScenario(s, p))
+        writer.add(
+            "trajectory.npz",
+            lambda p: np.savez(
+                p,
+                t=run.t,
+                x=run.x,
+                state_names=np.array(model.state_names),
+                mode=np.array(run.modes),
+                contact_point_space=run.contact_point_space,
+                contact_wrench=run.contact_wrench,
+                energy=run.energy,
+            ),
+        )
+        title = f"{s.name}: {s.description}" if s.description else None
+        writer.add(
+            "trajectory.png",
+            lambda p: SaveDynamicTrajectoryFigure(
+                p, model.pair, run.t, q, run.contact_point_space, run.contact_wrench, title=title
+            ),
+        )
+
+        def export(path):
+            from pydrake.math import RigidTransform, RotationMatrix
+
+            hand_poses = []
+            for xi in run.x:
+                R_sh, p_sh = model.hand_pose(xi)
+                hand_poses.append(RigidTransform(RotationMatrix(R_sh), p_sh))
+            ExportDynamicMeshcatAnimation(
+                path,
+                model.pair,
+                run.t,
+                q,
+                [model.object_pose(mode, xi) for mode, xi in zip(run.modes, run.x, strict=True)],
+                hand_poses,
+                contact_point_space=run.contact_point_space,
+            )
+
+        return {"animation": ExportAnimation(writer, animation and run.t.size >= 2, export)}
+
+    def summary(self) -> str:
+        run = self.run
+        path = " -> ".join(
+            f"{r.mode}" + (f" ({r.guard}, {r.time:.4g} s)" if r.guard else "")
+            for r in run.mode_history
+        )
+        if run.stopped_early:
+            ended = (
+                f"stopped at t = {run.t[-1]:.6g} s ({', '.join(e['event'] for e in run.events)})"
+            )
+        else:
+            ended = f"reached t = {run.t[-1]:.6g} s"
+        return (
+            f"{self.command} {self.scenario.name} (hybrid): {path}; {ended}; energy "
+            f"{run.energy[0]:.6g} -> {run.energy[-1]:.6g} J, {run.wall_time:.2f} s"
+        )
+
+
 def simulate(
     scenario, duration: float | None = None, *, progress: Progress = None
-) -> KinematicSimulationResult | DynamicSimulationResult:
+) -> KinematicSimulationResult | DynamicSimulationResult | HybridSimulationResult:
     """Simulates a scenario: kinematic ones integrate the prescribed omega_rel (Ch. 3), dynamic
     ones (with object_inertia) the rolling dynamics (Ch. 5.5-5.6), which stop at a named event
-    (contact lost, friction exceeded, chart boundary).
+    (contact lost, friction exceeded, chart boundary), or, with `hybrid.enabled`, go on through
+    sliding, flight and impacts (SpatialHybridPlant) and report the mode history.
 
     Args:
         scenario: a Scenario (rolling_drake.scenarios.LoadScenario).
@@ -264,8 +407,13 @@ def simulate(
     refuse_station(scenario, "simulate")
     duration = _check_duration(duration)
     if scenario.is_dynamic:
-        run = SimulateDynamicScenario(scenario, duration=duration, progress=progress)
         requested = scenario.duration if duration is None else duration
+        if scenario.hybrid is not None and scenario.hybrid.enabled:
+            from rolling_drake.diagrams.hybrid_rolling import SimulateHybridScenario
+
+            run = SimulateHybridScenario(scenario, duration=duration, progress=progress)
+            return HybridSimulationResult(scenario, run, requested)
+        run = SimulateDynamicScenario(scenario, duration=duration, progress=progress)
         return DynamicSimulationResult(scenario, run, requested)
     return KinematicSimulationResult(
         scenario, SimulateKinematicScenario(scenario, duration=duration, progress=progress)

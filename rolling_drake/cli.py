@@ -47,6 +47,8 @@ def _write(args, result, out) -> int:
         )
     print(result.summary())
     print(f"wrote {', '.join(written['artifacts'])} to {out.path}")
+    for name, error in written.get("artifacts_failed", {}).items():
+        print(f"rolling-drake: could not write {name}: {error}", file=sys.stderr)
     return 0 if result.success else EXIT_NOT_SUCCESSFUL
 
 

@@ -350,3 +350,25 @@ def test_a_nominal_that_leaves_the_chart_names_its_source(tmp_path, capsys):
     line = _error_line(capsys)
     assert "the nominal from omega_rel leaves the chart" in line
     assert "past its singular point u = 3.14159 (a pole)" in line
+
+
+def test_a_failing_file_writer_loses_neither_the_other_files_nor_result_json(tmp_path):
+    def broken_plot(path):
+        path.write_text("half a figure")
+        raise ValueError("surface 'Sphere(0.04)': coordinate u is nan\nmore lines")
+
+    with OutputDirectory(tmp_path / "run") as out:
+        writer = ArtifactWriter(out)
+        assert writer.add("a.txt", lambda p: p.write_text("a"))
+        assert not writer.add("plot.png", broken_plot)
+        assert writer.add("b.txt", lambda p: p.write_text("b"))
+        result = writer.finish({"status": "done"})
+    assert result["artifacts"] == ["a.txt", "b.txt", "result.json"]
+    assert result["artifacts_failed"] == {
+        "plot.png": "ValueError: surface 'Sphere(0.04)': coordinate u is nan"
+    }
+    assert not (tmp_path / "run" / "plot.png").exists()
+    on_disk = json.loads((tmp_path / "run" / "result.json").read_text())
+    assert on_disk["artifacts_failed"] == result["artifacts_failed"]
+    with OutputDirectory(tmp_path / "run") as out:  # the directory is still a run's: reusable
+        ArtifactWriter(out).finish({"status": "again"})

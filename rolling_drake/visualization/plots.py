@@ -156,11 +156,13 @@ def SaveDynamicTrajectoryFigure(
     contact_point_space: np.ndarray,
     contact_wrench: np.ndarray | None = None,
     *,
+    modes=None,
     title: str | None = None,
     dpi: int = 110,
 ) -> Path:
     """Writes a PNG of a dynamic run: the contact path on the object (in {o}), on the hand (in
-    {h}) and in space (top view and height), and the contact wrench over time.
+    {h}) and in space (top view and height), and the contact wrench over time, the latter
+    shaded by contact mode for a hybrid run.
 
     Args:
         filename: the PNG to write.
@@ -169,6 +171,8 @@ def SaveDynamicTrajectoryFigure(
         q: contact coordinates (N, 5).
         contact_point_space: the contact point in the space frame (N, 3) [m].
         contact_wrench: optional (N, 6) wrench of the hand on the object in {c_h} [N m, N].
+        modes: optional (N,) mode name per sample (a hybrid run): the paths are drawn where the
+            object is in contact only, and the wrench panel is shaded by mode.
         title: figure title.
         dpi: resolution.
 
@@ -183,19 +187,23 @@ def SaveDynamicTrajectoryFigure(
     t, q, p = t[keep], q[keep], p[keep]
     if contact_wrench is not None:
         contact_wrench = np.asarray(contact_wrench, dtype=float)[keep]
+    if modes is not None:
+        modes = np.asarray(modes, dtype=str)[keep]
+    # In flight the contact coordinates are held, not a path: the paths show contact only.
+    on_contact = np.ones(len(t), dtype=bool) if modes is None else modes != "flight"
     fig = Figure(figsize=(12, 8.5))
     FigureCanvasAgg(fig)
     _plot_surface_path(
         fig.add_subplot(2, 2, 1, projection="3d"),
         pair.object,
-        q[:, 0:2],
+        q[on_contact, 0:2],
         OBJECT_COLOR,
         "contact path $U_o(t)$ on the object, in {o}",
     )
     _plot_surface_path(
         fig.add_subplot(2, 2, 2, projection="3d"),
         pair.hand,
-        q[:, 2:4],
+        q[on_contact, 2:4],
         HAND_COLOR,
         "contact path $U_h(t)$ on the hand, in {h}",
     )
@@ -221,10 +229,32 @@ def SaveDynamicTrajectoryFigure(
     else:
         ax.plot(t, p[:, 2], color="k", label="z")
         ax.set_ylabel("contact point height z [m]")
+    if modes is not None:
+        _shade_modes(ax, t, modes)
     ax.set_xlabel("t [s]")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize="small", ncol=2)
     return _save(fig, filename, title, dpi)
+
+
+def _shade_modes(ax, t: np.ndarray, modes: np.ndarray) -> None:
+    """Shades ax by contact mode (one colour per mode name) and names each stretch."""
+    names = list(dict.fromkeys(modes))
+    colours = {name: f"C{i % 10}" for i, name in enumerate(names)}
+    starts = np.r_[0, np.flatnonzero(modes[1:] != modes[:-1]) + 1]
+    ends = np.r_[starts[1:], len(t) - 1]
+    for a, b in zip(starts, ends, strict=True):
+        ax.axvspan(t[a], t[b], color=colours[modes[a]], alpha=0.12, linewidth=0)
+        ax.text(
+            0.5 * (t[a] + t[b]),
+            0.98,
+            modes[a],
+            transform=ax.get_xaxis_transform(),
+            ha="center",
+            va="top",
+            fontsize="x-small",
+            rotation=90,
+        )
 
 
 def SaveStabilizationFigure(

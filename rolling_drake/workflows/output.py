@@ -226,7 +226,9 @@ class ArtifactWriter:
 
     A Ctrl-C while a file is written stops the remaining files (the one being written is
     removed); `finish()` then still writes result.json, listing exactly the files present, with
-    `interrupted_while_writing` set.
+    `interrupted_while_writing` set. A file whose writer fails (e.g. a plot of unusual data) is
+    removed and named with its one-line error in result.json's `artifacts_failed`; the other
+    files and result.json are still written, so a run's numbers are never lost to a figure.
     """
 
     def __init__(self, out: OutputDirectory):
@@ -236,6 +238,7 @@ class ArtifactWriter:
         self.artifacts: list[str] = []
         self.interrupted = False
         self.skipped: list[str] = []
+        self.failed: dict[str, str] = {}
 
     def add(self, name: str, write) -> bool:
         """Runs write(path) for DIR/name unless an earlier file was interrupted; records it.
@@ -250,6 +253,12 @@ class ArtifactWriter:
         except KeyboardInterrupt:
             self.interrupted = True
             self.skipped.append(name)
+            with contextlib.suppress(OSError):
+                target.unlink()
+            return False
+        except Exception as e:  # noqa: BLE001 - one file's failure must not lose the run
+            message = str(e).splitlines()[0][:300] if str(e) else ""
+            self.failed[name] = f"{type(e).__name__}: {message}"
             with contextlib.suppress(OSError):
                 target.unlink()
             return False
@@ -271,6 +280,8 @@ class ArtifactWriter:
         if self.interrupted:
             result["interrupted_while_writing"] = True
             result["not_written"] = list(self.skipped)
+        if self.failed:
+            result["artifacts_failed"] = dict(self.failed)
         result["artifacts"] = [*self.artifacts, RESULT_NAME]
         result["output_dir"] = str(self.path)
         write_json_atomic(self.path / RESULT_NAME, result)

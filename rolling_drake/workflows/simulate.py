@@ -211,7 +211,14 @@ class DynamicSimulationResult(WorkflowResult):
         writer.add(
             "trajectory.png",
             lambda p: SaveDynamicTrajectoryFigure(
-                p, model.pair, run.t, q, run.contact_point_space, run.contact_wrench, title=title
+                p,
+                model.pair,
+                run.t,
+                q,
+                run.contact_point_space,
+                run.contact_wrench,
+                modes=run.modes,
+                title=title,
             ),
         )
 
@@ -344,7 +351,14 @@ class HybridSimulationResult(WorkflowResult):
         writer.add(
             "trajectory.png",
             lambda p: SaveDynamicTrajectoryFigure(
-                p, model.pair, run.t, q, run.contact_point_space, run.contact_wrench, title=title
+                p,
+                model.pair,
+                run.t,
+                q,
+                run.contact_point_space,
+                run.contact_wrench,
+                modes=run.modes,
+                title=title,
             ),
         )
 

@@ -413,9 +413,11 @@ class _Shooter:
         acc = world_acceleration_from_body(pose, twist, away)
         return x, pose, vel, acc, away
 
-    def evaluate(self, p, states, wrenches, inputs, b, details=False):
-        """The residuals of batch member b."""
+    def evaluate(self, p, states, wrenches, inputs, b, details=False, catch=None):
+        """The residuals of batch member b; `catch` = (catch pose, flight time) replaces the
+        flat landing at the goal's catch pose (replan_catch)."""
         budget, model = self.budget, self.model
+        catch_pose = self.catch_pose if catch is None else np.asarray(catch[0], dtype=float)
         T = p[0]
         X = states[:, b]
         W = wrenches[:, b]
@@ -432,7 +434,10 @@ class _Shooter:
         fz_after = float(model.rolling.contact_wrench(X[-1], away)[2])
         res_release = np.array([max(0.0, fz_after + 0.2 * self.weight) / self.weight])
         body = x_rel[6:12]
-        t_fly = flat_landing(self.curve, body, self.gravity, self.catch_pose[2], 0.02)
+        if catch is None:
+            t_fly = flat_landing(self.curve, body, self.gravity, catch_pose[2], 0.02)
+        else:
+            t_fly = float(catch[1])
         if not math.isfinite(t_fly):
             t_fly = 0.0
         land = ballistic_flight(body, self.gravity, t_fly)
@@ -446,7 +451,7 @@ class _Shooter:
         duration = t_fly - budget.settle
         res_return = np.array([max(0.0, budget.min_return - duration) / 0.02])
         duration = max(duration, budget.min_return)
-        coeffs = quintic_hand_motion(pose0, vel0, acc0, self.catch_pose, duration)
+        coeffs = quintic_hand_motion(pose0, vel0, acc0, catch_pose, duration)
         # Clearance above the moving plate along the flight (until the hand has arrived).
         taus = np.linspace(duration / CLEARANCE_SAMPLES, duration, CLEARANCE_SAMPLES)
         gaps = []
@@ -733,10 +738,10 @@ def plan_throw(
     return plan
 
 
-def _final(shooter, p):
+def _final(shooter, p, catch=None):
     """(residuals, details) of the parameters p, the arm's worst uses in details."""
     states, wrenches, inputs = shooter.roll(p[None, :])
-    r, samples, details = shooter.evaluate(p, states, wrenches, inputs, 0, details=True)
+    r, samples, details = shooter.evaluate(p, states, wrenches, inputs, 0, True, catch)
     arm, v_use, t_use = shooter.arm_residuals(samples)
     details.update(max_velocity_use=v_use, max_torque_use=t_use)
     return np.concatenate([r, arm.ravel()]), details
@@ -747,3 +752,50 @@ def catch_point(curve, landing, catch_pose) -> np.ndarray:
     s = curve.parameter_from_angle(landing[2] - catch_pose[0])
     t = curve.terms(s, math)
     return np.array([landing[0] - t.offset_x, catch_pose[2]])
+
+
+def replan_catch(
+    model: PlanarHybridModel,
+    arm,
+    plan: ThrowPlan,
+    catch_pose,
+    t_catch: float,
+    goal: ThrowGoal | None = None,
+    budget: ThrowBudget | None = None,
+) -> ThrowPlan:
+    """The same throw with another catch: the hand, stationary at `catch_pose` (beta, x, z) in
+    {s}, meets the flight t_catch after the release; the return quintic re-planned to arrive
+    `settle` before, the clearance and the arm's limits checked again.
+
+    Raises:
+        ThrowPlanningError: the return is too short, the flight touches the plate before the
+            catch, or the arm's limits do not hold.
+    """
+    goal = ThrowGoal() if goal is None else goal
+    budget = ThrowBudget() if budget is None else budget
+    shooter = _Shooter(model, arm, goal, budget)
+    r, details = _final(shooter, plan.parameters, (catch_pose, t_catch))
+    hinge = float(np.max(np.abs(r[2:])))
+    if hinge >= HINGE_TOLERANCE:
+        raise ThrowPlanningError(
+            f"replan_catch: the catch at t = {plan.t_throw + t_catch:.4g} s, pose "
+            f"{np.round(catch_pose, 4).tolist()} breaks a margin (worst hinge {hinge:.3g}: the "
+            "return, the clearance or the arm's limits)"
+        )
+    info = dict(plan.info)
+    info.update(
+        {k: v for k, v in details.items() if isinstance(v, float)},
+        max_hinge=hinge,
+        replanned_catch=True,
+    )
+    catch_pose = np.asarray(catch_pose, dtype=float)
+    return dc.replace(
+        plan,
+        t_land=float(details["t_land"]),
+        t_arrive=float(details["t_arrive"]),
+        landing=details["landing"],
+        catch_pose=catch_pose,
+        catch_point=catch_point(model.curve, details["landing"], catch_pose),
+        return_coefficients=details["coeffs"],
+        info=info,
+    )

@@ -1,0 +1,150 @@
+"""Catching to balance (thesis 5.9.5, after Brescianini et al.'s pole): where to meet a flying
+ellipse with the flat, stationary hand so that the plastic impact leaves it just the energy to
+roll up to its balance point (upright on the end of its major axis) with zero final velocity.
+
+Derivation (the planar free body: mass m, inertia I about its centre G, velocity v, angular rate
+w about y_s; the plate flat and at rest; J (x, z) = (z, -x), so w x r = w J r).
+
+1. The impact. The object touches the plate at its lowest point c, the curve parameter s_i with
+   the world angle theta = phi(s_i); rho = G - c = (d_x, d_z)(s_i) (PlanarRollingModel's
+   contact-to-centre vector). A plastic impact without slip (the impulse P acts at c, inside the
+   friction cone) conserves the angular momentum about c:
+       H_c = I w + m (J rho) . v   (the impulse's moment about c is zero),
+   and leaves the object rotating about c: v+ = w+ J rho, so H_c = (I + m |rho|^2) w+ and
+       w+ = H_c / (I + m |rho|^2),   KE+ = H_c^2 / (2 (I + m |rho|^2)).
+2. The roll up. Rolling without slip does no work (the contact point is at rest), so with a
+   lossless contact kinetic plus potential energy is conserved. On the flat plate the centre is
+   d_z(s) = a c / |gamma'(s)| above the plate; upright (the end of the major axis, s* a multiple
+   of pi) it is c. Rolling in the direction of w+ (s' = w+ / k, k > 0) the object reaches the
+   next upright s* (in that direction) with zero velocity iff
+       KE+ = m g (c - d_z(s_i))                                         (the catch condition)
+   (Brescianini et al.'s Eq. 42 for a pole pivoting on its end: (1/2) (I + m l^2) w+^2 =
+   m g l (1 - cos theta_i), l the half-length; for the ellipse the contact rolls, but the energy
+   balance depends only on the end states.) More energy rolls it over the top, less lets it fall
+   back.
+
+balance_residual evaluates KE+ - m g (c - d_z(s_i)) [J]; balance_catch finds the catch time along
+a ballistic flight where it vanishes, and the hand pose that puts the upright contact at the
+plate's centre: rolling from s_i to s* moves the contact by S(s*) - S(s_i) along x_h (S the arc
+length), so the contact at the impact is u_h = S(s_i) - S(s*).
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from rolling_drake.errors import RollingDrakeError
+from rolling_drake.planning.throw import ballistic_flight, flat_landing
+
+
+class BalanceCatchError(RollingDrakeError, ValueError):
+    """No catch on the flight meets the balance condition (or a bad argument)."""
+
+
+@dc.dataclass(frozen=True)
+class ImpactToBalance:
+    """The catch condition's terms at a touch-down on the flat plate (module docstring).
+
+    Attributes:
+        s_impact: the touching curve parameter s_i. s_upright: the upright s* it rolls to.
+        omega_after: w+ [rad/s]. kinetic_after: KE+ [J]. needed: m g (c - d_z(s_i)) [J].
+        residual: KE+ - needed [J]. friction_ratio: |P_t| / P_n of the no-slip impulse.
+    """
+
+    s_impact: float
+    s_upright: float
+    omega_after: float
+    kinetic_after: float
+    needed: float
+    residual: float
+    friction_ratio: float
+
+
+def balance_residual(rolling, body, gravity: float) -> ImpactToBalance:
+    """The catch condition for the free body `body` (x, z, theta, x', z', theta') touching a flat
+    plate at rest (beta = 0), the rolling model's curve, mass and inertia; gravity = g > 0."""
+    curve = rolling.curve
+    m, inertia = rolling.mass, rolling.inertia
+    b = np.asarray(body, dtype=float)
+    s = curve.parameter_from_angle(b[2])
+    t = curve.terms(s, math)
+    rho = np.array([t.offset_x, t.offset_z])
+    j_rho = np.array([rho[1], -rho[0]])
+    h_c = inertia * b[5] + m * (j_rho @ b[3:5])
+    i_c = inertia + m * (rho @ rho)
+    omega = h_c / i_c
+    kinetic = h_c * h_c / (2.0 * i_c)
+    needed = m * gravity * (curve.c - t.offset_z)
+    upright = (math.floor(s / math.pi) + (1.0 if omega > 0 else 0.0)) * math.pi
+    if abs(s - upright) < 1e-12:
+        upright += math.copysign(math.pi, omega)
+    # The no-slip impulse: m (v+ - v) with v+ = w+ J rho (the contact point at rest after).
+    impulse = m * (omega * j_rho - b[3:5])
+    ratio = abs(impulse[0]) / impulse[1] if impulse[1] > 0 else math.inf
+    return ImpactToBalance(
+        float(s), float(upright), float(omega), float(kinetic), float(needed),
+        float(kinetic - needed), float(ratio),
+    )  # fmt: skip
+
+
+@dc.dataclass(frozen=True)
+class BalanceCatch:
+    """A catch that leaves the object just the energy to roll up to upright.
+
+    Attributes:
+        t_catch: the touch-down's time after the flight's start [s]. body: the free body then.
+        catch_pose: the flat, stationary hand's (beta = 0, x, z) in {s}.
+        u_h: the contact on the plate at the touch-down [m] (the upright one at 0).
+        condition: the ImpactToBalance terms there.
+    """
+
+    t_catch: float
+    body: np.ndarray
+    catch_pose: np.ndarray
+    u_h: float
+    condition: ImpactToBalance
+
+
+def balance_catch(rolling, body0, gravity_vector, *, plate_z_floor: float, mu_s: float):
+    """The catch along the ballistic flight from `body0` (the free body at the flight's start)
+    that meets the balance condition: the latest root of balance_residual over the descent,
+    before the flight reaches the height plate_z_floor (the lowest hand height allowed),
+    with the no-slip impulse inside the mu_s cone.
+
+    Raises:
+        BalanceCatchError: no such catch.
+    """
+    g = -float(gravity_vector[1])
+    curve = rolling.curve
+    t_apex = max(0.0, float(body0[4]) / g)
+    t_floor = flat_landing(curve, body0, gravity_vector, plate_z_floor, 0.0)
+    if not math.isfinite(t_floor):
+        raise BalanceCatchError("balance_catch: the flight never descends to the floor height")
+
+    def residual(t):
+        return balance_residual(rolling, ballistic_flight(body0, gravity_vector, t), g).residual
+
+    grid = np.linspace(t_apex, t_floor, 400)
+    values = np.array([residual(t) for t in grid])
+    roots = []
+    for k in range(len(grid) - 1):
+        if values[k] == 0.0 or values[k] * values[k + 1] < 0.0:
+            roots.append(brentq(residual, grid[k], grid[k + 1], xtol=1e-13))
+    for t_c in reversed(roots):
+        body = ballistic_flight(body0, gravity_vector, t_c)
+        cond = balance_residual(rolling, body, g)
+        if cond.friction_ratio > mu_s or body[4] >= 0.0:
+            continue
+        t = curve.terms(cond.s_impact, math)
+        u_h = float(curve.arc_length(cond.s_impact) - curve.arc_length(cond.s_upright))
+        contact_x = body[0] - t.offset_x
+        pose = np.array([0.0, contact_x - u_h, body[1] - t.offset_z])
+        return BalanceCatch(float(t_c), body, pose, u_h, cond)
+    raise BalanceCatchError(
+        f"balance_catch: no catch on the descent meets the condition within the mu_s = {mu_s:g} "
+        f"cone ({len(roots)} root(s) of the energy residual)"
+    )

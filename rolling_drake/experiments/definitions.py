@@ -16,11 +16,13 @@ flip_up (5.9.4): from rest with s_o = pi/2 at u_h = -(circumference)/4 to balanc
 """
 
 import dataclasses as dc
+import functools
 import math
 from collections.abc import Callable
 
 import numpy as np
 
+from rolling_drake.experiments import throw_catch
 from rolling_drake.experiments.trials import TrialSetup, amplitude, failure_of
 
 ROCK_AMPLITUDE = 0.3  # [rad]
@@ -48,6 +50,10 @@ class ExperimentSpec:
         max_open_loop: the open-loop success rate it must not exceed.
         reference_angle: callable(scenario) -> the world angle the plots are relative to.
         thesis: the thesis's hardware numbers, for the report.
+        trial: callable(scenario, design, setup, draw, closed_loop=) -> a log, replacing the
+            station's trials.run_trial (None: the station).
+        write_artifacts: callable(result, writer, animation) -> the result.json `animation`
+            entry, replacing the station's figures (None: the station's).
     """
 
     name: str
@@ -58,6 +64,8 @@ class ExperimentSpec:
     max_open_loop: float
     reference_angle: Callable
     thesis: dict
+    trial: Callable | None = None
+    write_artifacts: Callable | None = None
 
 
 def _model(scenario):
@@ -179,3 +187,34 @@ EXPERIMENTS = {
         },
     ),
 }
+
+
+# RD-7: the throw-and-catch experiments (thesis 5.9.5), on the hand-level hybrid plant.
+for _name, _target, _thesis in (
+    (
+        throw_catch.THROW_CATCH,
+        0.99,
+        {
+            "section": "5.9.5",
+            "open_loop": "10 of 10 throws on hardware with the feedback gains set to zero",
+            "plan": "converged in seconds",
+        },
+    ),
+    (
+        throw_catch.THROW_CATCH_BALANCE,
+        0.90,
+        {"section": "5.9.5", "closed_loop": "one throw, catch and balance shown (Fig 5.15)"},
+    ),
+):
+    EXPERIMENTS[_name] = ExperimentSpec(
+        name=_name,
+        design=functools.partial(throw_catch.design, _name),
+        setup=throw_catch.trial_setup,
+        judge=functools.partial(throw_catch.judge, _name),
+        target_closed_loop=_target,
+        max_open_loop=1.0,
+        reference_angle=lambda scenario: REST_S_O,
+        thesis=_thesis,
+        trial=throw_catch.run_throw_trial,
+        write_artifacts=throw_catch.write_artifacts,
+    )

@@ -57,7 +57,8 @@ def simulate_hand_plan(
         nominal: callable(t) -> the planned hand acceleration (3).
         x0: the hybrid 16-state at t = 0.
         duration: simulated time [s].
-        policy: callable(t, x16) -> a feedback acceleration added at `period` (None: none).
+        policy: callable(t, x16, body6) -> a feedback acceleration added at `period` (None:
+            none); it reads the hand from x16 and the object's pose from body6.
         initial_mode: the plant's first mode.
         accuracy: the error-controlled RK3's accuracy and the witnesses' isolation accuracy.
         period: the policy's period [s].
@@ -75,6 +76,7 @@ def simulate_hand_plan(
     command = builder.AddNamedSystem("command", HandCommand(nominal, policy, period))
     builder.Connect(command.get_output_port(), plant.GetInputPort("hand_acceleration"))
     builder.Connect(plant.GetOutputPort("hybrid_state"), command.GetInputPort("hybrid_state"))
+    builder.Connect(plant.GetOutputPort("object_state"), command.GetInputPort("object_state"))
     sinks = {}
     for name in ("hybrid_state", "mode"):
         port = plant.GetOutputPort(name)

@@ -48,7 +48,8 @@ def run_single_trial(name: str, scenario, design, draw, *, closed_loop: bool) ->
     """One trial: (outcome dict, TrialLog). The single-trial API a batch study calls."""
     spec = experiment_spec(name)
     setup = spec.setup(scenario, design, draw)
-    log = run_trial(scenario, design, setup, draw, closed_loop=closed_loop)
+    trial = run_trial if spec.trial is None else spec.trial
+    log = trial(scenario, design, setup, draw, closed_loop=closed_loop)
     success, failure, metrics = spec.judge(scenario, design, log)
     outcome = {
         "success": bool(success),
@@ -133,6 +134,8 @@ class ExperimentResult(WorkflowResult):
         }
 
     def _write_files(self, writer, animation: bool) -> dict:
+        if self.spec.write_artifacts is not None:
+            return self.spec.write_artifacts(self, writer, animation)
         from rolling_drake.scenarios import DumpScenario
         from rolling_drake.visualization.station_plots import (
             SaveExperimentAngleFigure,

@@ -109,18 +109,20 @@ class BalanceCatch:
     condition: ImpactToBalance
 
 
-def balance_catch(rolling, body0, gravity_vector, *, plate_z_floor: float, mu_s: float):
+def balance_catch(
+    rolling, body0, gravity_vector, *, plate_z_floor: float, mu_s: float, t_min: float = 0.0
+):
     """The catch along the ballistic flight from `body0` (the free body at the flight's start)
     that meets the balance condition: the latest root of balance_residual over the descent,
-    before the flight reaches the height plate_z_floor (the lowest hand height allowed),
-    with the no-slip impulse inside the mu_s cone.
+    before the flight reaches the height plate_z_floor (the lowest hand height allowed) and
+    not before t_min, with the no-slip impulse inside the mu_s cone.
 
     Raises:
         BalanceCatchError: no such catch.
     """
     g = -float(gravity_vector[1])
     curve = rolling.curve
-    t_apex = max(0.0, float(body0[4]) / g)
+    t_apex = max(0.0, float(body0[4]) / g, float(t_min))
     t_floor = flat_landing(curve, body0, gravity_vector, plate_z_floor, 0.0)
     if not math.isfinite(t_floor):
         raise BalanceCatchError("balance_catch: the flight never descends to the floor height")
@@ -128,6 +130,8 @@ def balance_catch(rolling, body0, gravity_vector, *, plate_z_floor: float, mu_s:
     def residual(t):
         return balance_residual(rolling, ballistic_flight(body0, gravity_vector, t), g).residual
 
+    if t_floor <= t_apex:
+        raise BalanceCatchError("balance_catch: the flight is below the floor height by t_min")
     grid = np.linspace(t_apex, t_floor, 400)
     values = np.array([residual(t) for t in grid])
     roots = []

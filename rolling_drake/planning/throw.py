@@ -81,8 +81,9 @@ class ThrowBudget:
         release_away: the hand's extra acceleration along -z_h at the release [m/s^2].
         settle: the hand reaches the catch pose this long before the touch-down [s].
         min_return: the shortest return motion allowed [s].
-        clearance: the flight's least height above the moving plate, reached 0.05 s after
-            the release [m].
+        clearance: the flight's least height above the moving plate, reached clearance_time
+            after the release (rising linearly from 0 at the release) [m].
+        clearance_time: [s].
         normal_force_share: f_z >= this times m g while rolling.
         friction_use: |f_x| <= this times mu_s f_z while rolling.
         velocity_use, torque_use: the share of the arm's joint velocity and torque limits used.
@@ -96,6 +97,7 @@ class ThrowBudget:
     settle: float = 0.05
     min_return: float = 0.12
     clearance: float = 0.004
+    clearance_time: float = 0.1
     normal_force_share: float = 0.2
     friction_use: float = 0.7
     velocity_use: float = 0.9
@@ -461,7 +463,7 @@ class _Shooter:
             xs = np.zeros(16)
             xs[0:3] = hand_pose
             xs[6:12] = fb
-            need = budget.clearance * min(1.0, tau / 0.05)
+            need = budget.clearance * min(1.0, tau / budget.clearance_time)
             gaps.append(max(0.0, need - model.plate_contact(xs).distance) / 0.0002)
         res_clear = np.array(gaps)
         r = np.concatenate([res_goal, 3.0 * res_contact, 3.0 * res_release, res_return, res_clear])

@@ -2,8 +2,9 @@
 input of the acceleration-controlled hand (PlanarHybridPlant's `hand_acceleration`).
 
 Output u(t) = nominal(t) + held, where `held` (3, discrete state) is the last value the policy
-returned at its periodic update (a zero-order hold at `period`). The policy reads the input
-`hybrid_state` (16) at the update, so the output has no direct feedthrough (no algebraic loop).
+returned at its periodic update (a zero-order hold at `period`). The policy reads the inputs
+`hybrid_state` (16: the hand, for the encoders) and `object_state` (6: the object's pose and
+velocity in {s}, for a camera model) at the update, so the output has no direct feedthrough.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ class HandCommand(LeafSystem):
 
     Args:
         nominal: callable(t) -> (alpha_y, a_x, a_z).
-        policy: callable(t, x16) -> the feedback term (3), or None (open loop: zero).
+        policy: callable(t, x16, body6) -> the feedback term (3), or None (open loop: zero).
         period: the policy's update period [s].
     """
 
@@ -33,6 +34,7 @@ class HandCommand(LeafSystem):
             raise HybridError(f"HandCommand: period must be > 0, got {period!r}")
         self._nominal, self._policy = nominal, policy
         self._state_port = self.DeclareVectorInputPort("hybrid_state", 16)
+        self._body_port = self.DeclareVectorInputPort("object_state", 6)
         self._held = self.DeclareDiscreteState(3)
         self.DeclareVectorOutputPort(
             "hand_acceleration",
@@ -44,8 +46,9 @@ class HandCommand(LeafSystem):
             self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
 
     def _update(self, context, discrete_state):
-        x = self._state_port.Eval(context)
-        value = np.asarray(self._policy(float(context.get_time()), np.asarray(x)), dtype=float)
+        x = np.asarray(self._state_port.Eval(context))
+        body = np.asarray(self._body_port.Eval(context))
+        value = np.asarray(self._policy(float(context.get_time()), x, body), dtype=float)
         if value.shape != (3,) or not np.all(np.isfinite(value)):
             raise HybridError(f"HandCommand: the policy returned {value!r}, not 3 finite numbers")
         discrete_state.get_mutable_vector(self._held).SetFromVector(value)

@@ -299,7 +299,8 @@ def _make_parser() -> argparse.ArgumentParser:
 
     experiment = commands.add_parser(
         "experiment",
-        help="run a station experiment (damping, flip_up): trials open and closed loop",
+        help="run a station experiment (damping, flip_up, throw_catch, throw_catch_balance): "
+        "trials open and closed loop",
         description="Runs a planar-station experiment of the thesis (Ch. 5.9): designs it once "
         "(plans and gains), then runs every trial open and closed loop with the same random "
         "draws (camera noise and drops, the object's initial error, model mismatch), and writes "
@@ -308,7 +309,9 @@ def _make_parser() -> argparse.ArgumentParser:
         "scenario.yaml. Exit 0 when the experiment's target rates are met, 1 when it ran but "
         "fell short, 2 on bad input.",
     )
-    experiment.add_argument("name", metavar="NAME", help="damping | flip_up")
+    experiment.add_argument(
+        "name", metavar="NAME", help="damping | flip_up | throw_catch | throw_catch_balance"
+    )
     experiment.add_argument(
         "--trials", type=int, default=10, metavar="N", help="number of trials (default 10)"
     )

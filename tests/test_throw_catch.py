@@ -1,0 +1,184 @@
+"""The throw-and-catch experiments (experiments/throw_catch.py): registration in RD-6's contract,
+the judge's named failures on constructed logs, the closed loop's flight fit on camera frames,
+and (slow) whole trials on the hand-level hybrid plant."""
+
+import math
+import types
+
+import numpy as np
+import pytest
+
+from rolling_drake import experiments
+from rolling_drake.experiments import throw_catch as tc
+from rolling_drake.planning import throw
+from rolling_drake.scenarios import LoadScenario
+
+
+def test_both_experiments_are_registered_with_their_own_trials():
+    for name, target in ((tc.THROW_CATCH, 0.99), (tc.THROW_CATCH_BALANCE, 0.90)):
+        spec = experiments.experiment_spec(name)
+        assert spec.trial is tc.run_throw_trial
+        assert spec.write_artifacts is tc.write_artifacts
+        assert spec.target_closed_loop == target
+        assert spec.thesis["section"] == "5.9.5"
+
+
+def _design(name, landing_angle=-math.pi / 2, s_rest=-math.pi / 2):
+    plan = types.SimpleNamespace(landing=np.array([-0.1, 0.0252, landing_angle]), t_land=1.0)
+    return tc.ThrowCatchDesign(name, plan, np.zeros((3, 10)), s_rest, 4.2, {})
+
+
+def _log(t, angle, contact, modes, history, catch=(-0.1, 0.0), takeover=math.nan):
+    n = len(t)
+    return tc.ThrowTrialLog(
+        t=t,
+        object_pose=np.zeros((n, 3)),
+        object_state=np.zeros((n, 6)),
+        world_angle=angle,
+        contact_point=contact,
+        mode=np.array(modes),
+        history=history,
+        arm_state=np.zeros((n, 6)),
+        catch_point=np.array(catch),
+        takeover=takeover,
+        events={},
+        event="",
+        wall_time=0.0,
+    )
+
+
+def _history(*entries):
+    return [{"mode": m, "time": t, "guard": g} for m, t, g in entries]
+
+
+CAUGHT = _history(
+    ("rolling", 0.0, ""), ("flight", 0.2, "contact_lost"), ("impact", 1.0, "touchdown"),
+    ("rolling", 1.0, "stick"),
+)  # fmt: skip
+
+
+def test_throw_catch_judge_success_and_named_failures():
+    t = np.linspace(0.0, 4.2, 2101)
+    design = _design(tc.THROW_CATCH)
+    rocking = -math.pi / 2 + 0.1 * np.sin(2 * math.pi * 3 * t)  # mean 0 over whole periods
+    contact = np.full(t.size, -0.1)
+    modes = ["rolling"] * t.size
+    ok, failure, metrics = tc.judge(
+        tc.THROW_CATCH, None, design, _log(t, rocking, contact, modes, CAUGHT)
+    )
+    assert ok and failure is None
+    assert abs(metrics["mean_angle_error"]) < 1e-3
+    # Turned by -pi is turned by pi: the same pose, 2 pi away.
+    shifted = rocking + 2 * math.pi
+    assert tc.judge(tc.THROW_CATCH, None, design, _log(t, shifted, contact, modes, CAUGHT))[0]
+    # Lying 0.05 rad off: not caught in the planned pose.
+    off = tc.judge(tc.THROW_CATCH, None, design, _log(t, rocking + 0.05, contact, modes, CAUGHT))
+    assert off[1] == "missed_catch"
+    # 2 cm from the catch point after a slide: slid_off; without one: missed_catch.
+    slid = CAUGHT + _history(
+        ("sliding_forward", 1.1, "friction_cone_exceeded"), ("rolling", 1.2, "slip_stopped")
+    )
+    far = contact + 0.02
+    assert (
+        tc.judge(tc.THROW_CATCH, None, design, _log(t, rocking, far, modes, slid))[1] == "slid_off"
+    )
+    assert (
+        tc.judge(tc.THROW_CATCH, None, design, _log(t, rocking, far, modes, CAUGHT))[1]
+        == "missed_catch"
+    )
+    # Back in flight after the touch-down: bounced.
+    bounce = CAUGHT + _history(("flight", 1.3, "contact_lost"))
+    assert (
+        tc.judge(tc.THROW_CATCH, None, design, _log(t, rocking, contact, modes, bounce))[1]
+        == "bounced"
+    )
+    # The plate's edge: slid_off; never touching down: missed_catch.
+    edge = CAUGHT + _history(("edge", 1.5, "off_plate_edge"))
+    assert (
+        tc.judge(tc.THROW_CATCH, None, design, _log(t, rocking, contact, modes, edge))[1]
+        == "slid_off"
+    )
+    flying = CAUGHT[:2]
+    assert (
+        tc.judge(tc.THROW_CATCH, None, design, _log(t, rocking, contact, modes, flying))[1]
+        == "missed_catch"
+    )
+    corner = CAUGHT[:3] + _history(("edge", 1.0, "edge_contact"))
+    assert (
+        tc.judge(tc.THROW_CATCH, None, design, _log(t, rocking, contact, modes, corner))[1]
+        == "missed_catch"
+    )
+
+
+def test_balance_judge_window_and_takeover_rule():
+    t = np.linspace(0.0, 8.4, 4201)
+    upright = -math.pi
+    design = _design(tc.THROW_CATCH_BALANCE, s_rest=upright)
+    # Rolls up from the catch at t = 1, within 0.3 rad moving toward upright at t = 1.5, then
+    # held within 0.01 rad.
+    angle = np.where(t < 1.0, -1.4, upright + 0.6 * np.exp(-(t - 1.0) / 0.36))
+    contact = np.zeros(t.size)
+    modes = ["rolling"] * t.size
+    ok, failure, metrics = tc.judge(
+        tc.THROW_CATCH_BALANCE, None, design, _log(t, angle, contact, modes, CAUGHT)
+    )
+    assert ok, (failure, metrics)
+    assert metrics["takeover_time"] == pytest.approx(1.0 + 0.36 * math.log(2), abs=0.01)
+    # Falling away after 4 s: fell_from_balance.
+    fall = angle + np.where(t > 4.0, 0.5 * (t - 4.0), 0.0)
+    result = tc.judge(tc.THROW_CATCH_BALANCE, None, design, _log(t, fall, contact, modes, CAUGHT))
+    assert result[1] == "fell_from_balance"
+
+
+def test_the_closed_loop_fits_the_flight_from_camera_frames():
+    """Noisy 250 Hz frames of a ballistic flight: the least-squares parabola and spin recover
+    the release state within a few noise levels, and the re-planned catch makes the object land
+    lying flat (angle pi/2 from the landing's) at the planned contact on the plate."""
+    scenario = LoadScenario("planar_station")
+    model = tc._hybrid_model(scenario)
+    body0 = np.array([-0.1207, 0.1571, 1.5404, 0.0268, 1.3662, -4.0378])
+    t_fly = throw.flat_landing(model.curve, body0, model.gravity, 0.0, 0.02)
+    landing = throw.ballistic_flight(body0, model.gravity, t_fly)
+    plan = types.SimpleNamespace(
+        t_throw=0.2,
+        t_land=0.2 + t_fly,
+        landing=landing,
+        catch_pose=np.zeros(3),
+        catch_point=throw.catch_point(model.curve, landing, np.zeros(3)),
+        info={"budget": {"settle": 0.05, "min_return": 0.12}},
+    )
+    design = tc.ThrowCatchDesign(tc.THROW_CATCH, plan, np.zeros((3, 10)), -math.pi / 2, 4.0, {})
+    controller = tc.CatchController(tc.THROW_CATCH, design, model, scenario, seed=3)
+    # A slightly different flight (the truth): 0.05 rad/s more spin.
+    truth0 = body0 + np.array([0.0, 0.0, 0.0, 0.0, 0.0, -0.05])
+    for t in np.arange(0.2, controller.t_replan, 1e-3):
+        controller._capture(t, throw.ballistic_flight(truth0, model.gravity, t - 0.2))
+    fit = controller._fit_flight(controller.t_replan)
+    camera = scenario.station.camera
+    assert np.all(np.abs(fit[0:2] - truth0[0:2]) < 5 * camera.position_noise)
+    assert abs(fit[5] - truth0[5]) < 0.02
+    pose, t_catch = controller._catch_on(fit)
+    at_catch = throw.ballistic_flight(truth0, model.gravity, t_catch - 0.2)
+    assert at_catch[2] == pytest.approx(landing[2], abs=0.01)  # lying flat again
+    assert at_catch[1] - throw.lowest_depth(model.curve, at_catch[2]) == pytest.approx(
+        pose[2], abs=1e-3
+    )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("closed_loop", [False, True])
+def test_a_throw_catch_trial_succeeds(closed_loop):
+    scenario = LoadScenario("planar_station")
+    spec = experiments.experiment_spec(tc.THROW_CATCH)
+    design = spec.design(scenario, None)
+    draw = experiments.trial_draws(scenario, 0, 1)[0]
+    outcome, log = experiments.run_single_trial(
+        tc.THROW_CATCH, scenario, design, draw, closed_loop=closed_loop
+    )
+    assert outcome["success"], outcome
+    assert [r["mode"] for r in outcome["mode_history"][:4]] == [
+        "rolling",
+        "flight",
+        "impact",
+        "rolling",
+    ]

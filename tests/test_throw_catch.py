@@ -182,3 +182,37 @@ def test_a_throw_catch_trial_succeeds(closed_loop):
         "impact",
         "rolling",
     ]
+
+
+@pytest.mark.slow
+def test_a_closed_loop_balance_trial_balances():
+    scenario = LoadScenario("planar_station")
+    spec = experiments.experiment_spec(tc.THROW_CATCH_BALANCE)
+    design = spec.design(scenario, None)
+    assert abs(design.info["balance_catch"]["residual"]) < 1e-12
+    draw = experiments.trial_draws(scenario, 0, 1)[0]
+    outcome, _ = experiments.run_single_trial(
+        tc.THROW_CATCH_BALANCE, scenario, design, draw, closed_loop=True
+    )
+    assert outcome["success"], outcome
+    assert outcome["takeover_time"] < outcome["catch_time"] + tc.TAKEOVER_DELAY
+
+
+@pytest.mark.slow
+def test_the_cli_runs_a_throw_catch_trial_under_the_contract(tmp_path):
+    import json
+
+    from rolling_drake.cli import main
+
+    out = tmp_path / "tc"
+    code = main(
+        ["experiment", "throw_catch", "--trials", "1", "--seed", "3", "--output-dir", str(out),
+         "--no-animation"]
+    )  # fmt: skip
+    result = json.loads((out / "result.json").read_text())
+    assert code == (0 if result["target_met"] else 1)
+    assert result["experiment"] == "throw_catch" and result["seed"] == 3
+    outcome = result["closed_loop"]["outcomes"][0]
+    assert outcome["mode_history"][1]["guard"] == "contact_lost"
+    assert {"filmstrip.png", "world_angle.png", "trials.npz"} <= set(result["artifacts"])
+    assert len(result["randomization"]["draws"]) == 1

@@ -33,7 +33,7 @@ def SaveThrowFilmstrip(filename, scenario, t, arm_state, object_pose, times) -> 
     curve = make_planar_model(scenario).curve
     home = _arm_points(arm.link_lengths, arm.home_positions)[-1]
     s = np.linspace(0.0, 2 * np.pi, 100)
-    fig = Figure(figsize=(3.0 * len(times), 3.4))
+    fig = Figure(figsize=(2.8 * len(times), 3.8))
     FigureCanvasAgg(fig)
     for k, ft in enumerate(times):
         ax = fig.add_subplot(1, len(times), k + 1)
@@ -58,8 +58,8 @@ def SaveThrowFilmstrip(filename, scenario, t, arm_state, object_pose, times) -> 
             color="k",
             linewidth=1,
         )
-        ax.set_xlim(home[0] - 0.3, home[0] + 0.3)
-        ax.set_ylim(home[1] - 0.2, home[1] + 0.3)
+        ax.set_xlim(home[0] - 0.35, home[0] + 0.3)
+        ax.set_ylim(home[1] - 0.2, home[1] + 0.45)
         ax.set_aspect("equal")
         ax.set_title(f"t = {t[i]:.2f} s", fontsize="medium")
         ax.tick_params(labelsize="small")

@@ -10,6 +10,8 @@ import time
 
 import numpy as np
 
+from rolling_drake.errors import RollingDrakeError
+
 # Logged samples per second of a hand-level run.
 HAND_LEVEL_LOG_RATE = 500.0  # [Hz]
 
@@ -22,7 +24,8 @@ class HybridRun:
         t: (N,) [s]; x: (N, 16) the hybrid states; mode: (N,) the mode names;
         body: (N, 6) the object's (x, z, theta, x', z', theta') in {s} whatever the mode;
         history: the plant's mode history (ModeRecord tuples); ended: the termination message
-        ("" if it ran to the end); wall_time [s].
+        ("" if it ran to the end; "error: ..." when the model raised a RollingDrakeError);
+        wall_time [s].
     """
 
     t: np.ndarray
@@ -98,13 +101,18 @@ def simulate_hand_plan(
     plant_context = plant.GetMyMutableContextFromRoot(context)
     plant.set_state(plant_context, initial_mode, x0)
     start = time.perf_counter()
-    status = simulator.Initialize()
-    if status.reason() != status.ReturnReason.kReachedTerminationCondition:
-        status = simulator.AdvanceTo(duration)
-    wall = time.perf_counter() - start
     ended = ""
-    if status.reason() == status.ReturnReason.kReachedTerminationCondition:
-        ended = status.FormatMessage()
+    try:
+        status = simulator.Initialize()
+        if status.reason() != status.ReturnReason.kReachedTerminationCondition:
+            status = simulator.AdvanceTo(duration)
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            ended = status.FormatMessage()
+    except RollingDrakeError as err:
+        # The model could not continue (e.g. a reset's contact coordinates out of tolerance):
+        # the run ends here, named, with its logs so far.
+        ended = f"error: {err}"
+    wall = time.perf_counter() - start
     log_x = sinks["hybrid_state"].FindLog(context)
     log_m = sinks["mode"].FindLog(context)
     names = model.transition_map.names

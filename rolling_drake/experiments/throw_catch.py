@@ -27,7 +27,8 @@ upright for BALANCE_TIME from BALANCE_SETTLE after the takeover (the LQR's settl
 takeover the object may be TAKEOVER_ANGLE away; open loop, the time the same rule gives).
 Failures: missed_catch (no touch-down on the plate's top, or not lying/at the catch point after
 it without sliding), bounced (back in flight after the catch), slid_off (the plate's edge, or a
-sliding phase and the contact off the catch point), fell_from_balance.
+sliding phase and the contact off the catch point), fell_from_balance; simulation_error when the
+hybrid model could not go on (its message in the outcome).
 
 The truth per trial is the scenario's randomized object (the trial draw's semi-axes, inertia and
 friction and initial s_o offset; the centre-of-mass offset is not applied: the hybrid model
@@ -66,7 +67,7 @@ MAX_CATCH_SHIFT = 0.06
 BALANCE_SETTLE = 1.0
 # The alpha-beta filter's gains on the relative angle (per camera frame).
 FILTER_ALPHA, FILTER_BETA = 0.5, 0.15
-FAILURES = ("missed_catch", "bounced", "slid_off", "fell_from_balance")
+FAILURES = ("missed_catch", "bounced", "slid_off", "fell_from_balance", "simulation_error")
 
 
 @dc.dataclass
@@ -436,7 +437,7 @@ def run_throw_trial(scenario, design_: ThrowCatchDesign, setup, draw, *, closed_
         catch_point=np.asarray(catch, dtype=float),
         takeover=float(takeover),
         events=events,
-        event="edge" if EDGE in run.mode else "",
+        event=run.ended if run.ended.startswith("error") else ("edge" if EDGE in run.mode else ""),
         wall_time=run.wall_time,
     )
 
@@ -480,6 +481,9 @@ def judge(name: str, scenario, design_: ThrowCatchDesign, log: ThrowTrialLog):
         "catch_point": [float(v) for v in log.catch_point],
         "controller_events": log.events,
     }
+    if log.event.startswith("error"):
+        metrics["simulation_error"] = log.event
+        return False, "simulation_error", metrics
     if record is None:
         return False, "missed_catch", metrics
     t_c = float(record["time"])

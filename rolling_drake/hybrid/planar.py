@@ -7,12 +7,15 @@ hand kinematics). Motion is in the xz-plane of {s}; R(t) = [[cos t, sin t], [-si
 State (16, the superset of the modes; HYBRID_STATE_NAMES):
   hand (6): beta_sh, x_sh, z_sh [rad, m], w_sh_y, v_sh_x, v_sh_z (body twist in {h}), integrated
       from the input u = (alpha_y, a_x, a_z) in every mode, as PlanarRollingModel does;
-  object (6): x_o, z_o, theta_o, their rates in {s}: the free body ({o}'s origin = the centre of
-      mass, theta_o as in object_pose_planar), integrated in `flight`, held in the contact modes;
+  object (6): x_o, z_o, theta_o, their rates in {s}: the free body, its position the centre of
+      mass G's (the ellipse's centre, {o}'s origin, only when the rolling model's com_offset is
+      zero; else p_SO = p_SG - R(theta_o) (o_x, -o_z) for the offset p_OG = (o_x, o_z) in {o}),
+      theta_o the angle of object_pose_planar, integrated in `flight`, held in the contact modes;
   contact (4): s_o, u_h, ds_o, du_h (as PlanarRollingModel), integrated in the contact modes,
       held in `flight`.
 Every reset refreshes the held part from the integrated one, so at a mode's entry both describe
-the same object; in between, read the object with object_pose_planar(mode, x).
+the same object; in between, read the object with object_state(mode, x) (the free body: G's
+position and velocity) or object_pose_planar(mode, x) ({o}'s pose, PlanarRollingModel's).
 
 Modes and guards (transition_map; witnesses > 0 inside the domain):
   rolling (PlanarRollingModel, exact): friction_cone_exceeded mu_s^2 f_z^2 - f_x^2 -> sliding
@@ -33,10 +36,14 @@ Modes and guards (transition_map; witnesses > 0 inside the domain):
   edge (terminal): the contact reached the plate's edge (rolling on the corner is not modelled).
 
 Sliding dynamics (derived here, checked in tests against maximal-coordinate Newton-Euler). With d
-the contact-to-centre vector and phi(s_o) the object's angle relative to the plate, the centre r =
+the contact-to-centre-of-mass vector (d0(s_o), the contact-to-{o}-origin vector, plus the offset
+p_OG turned with the object, as in PlanarRollingModel) and phi(s_o) the object's angle relative to
+the plate, the centre of mass r =
 (u_h, 0) + d(s_o) in {h} moves relative to the plate as r' = phi' J d + (w_s, 0), and
     r'' = phi'' J d - phi'^2 d + phi' g ds_o e_z + (w_s', 0)
-(d' = phi' J d - (g ds_o, 0) for every ds_o). With the centre's acceleration in {h}
+(d' = phi' J d - (g ds_o, 0) for every ds_o: d0 turns with the object while the contact moves
+along the plate by g ds_o, the offset part only turns). With the centre of mass's acceleration
+in {h}
 A = a + w J v + alpha J r - w^2 r + 2 w J r' + r'' and B = A|_{phi'' = w_s' = 0} - g_h,
 Newton-Euler m (A - g_h) = f, I (alpha + phi'') = -(J d) . f + tau_y, with f_x = -mu_k sigma_s f_z
 and the rolling resistance tau_y = -mu_r sigma f_z of the rolling model, give
@@ -47,9 +54,10 @@ then s_o'' = (phi'' - k_s ds_o^2) / k, u_h'' = w_s' + g s_o'' + g_s ds_o^2. I + 
 Painleve's paradox (no consistent sliding motion): PainleveError.
 
 Impact (infinitely heavy hand: the hand's velocity does not jump). With the impulse P at the
-contact point c, r = c - G, the object's velocity relative to the hand's rigid motion jumps by
-P / m and its relative angular rate by (J r) . P / I, so the relative velocity of the contact point
-jumps by K P, K = I_2 / m + (J r)(J r)^T / I. Two impact laws (impact_law):
+contact point c, r = c - G (G the centre of mass, I about it), the object's velocity relative to
+the hand's rigid motion jumps by P / m and its relative angular rate by (J r) . P / I, so the
+relative velocity of the contact point jumps by K P, K = I_2 / m + (J r)(J r)^T / I. Two impact
+laws (impact_law):
   * plastic (restitution 0, the default, "algebraic"): the no-slip impulse P* = -K^-1 v_rel (the
     relative contact velocity zeroed: the object's angular momentum about the contact point,
     relative to the hand, conserved) if |P*_t| <= mu_s P*_n, else the sliding impulse on the
@@ -94,7 +102,7 @@ from rolling_drake.dynamics.guards import (
     contact_loss_witness,
     friction_cone_witness,
 )
-from rolling_drake.dynamics.planar_curve import PlanarRollingModel, object_pose_from_contact
+from rolling_drake.dynamics.planar_curve import PlanarRollingModel
 from rolling_drake.estimation.planar import planar_contact_coordinates
 from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
 
@@ -185,8 +193,9 @@ class PlanarHybridModel:
     """The planar object on the plate, through rolling, sliding, flight and impacts.
 
     Args:
-        rolling: the rolling model (curve, mass, inertia, gravity, mu_s, rolling resistance); its
-            com_offset must be zero (the free body's pose is {o}'s).
+        rolling: the rolling model (curve, mass, inertia about the centre of mass, gravity,
+            mu_s, rolling resistance, com_offset: the free body's position is the centre of
+            mass's, object_pose_planar gives {o}'s).
         mu_k: the kinetic friction coefficient (default rolling.mu_s).
         restitution: Poisson's coefficient e in [0, 1] (default 0: plastic).
         capture_speed: normal separation speeds <= this after an impact become contact [m/s].
@@ -226,8 +235,6 @@ class PlanarHybridModel:
             raise HybridError(
                 f"PlanarHybridModel: rolling must be a PlanarRollingModel, got {rolling!r}"
             )
-        if np.any(rolling.com_offset != 0.0):
-            raise HybridError("PlanarHybridModel: rolling.com_offset must be (0, 0)")
         mu_k = rolling.mu_s if mu_k is None else mu_k
         for label, value, ok in (
             ("mu_k", mu_k, lambda v: v >= 0),
@@ -241,6 +248,8 @@ class PlanarHybridModel:
                 raise HybridError(f"PlanarHybridModel: bad {label} {value!r}")
         self.rolling = rolling
         self.curve = rolling.curve
+        # p_OG in a frame turned by theta is R(theta) (o_x, -o_z) (R_SO = R_y(theta) Rot_x(pi)).
+        self._com_flipped = np.array([rolling.com_offset[0], -rolling.com_offset[1]], dtype=float)
         self.mass, self.inertia = rolling.mass, rolling.inertia
         self.gravity = np.array([rolling.gravity[0], rolling.gravity[2]])
         self.mu_s, self.mu_k = rolling.mu_s, float(mu_k)
@@ -295,10 +304,35 @@ class PlanarHybridModel:
 
     def from_free_body(self, hand: Sequence, body: Sequence) -> np.ndarray:
         """The hybrid state of a hand (beta, x, z, w, v_x, v_z) and a free body (x, z, theta and
-        rates); the contact part zero (held in flight)."""
+        rates: the centre of mass's position and velocity in {s}); the contact part zero (held
+        in flight). free_body_from_object_pose converts {o}'s pose and velocity."""
         x = np.zeros(16)
         x[HAND], x[OBJECT] = np.asarray(hand, float), np.asarray(body, float)
         return self.check_state(x)
+
+    def com_arm(self, theta: float) -> np.ndarray:
+        """p_OG, {o}'s origin to the centre of mass, (x, z) in {s} for the object angle theta
+        (in {h} for the angle relative to the hand) [m]; zero without com_offset."""
+        return _rot(theta) @ self._com_flipped
+
+    def contact_to_com(self, terms) -> np.ndarray:
+        """d, the contact point to the centre of mass in {h} [m], from the curve's terms at the
+        contact (PlanarRollingModel's: d0 plus (p_OG . t_o, -p_OG . n_o))."""
+        ox, oz = self.rolling.com_offset
+        return np.array(
+            [
+                terms.offset_x + ox * terms.tangent_x + oz * terms.tangent_z,
+                terms.offset_z - (ox * terms.normal_x + oz * terms.normal_z),
+            ]
+        )
+
+    def free_body_from_object_pose(self, pose, velocity) -> np.ndarray:
+        """The free body (x_G, z_G, theta, x_G', z_G', theta') in {s} of {o}'s pose (x, z, theta)
+        and velocity (x', z' of {o}'s origin, theta') in {s}."""
+        pose, velocity = np.asarray(pose, float), np.asarray(velocity, float)
+        arm = self.com_arm(pose[2])
+        v = velocity[0:2] + velocity[2] * _jay(arm)
+        return np.array([*(pose[0:2] + arm), pose[2], v[0], v[1], velocity[2]])
 
     def slip_velocity(self, x) -> float:
         """w_s = du_h - g(s_o) ds_o [m/s]: the object's contact point's velocity along x_h
@@ -311,18 +345,19 @@ class PlanarHybridModel:
         beta, w, vh = x[0], x[3], x[4:6]
         s, uh, ds = x[12], x[13], x[14]
         t = self.curve.terms(s, math)
-        px, pz, theta = object_pose_from_contact(self.curve, x[0:3], s, uh)
-        d = np.array([t.offset_x, t.offset_z])
+        d = self.contact_to_com(t)
         r = np.array([uh, 0.0]) + d
+        p = x[1:3] + _rot(beta) @ r
+        theta = beta + self.curve.relative_angle(s, math)
         dphi = t.turn * ds
         rdot = dphi * _jay(d) + np.array([self.slip_velocity(x), 0.0])
         v = _rot(beta) @ (vh + w * _jay(r) + rdot)
-        x[OBJECT] = [px, pz, theta, v[0], v[1], w + dphi]
+        x[OBJECT] = [p[0], p[1], theta, v[0], v[1], w + dphi]
         return x
 
     def relative_motion(self, x):
-        """(r, u, Omega) of the free body in {h}: its centre, its velocity relative to the
-        hand's rigid motion, and its angular rate relative to the hand."""
+        """(r, u, Omega) of the free body in {h}: its centre of mass, its velocity relative to
+        the hand's rigid motion, and its angular rate relative to the hand."""
         beta, xh, zh, w = x[0], x[1], x[2], x[3]
         R = _rot(beta)
         r = R.T @ (np.array([x[6], x[7]]) - np.array([xh, zh]))
@@ -335,12 +370,12 @@ class PlanarHybridModel:
         the contact is dropped), then the free body re-placed exactly in contact."""
         x = np.array(x, dtype=float)
         (s, uh), _ = planar_contact_coordinates(
-            self.curve, x[6:9], x[0:3], gap_tolerance=gap_tolerance
+            self.curve, self.body_pose(x), x[0:3], gap_tolerance=gap_tolerance
         )
         t = self.curve.terms(s, math)
         _, u, omega = self.relative_motion(x)
         ds = omega / t.turn
-        d = np.array([t.offset_x, t.offset_z])
+        d = self.contact_to_com(t)
         slip = u[0] - omega * _jay(d)[0]  # the contact point's velocity along x_h
         if abs(slip) <= self.slip_tolerance:
             slip = 0.0
@@ -421,17 +456,25 @@ class PlanarHybridModel:
 
     # ---- poses and energy -----------------------------------------------------------------------
     def object_state(self, mode: str, x) -> np.ndarray:
-        """(x, z, theta, x', z', theta') of the object in {s}, from the part `mode` integrates."""
+        """(x, z, theta, x', z', theta') of the free body in {s} (the centre of mass's position
+        and velocity), from the part `mode` integrates."""
         if mode in CONTACT_MODES:
             return self.free_body_from_contact(x)[OBJECT]
         return np.asarray(x, dtype=float)[OBJECT]
 
+    def body_pose(self, x) -> np.ndarray:
+        """(x, z, theta) of {o} (the ellipse's centre) in {s} from the free body part of x."""
+        x = np.asarray(x, dtype=float)
+        return np.array([*(x[6:8] - self.com_arm(x[8])), x[8]])
+
     def object_pose_planar(self, mode: str, x) -> np.ndarray:
-        """(x, z, theta) of the object in {s} [m, m, rad]."""
-        return self.object_state(mode, x)[0:3]
+        """(x, z, theta) of {o} (the ellipse's centre, not the centre of mass) in {s} [m, m,
+        rad], as PlanarRollingModel.object_pose_planar."""
+        return self.body_pose(self.free_body_from_contact(x) if mode in CONTACT_MODES else x)
 
     def energy(self, mode: str, x) -> float:
-        """The object's kinetic plus gravitational potential energy [J]."""
+        """The object's kinetic plus gravitational potential energy [J] (the centre of mass's,
+        as PlanarRollingModel.energy)."""
         b = self.object_state(mode, x)
         kinetic = 0.5 * self.mass * (b[3] ** 2 + b[4] ** 2) + 0.5 * self.inertia * b[5] ** 2
         return float(kinetic - self.mass * (self.gravity @ b[0:2]))
@@ -466,9 +509,12 @@ class PlanarHybridModel:
         return PlateContact(distance, False, point, normal)
 
     def _lowest_point(self, x):
-        """(r, the curve's lowest point) in {h}: the point whose outward normal is -z_h."""
+        """(r_O, the curve's lowest point) in {h}: {o}'s origin (the ellipse's centre) and the
+        point whose outward normal is -z_h."""
         r, _, _ = self.relative_motion(x)
-        t = self.curve.terms(self.curve.parameter_from_angle(x[8] - x[0]), math)
+        phi = x[8] - x[0]
+        r = r - self.com_arm(phi)
+        t = self.curve.terms(self.curve.parameter_from_angle(phi), math)
         return r, r - np.array([t.offset_x, t.offset_z])
 
     def signed_distance(self, x) -> float:

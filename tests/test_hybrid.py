@@ -87,9 +87,8 @@ def test_planar_transition_map():
 
 
 def test_bad_arguments_are_named():
-    rolling = PlanarRollingModel(EllipseCurve(A, C), MASS, INERTIA, com_offset=(0.01, 0.0))
-    with pytest.raises(HybridError, match="com_offset"):
-        PlanarHybridModel(rolling)
+    with pytest.raises(HybridError, match="rolling must be a PlanarRollingModel"):
+        PlanarHybridModel(None)
     with pytest.raises(HybridError, match="restitution"):
         _model(restitution=1.5)
     with pytest.raises(HybridError, match="impact_law 'algebraic' is plastic"):

@@ -173,7 +173,7 @@ def test_hand_mobility_is_the_arm_seen_at_the_hand(truth):
 
 def test_bad_arguments_are_named(truth):
     with pytest.raises(OptionsError, match="truth.com_offset"):
-        PlanarHybridStationPlant(dc.replace(truth, com_offset=(0.001, 0.0)), fast_path=False)
+        PlanarHybridStationPlant(dc.replace(truth, com_offset=(math.nan, 0.0)), fast_path=False)
     with pytest.raises(HybridError, match="restitution"):
         PlanarHybridStationPlant(truth, restitution=1.5, fast_path=False)
     with pytest.raises(HybridError, match="initial_mode"):

@@ -49,7 +49,7 @@ def test_builtin_variant_is_planar_station_with_hybrid(scenario):
     assert (scenario.hybrid.mu_k, scenario.hybrid.restitution) == (0.6, 0.0)
     assert scenario.station.arm == base.station.arm
     assert scenario.station.object == base.station.object
-    assert scenario.station.randomization.com_offset == 0.0
+    assert scenario.station.randomization == base.station.randomization
     assert scenario.simulator.accuracy == 1e-6
 
 
@@ -63,10 +63,12 @@ def test_ports_are_the_contract_plus_the_modes(scenario, station):
     plain = MakePlanarStation(LoadScenario("planar_station"))
     assert isinstance(plain.GetSubsystemByName("plant"), PlanarStationPlant)
     assert {n: p.size() for n, p in _ports(plain, "output").items()} == STATION_OUTPUTS
-    # A hybrid scenario with the trials' centre-of-mass randomization: a named error.
+    # A hybrid station with the trials' centre-of-mass offset builds; a bad one is named.
     truth = station.GetSubsystemByName("plant").truth
+    offset = MakePlanarStation(scenario, truth=dc.replace(truth, com_offset=(0.0005, 0.0)))
+    assert offset.GetSubsystemByName("plant").model.rolling.com_offset.tolist() == [0.0005, 0.0]
     with pytest.raises(OptionsError, match="truth.com_offset"):
-        MakePlanarStation(scenario, truth=dc.replace(truth, com_offset=(0.0005, 0.0)))
+        MakePlanarStation(scenario, truth=dc.replace(truth, com_offset=(math.nan, 0.0)))
 
 
 def test_initial_state_rolls_at_rest_and_holds(scenario, station):

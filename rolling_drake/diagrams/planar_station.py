@@ -103,7 +103,9 @@ def MakePlanarStation(
             (rolling, sliding_forward, sliding_backward, flight, impact, edge,
             joint_velocity_limit).
         truth.object_body_state: (x, z [m], theta [rad] and their rates) of the object in {s}
-            (6), in every mode (truth.object_state's contact part is held in flight).
+            (6), in every mode (truth.object_state's contact part is held in flight): the
+            centre of mass's position and velocity (camera.object_pose sees {o}'s, the
+            ellipse's centre).
         truth.mode_history: the tuple of StationModeRecord (mode, time, guard, state,
             state_before, impulse) (abstract).
 
@@ -117,8 +119,7 @@ def MakePlanarStation(
         ScenarioError: the scenario has no station (or its object is not a spheroid), or
             hardware=True with the simulation-only `truth` or `sensor_seed`, or an LCM URL
             that cannot be opened.
-        OptionsError: hybrid with a truth whose centre of mass is off the ellipse's centre
-            (`truth.com_offset`; set station.randomization.com_offset to 0).
+        OptionsError: a bad truth field (named `truth.<field>`).
     """
     if hardware:
         if scenario.station is None:

@@ -35,8 +35,9 @@ station:
   object: {mass: 0.0553, mu_s: 0.8, rolling_resistance: 0.0}    # [kg], [-], [m]
   camera: {rate: 250.0, position_noise: 0.0002, angle_noise: 0.003, latency: 0.004, drop_rate: 0.01}
   encoders: {rate: 1000.0, counts_per_revolution: 262144, velocity_cutoff: 100.0}
-  # No centre-of-mass offset: the hybrid free body is the ellipse centre's.
-  randomization: {initial_s_o: 0.02, inertia: 0.05, com_offset: 0.0, axes: 0.0005, mu_s: 0.1}
+  # RD-6's randomization, the centre-of-mass offset included (the hybrid free body is the
+  # centre of mass; the camera sees the ellipse's centre).
+  randomization: {initial_s_o: 0.02, inertia: 0.05, com_offset: 0.0005, axes: 0.0005, mu_s: 0.1}
   initial: {s_o: 1.5707963267948966, u_h: 0.0}  # [rad], [m]
   controller_rate: 1000.0                       # [Hz]
   status_stale_limit: 0.005                     # [s]

@@ -62,8 +62,10 @@ class PlanarHybridPlant(LeafSystem):
         hand_acceleration: (alpha_y [rad/s^2], a_x, a_z [m/s^2]) (3), the hand body twist's
             derivative in {h}.
     Output ports:
-        object_pose: (x, z [m], theta [rad]) of the object in {s} (3).
-        object_state: (x, z, theta, x', z', theta') in {s} (6).
+        object_pose: (x, z [m], theta [rad]) of the object frame {o} (the ellipse's centre) in
+            {s} (3).
+        object_state: (x, z, theta, x', z', theta') of the free body in {s}: the centre of
+            mass's position and velocity (6; {o}'s with a zero com_offset).
         hybrid_state: the continuous state (16).
         mode: the mode's index (1).
         mode_history: the tuple of ModeRecord (abstract).

@@ -7,7 +7,8 @@ object's contact forces and impulses act back on the arm. Frames and signs are
 PlanarStationPlant's (the table frame T, the rolling model's {s} and {h}; planar_arm's docstring).
 
 State (continuous, 16): the arm's q (3) [rad], v (3) [rad/s] (integrated in every mode); the free
-body (x_o, z_o, theta_o [m, m, rad] and their rates in {s}; integrated in flight, held in contact);
+body (x_o, z_o, theta_o [m, m, rad] and their rates in {s}: the centre of mass's position and
+velocity, which differ from {o}'s by the truth's com_offset; integrated in flight, held in contact);
 the contact (s_o, u_h, ds_o, du_h; integrated in contact, held in flight). Every reset refreshes
 the held part. The mode (its index in transition_map.names) is discrete state, the mode history
 (StationModeRecord) abstract state.
@@ -79,7 +80,7 @@ from rolling_drake.dynamics.guards import (
 )
 from rolling_drake.dynamics.planar_arm import saturate
 from rolling_drake.dynamics.station_truth import PlanarStationTruth
-from rolling_drake.errors import ArmInputError, OptionsError
+from rolling_drake.errors import ArmInputError
 from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
 from rolling_drake.hybrid.planar import (
     EDGE,
@@ -170,8 +171,8 @@ class PlanarHybridStationPlant(LeafSystem):
     """The arm and the object on its plate through contact transitions (module docstring).
 
     Args:
-        truth: the simulated truth (station_truth(scenario)); its com_offset must be zero (the
-            free body's pose is the centre's).
+        truth: the simulated truth (station_truth(scenario)), any com_offset (the free body's
+            position is the centre of mass's; object_pose_T is {o}'s, as PlanarStationPlant's).
         mu_k: the kinetic friction coefficient (default truth.mu_s).
         restitution: Poisson's coefficient of restitution in [0, 1] (default 0: plastic).
         capture_speed: the Zeno rule: an impact whose normal separation speed would be at most
@@ -199,8 +200,10 @@ class PlanarHybridStationPlant(LeafSystem):
             about the contact point (3); zero in flight.
         torque_applied: the saturated torque (3) [N m].
         saturation: 1.0 for each joint whose torque was clipped, else 0.0 (3).
-        object_pose_T: (x_T, y_T [m], theta_T [rad]) of the object in T, in every mode (3).
-        object_body_state: (x, z, theta, x', z', theta') of the object in {s} (6), every mode.
+        object_pose_T: (x_T, y_T [m], theta_T [rad]) of the object frame {o} in T (its centre,
+            as PlanarStationPlant's and the camera's), in every mode (3).
+        object_body_state: (x, z, theta, x', z', theta') of the free body in {s}: the centre of
+            mass's position and velocity (6), every mode.
         state: the continuous state (16).
         mode: the mode's index in transition_map.names (1).
         mode_history: the tuple of StationModeRecord (abstract).
@@ -223,12 +226,6 @@ class PlanarHybridStationPlant(LeafSystem):
         max_transitions_per_event: int = 8,
     ):
         super().__init__()
-        if any(float(v) != 0.0 for v in truth.com_offset):
-            raise OptionsError(
-                "truth.com_offset",
-                f"the hybrid station needs the centre of mass at the ellipse's centre, got "
-                f"{tuple(truth.com_offset)}",
-            )
         self.truth = truth
         self.station = PlanarStationPlant(truth, detect_events=False, fast_path=fast_path)
         self.arm = self.station.arm
@@ -362,7 +359,8 @@ class PlanarHybridStationPlant(LeafSystem):
 
     def flight_state(self, body, q=None, v=None) -> np.ndarray:
         """The plant state (16) in flight: the arm at (q, v) (default home at rest) and the
-        object's (x, z, theta, x', z', theta') in {s}; the contact part zero (held)."""
+        free body's (x, z, theta, x', z', theta') in {s} (the centre of mass's position and
+        velocity: model.free_body_from_object_pose converts {o}'s); the contact part zero."""
         q = self.arm.home_positions if q is None else np.asarray(q, dtype=float)
         v = np.zeros(3) if v is None else np.asarray(v, dtype=float)
         body = np.asarray(body, dtype=float)
@@ -512,8 +510,13 @@ class PlanarHybridStationPlant(LeafSystem):
         return float(arm + self.model.energy(mode, self.model_state(x)))
 
     def object_body_state(self, mode: str, x) -> np.ndarray:
-        """(x, z, theta, x', z', theta') of the object in {s}."""
+        """(x, z, theta, x', z', theta') of the free body (the centre of mass) in {s}."""
         return self.model.object_state(mode, self.model_state(x))
+
+    def object_pose_T(self, mode: str, x) -> np.ndarray:
+        """(x_T, y_T [m], theta_T [rad]) of {o} (the ellipse's centre) in T at state x (16)."""
+        pose = self.model.object_pose_planar(mode, self.model_state(x))
+        return np.array([self._home[0] + pose[0], self._home[1] + pose[1], -pose[2]])
 
     # ---- the transition map -------------------------------------------------------------------
     def _inputs_of(self, u):
@@ -815,5 +818,4 @@ class PlanarHybridStationPlant(LeafSystem):
         output.SetFromVector(self.object_body_state(self.mode(context), self._state(context)))
 
     def _calc_pose_T(self, context, output):
-        body = self.object_body_state(self.mode(context), self._state(context))
-        output.SetFromVector([self._home[0] + body[0], self._home[1] + body[1], -body[2]])
+        output.SetFromVector(self.object_pose_T(self.mode(context), self._state(context)))

@@ -327,8 +327,8 @@ def test_station_outputs_keep_their_meaning(offset_plant):
 
 
 def test_station_drop_with_offset_goes_through_the_impact(offset_plant):
-    """Dropped 1 cm onto the plate held at the holding torque: flight -> impact -> contact, the
-    arm-coupled impact gaining no energy, E - tau . q constant in flight and contact."""
+    """Dropped 1 cm onto the plate held at the holding torque: flight -> impact -> rolling, the
+    arm-coupled impact losing energy, E - tau . q constant in flight and in rolling."""
     from pydrake.systems.analysis import Simulator
 
     plant = offset_plant
@@ -344,8 +344,11 @@ def test_station_drop_with_offset_goes_through_the_impact(offset_plant):
     context.SetAccuracy(1e-9)
     simulator.AdvanceTo(0.12)
     history = plant.mode_history(context)
-    assert [r.mode for r in history][:3] == [FLIGHT, "impact", history[2].mode]
-    assert history[2].mode in (ROLLING, SLIDING_FORWARD, SLIDING_BACKWARD)
+    assert [(r.mode, r.guard) for r in history] == [
+        (FLIGHT, ""),
+        ("impact", "touchdown"),
+        (ROLLING, "stick"),
+    ]
 
     def work(mode, x):
         x = np.asarray(x)
@@ -355,6 +358,5 @@ def test_station_drop_with_offset_goes_through_the_impact(offset_plant):
     loss = work(FLIGHT, impact.state_before) - work(FLIGHT, impact.state)
     assert loss > 0.0
     assert work(FLIGHT, x0) == pytest.approx(work(FLIGHT, impact.state_before), abs=1e-8)
-    if len(history) == 3 and history[2].mode == ROLLING:
-        x_end = context.get_continuous_state_vector().CopyToVector()
-        assert work(FLIGHT, impact.state) == pytest.approx(work(ROLLING, x_end), abs=1e-8)
+    x_end = context.get_continuous_state_vector().CopyToVector()
+    assert work(FLIGHT, impact.state) == pytest.approx(work(ROLLING, x_end), abs=1e-8)

@@ -360,3 +360,51 @@ def test_station_drop_with_offset_goes_through_the_impact(offset_plant):
     assert work(FLIGHT, x0) == pytest.approx(work(FLIGHT, impact.state_before), abs=1e-8)
     x_end = context.get_continuous_state_vector().CopyToVector()
     assert work(FLIGHT, impact.state) == pytest.approx(work(ROLLING, x_end), abs=1e-8)
+
+
+def test_dropped_offset_ellipse_comes_to_rest_with_its_centre_of_mass_over_the_contact():
+    """PlanarHybridPlant: an ellipse with its centre of mass 1 cm off its centre, dropped, lands,
+    rocks and (rolling resistance) comes to rest where the centre of mass is above the contact
+    point (d_x = 0), tilted by about o_x a / (a^2 - c^2) from the flat side (where the
+    symmetric ellipse rests), its energy m g z_G."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
+    from scipy.optimize import brentq
+
+    from rolling_drake.systems.planar_hybrid_plant import PlanarHybridPlant
+
+    a, c, mass, ox = 0.08, 0.04, 0.3, 0.01
+    rolling = PlanarRollingModel(
+        EllipseCurve(a, c),
+        mass,
+        mass * (a * a + c * c) / 4,
+        mu_s=0.8,
+        rolling_resistance=2e-3,
+        com_offset=(ox, 0.0),
+    )
+    model = PlanarHybridModel(rolling, mu_k=0.6, plate_width=0.6)
+    x = model.from_free_body(np.zeros(6), [0.0, 0.15, 0.6, 0.0, 0.0, 0.0])
+    plant = PlanarHybridPlant(model, initial_mode=FLIGHT)
+    simulator = Simulator(plant)
+    ApplySimulatorConfig(
+        SimulatorConfig(integration_scheme="runge_kutta5", accuracy=1e-8), simulator
+    )
+    context = simulator.get_mutable_context()
+    context.SetAccuracy(1e-8)
+    plant.GetInputPort("hand_acceleration").FixValue(context, [0.0, 0.0, 0.0])
+    plant.set_state(context, FLIGHT, x)
+    energies = []
+    for t in np.linspace(0.2, 6.0, 59):
+        simulator.AdvanceTo(t)
+        assert plant.mode(context) == ROLLING
+        energies.append(model.energy(ROLLING, plant.state(context)))
+    assert [rec.mode for rec in plant.mode_history(context)] == [FLIGHT, "impact", ROLLING]
+    assert np.all(np.diff(energies) <= 1e-9)
+    final = plant.state(context)
+    body = model.object_state(ROLLING, final)
+    assert abs(body[5]) < 1e-3
+    s_rest = brentq(lambda s: model.contact_to_com(model.curve.terms(s, math))[0], -0.5, 0.5)
+    assert s_rest == pytest.approx(ox * a / (a * a - c * c), rel=0.1)
+    assert final[12] == pytest.approx(s_rest, abs=2e-3)
+    assert energies[-1] == pytest.approx(-mass * model.gravity[1] * body[1], rel=1e-9)
+    d_rest = model.contact_to_com(model.curve.terms(s_rest, math))
+    assert body[1] == pytest.approx(d_rest[1], abs=1e-5)  # G above the contact, at height d_z

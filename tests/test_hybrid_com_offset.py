@@ -2,21 +2,28 @@
 (RD-6's randomized com_offset): the free body is the centre of mass, poses are {o}'s; sliding
 against an independent Newton-Euler derivation, energy in rolling, frictionless sliding and
 flight, impacts (no energy gained, angular momentum about the contact point), the contact <->
-free-body maps, and the station's outputs and drop through the impact."""
+free-body maps, a dropped offset ellipse's rest pose, the station's outputs and drop through the
+impact, and planar_station_hybrid's drawn trial rolling as the plain station."""
 
 import dataclasses as dc
 import math
 
 import numpy as np
 import pytest
+from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
+from rolling_drake.control.planar_designs import design_damping
+from rolling_drake.diagrams import MakePlanarClosedLoop, MakePlanarController
+from rolling_drake.diagrams.planar_station import MakePlanarStation, SetPlanarStationInitialState
 from rolling_drake.dynamics.planar_curve import (
     EllipseCurve,
     PlanarRollingModel,
     object_pose_from_contact,
 )
 from rolling_drake.dynamics.station_truth import station_truth
+from rolling_drake.experiments.run import trial_draws
 from rolling_drake.hybrid.planar import (
     FLIGHT,
     ROLLING,
@@ -25,6 +32,7 @@ from rolling_drake.hybrid.planar import (
     PlanarHybridModel,
 )
 from rolling_drake.scenarios import LoadScenario
+from rolling_drake.systems.planar_hybrid_plant import PlanarHybridPlant
 from rolling_drake.systems.planar_hybrid_station_plant import PlanarHybridStationPlant
 
 A, C, MASS = 0.08, 0.05, 0.4
@@ -329,8 +337,6 @@ def test_station_outputs_keep_their_meaning(offset_plant):
 def test_station_drop_with_offset_goes_through_the_impact(offset_plant):
     """Dropped 1 cm onto the plate held at the holding torque: flight -> impact -> rolling, the
     arm-coupled impact losing energy, E - tau . q constant in flight and in rolling."""
-    from pydrake.systems.analysis import Simulator
-
     plant = offset_plant
     context = plant.CreateDefaultContext()
     xc = plant.contact_state(1.3, 0.03)
@@ -367,11 +373,6 @@ def test_dropped_offset_ellipse_comes_to_rest_with_its_centre_of_mass_over_the_c
     rocks and (rolling resistance) comes to rest where the centre of mass is above the contact
     point (d_x = 0), tilted by about o_x a / (a^2 - c^2) from the flat side (where the
     symmetric ellipse rests), its energy m g z_G."""
-    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-    from scipy.optimize import brentq
-
-    from rolling_drake.systems.planar_hybrid_plant import PlanarHybridPlant
-
     a, c, mass, ox = 0.08, 0.04, 0.3, 0.01
     rolling = PlanarRollingModel(
         EllipseCurve(a, c),
@@ -408,3 +409,35 @@ def test_dropped_offset_ellipse_comes_to_rest_with_its_centre_of_mass_over_the_c
     assert energies[-1] == pytest.approx(-mass * model.gravity[1] * body[1], rel=1e-9)
     d_rest = model.contact_to_com(model.curve.terms(s_rest, math))
     assert body[1] == pytest.approx(d_rest[1], abs=1e-5)  # G above the contact, at height d_z
+
+
+def test_planar_station_hybrid_trial_draw_rolls_as_the_plain_station():
+    """planar_station_hybrid now draws RD-6's centre-of-mass offset: a trial's drawn truth builds
+    the hybrid station, and under RD-6's damping controller it rolls step for step as the plain
+    station with the same truth and sensor seed (rolling is PlanarStationPlant's com_offset
+    path, unchanged)."""
+    scenario = LoadScenario("planar_station_hybrid")
+    assert scenario.station.randomization.com_offset == pytest.approx(0.0005)
+    draw = trial_draws(scenario, seed=3, count=1)[0]
+    assert 0.0 < math.hypot(*draw.com_offset) <= 0.0005
+    truth = station_truth(scenario).with_draw(draw)
+    design = design_damping(scenario)
+    plain = dc.replace(scenario, hybrid=dc.replace(scenario.hybrid, enabled=False))
+    finals = []
+    for s in (scenario, plain):
+        station = MakePlanarStation(s, truth=truth, sensor_seed=draw.seed)
+        loop = MakePlanarClosedLoop(station, MakePlanarController(s, design))
+        simulator = Simulator(loop)
+        ApplySimulatorConfig(s.simulator, simulator)
+        context = simulator.get_mutable_context()
+        SetPlanarStationInitialState(station, context, s, s_o=math.pi / 2 + 0.2)
+        simulator.AdvanceTo(0.4)
+        names = ("truth.arm_state", "truth.object_state", "camera.object_pose")
+        finals.append([loop.GetOutputPort(n).Eval(context).copy() for n in names])
+        if s is scenario:
+            assert [r.mode for r in loop.GetOutputPort("truth.mode_history").Eval(context)] == [
+                ROLLING
+            ]
+    for hybrid_value, plain_value in zip(*finals, strict=True):
+        np.testing.assert_allclose(hybrid_value, plain_value, atol=1e-10)
+    assert abs(finals[0][1][3] - (math.pi / 2 + 0.2)) > 1e-3

@@ -8,9 +8,9 @@ State (16, the superset of the modes; HYBRID_STATE_NAMES):
   hand (6): beta_sh, x_sh, z_sh [rad, m], w_sh_y, v_sh_x, v_sh_z (body twist in {h}), integrated
       from the input u = (alpha_y, a_x, a_z) in every mode, as PlanarRollingModel does;
   object (6): x_o, z_o, theta_o, their rates in {s}: the free body, its position the centre of
-      mass G's (the ellipse's centre, {o}'s origin, only when the rolling model's com_offset is
-      zero; else p_SO = p_SG - R(theta_o) (o_x, -o_z) for the offset p_OG = (o_x, o_z) in {o}),
-      theta_o the angle of object_pose_planar, integrated in `flight`, held in the contact modes;
+      mass G's, which is {o}'s origin (the ellipse's centre) only with a zero com_offset (else
+      p_SO = p_SG - R(theta_o) (o_x, -o_z) for the rolling model's p_OG = (o_x, o_z) in {o}),
+      theta_o the angle of object_pose_planar; integrated in `flight`, held in the contact modes;
   contact (4): s_o, u_h, ds_o, du_h (as PlanarRollingModel), integrated in the contact modes,
       held in `flight`.
 Every reset refreshes the held part from the integrated one, so at a mode's entry both describe

@@ -217,7 +217,6 @@ class DynamicSimulationResult(WorkflowResult):
                 q,
                 run.contact_point_space,
                 run.contact_wrench,
-                modes=run.modes,
                 title=title,
             ),
         )

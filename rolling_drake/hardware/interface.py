@@ -35,6 +35,24 @@ _COUNT = {name: i for i, name in enumerate(COUNT_NAMES)}
 _LATCH = len(COUNT_NAMES)
 
 
+class Accepted:
+    """The receiver's abstract state: the latest usable message (or None) and the last accepted
+    order key (or None). Never mutated once made (a drain makes a new one), so a copy of it is
+    itself: Drake copies a system's whole state around every unrestricted update, and a deep
+    copy of the message would cost more than the decode."""
+
+    __slots__ = ("message", "key")
+
+    def __init__(self, message=None, key=None):
+        self.message, self.key = message, key
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
+
+
 def utime_from_seconds(t: float) -> int:
     """Microseconds from seconds (rounded to the nearest)."""
     return round(t * 1e6)
@@ -80,8 +98,7 @@ class LcmMessageReceiver(LeafSystem):
         self._overflow = 0
         self._attached = True
         lcm.Subscribe(channel, self._on_message)
-        # Abstract state: (latest usable message or None, the last accepted order key or None).
-        self._latest = self.DeclareAbstractState(AbstractValue.Make((None, None)))
+        self._latest = self.DeclareAbstractState(AbstractValue.Make(Accepted()))
         self._counts = self.DeclareDiscreteState(len(COUNT_NAMES) + 1)
         self.DeclareAbstractOutputPort(
             "message",
@@ -120,7 +137,10 @@ class LcmMessageReceiver(LeafSystem):
             self._overflow += 1
 
     def _drain(self, context, state):
-        latest, last_key = context.get_abstract_state(self._latest).get_value()
+        if not self._pending and not self._overflow:
+            return  # nothing arrived: the state (copied in by Drake) stays as it was
+        accepted = context.get_abstract_state(self._latest).get_value()
+        latest, last_key = accepted.message, accepted.key
         counts = context.get_discrete_state(self._counts).value().copy()
         counts[_COUNT["overflow"]] += self._overflow
         counts[_COUNT["received"]] += self._overflow
@@ -146,11 +166,11 @@ class LcmMessageReceiver(LeafSystem):
                 latest = message
             else:
                 counts[_COUNT["unusable"]] += 1
-        state.get_mutable_abstract_state(self._latest).set_value((latest, last_key))
+        state.get_mutable_abstract_state(self._latest).set_value(Accepted(latest, last_key))
         state.get_mutable_discrete_state(self._counts).set_value(counts)
 
     def _calc_message(self, context, output):
-        output.set_value(context.get_abstract_state(self._latest).get_value()[0])
+        output.set_value(context.get_abstract_state(self._latest).get_value().message)
 
     def _calc_counts(self, context, output):
         output.SetFromVector(context.get_discrete_state(self._counts).value()[:_LATCH])

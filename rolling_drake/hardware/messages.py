@@ -45,20 +45,28 @@ class MessageRejected(Exception):
         self.reason = reason
 
 
-def _crc(message) -> int:
-    saved = message.checksum
-    message.checksum = 0
-    try:
-        crc = zlib.crc32(message.encode())
-    finally:
-        message.checksum = saved
+# Every type's last field is `checksum` (int32, big-endian): the last 4 bytes of its encoding.
+_CHECKSUM_BYTES = 4
+_ZERO_CHECKSUM = bytes(_CHECKSUM_BYTES)
+_CHECKSUM = struct.Struct(">i")
+
+
+def _signed(crc: int) -> int:
     return crc - (1 << 32) if crc >= (1 << 31) else crc
+
+
+def _crc_of_encoding(data: bytes) -> int:
+    """The checksum of an encoded message: the CRC-32 of `data` with its checksum bytes zero."""
+    body = memoryview(data)[:-_CHECKSUM_BYTES]
+    return _signed(zlib.crc32(_ZERO_CHECKSUM, zlib.crc32(body)))
 
 
 def seal(message) -> bytes:
     """Sets message.checksum and returns the encoded bytes (what a sender publishes)."""
-    message.checksum = _crc(message)
-    return message.encode()
+    message.checksum = 0
+    data = message.encode()
+    message.checksum = _signed(zlib.crc32(data))
+    return data[:-_CHECKSUM_BYTES] + _CHECKSUM.pack(message.checksum)
 
 
 def _finite(values, name: str) -> None:
@@ -201,16 +209,17 @@ def decode_checked(message_type, data: bytes):
         MessageRejected: with reason malformed (wrong type, truncated, trailing bytes),
             bad_checksum or invalid (a field out of range or non-finite).
     """
+    data = bytes(data)
     try:
-        message = message_type.decode(bytes(data))
+        message = message_type.decode(data)
     except (ValueError, struct.error, TypeError) as e:
         raise MessageRejected(MALFORMED, f"{message_type.__name__}: {e}") from None
     encoded = message.encode()
     if len(encoded) != len(data):
         raise MessageRejected(MALFORMED, f"{len(data)} bytes, expected {len(encoded)}")
-    if encoded != bytes(data):  # e.g. a boolean byte other than 0 / 1
+    if encoded != data:  # e.g. a boolean byte other than 0 / 1
         raise MessageRejected(MALFORMED, f"{message_type.__name__}: not canonically encoded")
-    if _crc(message) != message.checksum:
+    if _crc_of_encoding(encoded) != message.checksum:
         raise MessageRejected(BAD_CHECKSUM, f"{message_type.__name__}: checksum mismatch")
     _CHECKS[message_type](message)
     return message

@@ -576,6 +576,7 @@ class _Run:
                 f"trial {i}: the start gate stayed shut: {check.reason} (status age "
                 f"{check.status_age:.3g} s, camera age {check.camera_age:.3g} s)"
             )
+        self.watchdog.pause()  # the station's receivers check the streams from here on
         simulator = Simulator(loop.diagram)
         simulator.set_target_realtime_rate(1.0)
         context = simulator.get_mutable_context()

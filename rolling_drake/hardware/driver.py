@@ -97,6 +97,7 @@ class ArmDriver(LeafSystem):
         self._arm = build_planar_arm(arm)
         self._arm_context = self._arm.plant.CreateDefaultContext()
         self.torque_limits = self._arm.torque_limits
+        self._limit_list = np.asarray(self.torque_limits, dtype=float).tolist()
         self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(None))
         self._counts = self.DeclareVectorInputPort("command_counts", len(COUNT_NAMES))
         self._estop = self.DeclareVectorInputPort("estop", 1)
@@ -135,7 +136,8 @@ class ArmDriver(LeafSystem):
         return calc
 
     def _dropped(self, context) -> float:
-        return float(np.sum(self._counts.Eval(context)[_DROPS]))
+        counts = self._counts.Eval(context).tolist()
+        return float(sum(counts[i] for i in _DROPS))
 
     def _calc_rejections(self, context, output):
         x = context.get_discrete_state(self._xd).value()
@@ -202,8 +204,10 @@ class ArmDriver(LeafSystem):
         if abs(age) > self.command_timeout * (1 + 1e-9):
             x[_REJ.start + REJECTION_NAMES.index("stale")] += 1
             return
-        tau = np.asarray(command.joint_torque, dtype=float)
-        if command.mode == arm_command_t.MODE_TORQUE and np.any(np.abs(tau) > self.torque_limits):
+        tau = command.joint_torque
+        if command.mode == arm_command_t.MODE_TORQUE and any(
+            abs(a) > b for a, b in zip(tau, self._limit_list, strict=True)
+        ):
             x[_REJ.start + REJECTION_NAMES.index("out_of_limits")] += 1
             return
         x[_APPLIED], x[_ACCEPT_TIME], x[_MODE] = command.sequence, t, command.mode
@@ -257,9 +261,10 @@ class ArmDriver(LeafSystem):
         status.joint_position = self._q.Eval(context).tolist()
         status.joint_velocity = self._v.Eval(context).tolist()
         status.joint_torque = self._tau_measured.Eval(context).tolist()
-        status.last_command_sequence = int(x[_APPLIED])
-        status.commands_rejected = int(np.sum(x[_REJ]) + self._dropped(context))
-        status.driver_state, status.reason = int(x[_STATE]), int(x[_REASON])
+        state, reason, applied = x[[_STATE, _REASON, _APPLIED]].tolist()
+        status.last_command_sequence = int(applied)
+        status.commands_rejected = int(sum(x[_REJ].tolist()) + self._dropped(context))
+        status.driver_state, status.reason = int(state), int(reason)
         self._lcm.Publish(self.channel, messages.seal(status), context.get_time())
         x[_NSTATUS] += 1
 

@@ -12,6 +12,7 @@ share it).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -315,16 +316,16 @@ class ArmCommandSender(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._send)
 
     def _send(self, context, discrete_state):
-        sent = context.get_discrete_state(self._sent).value().copy()
-        tau = np.asarray(self._torque.Eval(context), dtype=float)
+        last, holds = context.get_discrete_state(self._sent).value().tolist()
+        tau = self._torque.Eval(context).tolist()
+        t = context.get_time()
         command = arm_command_t()
-        command.utime = utime_from_seconds(context.get_time())
-        command.sequence = int(sent[0]) + 1
-        if np.all(np.isfinite(tau)):
-            command.mode, command.joint_torque = arm_command_t.MODE_TORQUE, tau.tolist()
+        command.utime = utime_from_seconds(t)
+        command.sequence = int(last) + 1
+        if all(map(math.isfinite, tau)):
+            command.mode, command.joint_torque = arm_command_t.MODE_TORQUE, tau
         else:
             command.mode, command.joint_torque = arm_command_t.MODE_HOLD, [0.0, 0.0, 0.0]
-            sent[1] += 1
-        self._lcm.Publish(self.channel, messages.seal(command), context.get_time())
-        sent[0] = command.sequence
-        discrete_state.get_mutable_vector(self._sent).SetFromVector(sent)
+            holds += 1
+        self._lcm.Publish(self.channel, messages.seal(command), t)
+        discrete_state.get_mutable_vector(self._sent).SetFromVector([command.sequence, holds])

@@ -71,10 +71,18 @@ class StreamWatchdog:
         self._keys: dict = {}
         self.estopped = False
         self.dropped = 0
+        self.paused = False
+
+    def pause(self) -> None:
+        """Ignores arm statuses and camera frames until the next reset (while a trial runs, when
+        the hardware station's receivers check them: one decode per message fewer); e-stops
+        are still seen."""
+        self.paused = True
 
     def reset(self) -> None:
-        """Forgets the status and camera streams (a new trial: the driver's clock restarted);
-        an e-stop and the experiment-control sequence stay."""
+        """Forgets the status and camera streams (a new trial: the driver's clock restarted) and
+        ends a pause; an e-stop and the experiment-control sequence stay."""
+        self.paused = False
         self._status_arrival = self._driver_time = None
         self._frame_arrivals.clear()
         self._keys.pop(arm_status_t, None)
@@ -106,13 +114,18 @@ class StreamWatchdog:
         return message
 
     def on_status(self, data: bytes, now: float) -> None:
-        """An arm_status_t's bytes arrived at wall time `now` [s]."""
+        """An arm_status_t's bytes arrived at wall time `now` [s] (ignored while paused)."""
+        if self.paused:
+            return
         message = self._accept(arm_status_t, data)
         if message is not None:
             self._status_arrival, self._driver_time = now, message.utime / 1e6
 
     def on_frame(self, data: bytes, now: float) -> None:
-        """A mocap_frame_t's bytes arrived at `now` [s] (untracked frames break the run)."""
+        """A mocap_frame_t's bytes arrived at `now` [s] (untracked frames break the run;
+        ignored while paused)."""
+        if self.paused:
+            return
         message = self._accept(mocap_frame_t, data)
         if message is None:
             return

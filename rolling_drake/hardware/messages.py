@@ -7,6 +7,12 @@ with checksum = 0, stored as a signed int32. A receiver accepts a message only i
 (finite numbers, known enum codes, non-negative counters); `decode_checked` names the first
 failure. The sequence order (a key that must strictly increase) is the receiver's to check:
 `order_key`.
+
+Fast path: a type whose fields all have fixed sizes (all but experiment_control_t) is encoded
+and decoded with one struct.Struct for the whole message (FixedCodec), byte for byte what the
+lcm-gen code writes and reads (tests/test_hardware_fast_paths.py compares the two on random
+and corrupted messages); `decode_checked(..., fast=False)` and `seal(..., fast=False)` take
+the generated code's path.
 """
 
 from __future__ import annotations
@@ -61,10 +67,115 @@ def _crc_of_encoding(data: bytes) -> int:
     return _signed(zlib.crc32(_ZERO_CHECKSUM, zlib.crc32(body)))
 
 
-def seal(message) -> bytes:
-    """Sets message.checksum and returns the encoded bytes (what a sender publishes)."""
+# struct codes of the LCM primitive types (big-endian, as lcm-gen's Python writes them).
+_STRUCT_CODES = {
+    "int8_t": "b",
+    "int16_t": "h",
+    "int32_t": "i",
+    "int64_t": "q",
+    "float": "f",
+    "double": "d",
+    "boolean": "b",
+    "byte": "B",
+}
+
+
+class FixedCodec:
+    """One struct.Struct for a whole message of fixed-size fields (the lcm-gen class's
+    __slots__, __typenames__ and __dimensions__): encode and decode as the generated code does,
+    without its per-field BytesIO reads and writes.
+
+    Raises:
+        ValueError: a field of variable size (a string, a nested type, a variable-length or
+            multi-dimensional array).
+    """
+
+    def __init__(self, message_type):
+        self.message_type = message_type
+        self.fingerprint = message_type().encode()[:8]  # LCM's 8-byte type fingerprint
+        fields, codes = [], ">"
+        for name, typename, dims in zip(
+            message_type.__slots__,
+            message_type.__typenames__,
+            message_type.__dimensions__,
+            strict=True,
+        ):
+            code = _STRUCT_CODES.get(typename)
+            if (
+                code is None
+                or dims is not None
+                and (len(dims) != 1 or not isinstance(dims[0], int))
+            ):
+                raise ValueError(f"{message_type.__name__}.{name}: not of a fixed size")
+            count = None if dims is None else dims[0]
+            fields.append((name, count, typename == "boolean"))
+            codes += code if count is None else f"{count}{code}"
+        self.fields = tuple(fields)
+        self.struct = struct.Struct(codes)
+        self.size = len(self.fingerprint) + self.struct.size
+
+    def encode(self, message) -> bytes:
+        """message.encode()'s bytes."""
+        values = []
+        for name, count, _ in self.fields:
+            value = getattr(message, name)
+            if count is None:
+                values.append(value)
+            else:
+                values.extend(value[:count])
+        return self.fingerprint + self.struct.pack(*values)
+
+    def decode(self, data: bytes):
+        """The message of `data` (arrays as tuples, booleans as bool, like the generated
+        decode).
+
+        Raises:
+            MessageRejected: malformed (wrong length, type or a boolean byte other than 0 / 1:
+                what the generated decode and the canonical re-encoding reject).
+        """
+        name = self.message_type.__name__
+        if len(data) != self.size:
+            raise MessageRejected(MALFORMED, f"{len(data)} bytes, expected {self.size}")
+        if data[: len(self.fingerprint)] != self.fingerprint:
+            raise MessageRejected(MALFORMED, f"{name}: Decode error")
+        values = self.struct.unpack_from(data, len(self.fingerprint))
+        message = object.__new__(self.message_type)
+        i = 0
+        for field, count, boolean in self.fields:
+            if count is None:
+                value = values[i]
+                if boolean:
+                    if value not in (0, 1):
+                        raise MessageRejected(MALFORMED, f"{name}: not canonically encoded")
+                    value = bool(value)
+                i += 1
+            else:
+                value = values[i : i + count]
+                if boolean:
+                    if any(v not in (0, 1) for v in value):
+                        raise MessageRejected(MALFORMED, f"{name}: not canonically encoded")
+                    value = tuple(bool(v) for v in value)
+                i += count
+            setattr(message, field, value)
+        return message
+
+
+def _fixed_codec(message_type):
+    try:
+        return FixedCodec(message_type)
+    except ValueError:
+        return None
+
+
+CODECS = {t: c for t in MESSAGE_TYPES if (c := _fixed_codec(t)) is not None}
+
+
+def seal(message, *, fast: bool = True) -> bytes:
+    """Sets message.checksum and returns the encoded bytes (what a sender publishes); `fast`:
+    through the type's FixedCodec when it has one."""
+    codec = CODECS.get(type(message)) if fast else None
     message.checksum = 0
-    data = message.encode()
+    data = message.encode() if codec is None else codec.encode(message)
     message.checksum = _signed(zlib.crc32(data))
     return data[:-_CHECKSUM_BYTES] + _CHECKSUM.pack(message.checksum)
 
@@ -202,24 +313,29 @@ _ORDER = {
 }
 
 
-def decode_checked(message_type, data: bytes):
-    """Decodes `data` as `message_type` and checks it (module docstring).
+def decode_checked(message_type, data: bytes, *, fast: bool = True):
+    """Decodes `data` as `message_type` and checks it (module docstring); `fast`: through the
+    type's FixedCodec when it has one (the same verdicts as the generated code's path).
 
     Raises:
         MessageRejected: with reason malformed (wrong type, truncated, trailing bytes),
             bad_checksum or invalid (a field out of range or non-finite).
     """
     data = bytes(data)
-    try:
-        message = message_type.decode(data)
-    except (ValueError, struct.error, TypeError) as e:
-        raise MessageRejected(MALFORMED, f"{message_type.__name__}: {e}") from None
-    encoded = message.encode()
-    if len(encoded) != len(data):
-        raise MessageRejected(MALFORMED, f"{len(data)} bytes, expected {len(encoded)}")
-    if encoded != data:  # e.g. a boolean byte other than 0 / 1
-        raise MessageRejected(MALFORMED, f"{message_type.__name__}: not canonically encoded")
-    if _crc_of_encoding(encoded) != message.checksum:
+    codec = CODECS.get(message_type) if fast else None
+    if codec is not None:
+        message = codec.decode(data)
+    else:
+        try:
+            message = message_type.decode(data)
+        except (ValueError, struct.error, TypeError) as e:
+            raise MessageRejected(MALFORMED, f"{message_type.__name__}: {e}") from None
+        encoded = message.encode()
+        if len(encoded) != len(data):
+            raise MessageRejected(MALFORMED, f"{len(data)} bytes, expected {len(encoded)}")
+        if encoded != data:  # e.g. a boolean byte other than 0 / 1
+            raise MessageRejected(MALFORMED, f"{message_type.__name__}: not canonically encoded")
+    if _crc_of_encoding(data) != message.checksum:
         raise MessageRejected(BAD_CHECKSUM, f"{message_type.__name__}: checksum mismatch")
     _CHECKS[message_type](message)
     return message

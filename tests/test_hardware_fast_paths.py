@@ -11,6 +11,7 @@ import pytest
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 
+from rolling_drake.config.station import EncoderParams
 from rolling_drake.hardware import messages
 from rolling_drake.hardware.interface import Accepted, LcmMessageReceiver
 from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
@@ -20,6 +21,7 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
     mocap_frame_t,
     object_truth_t,
 )
+from rolling_drake.systems.joint_encoders import JointEncoders
 
 FIXED = (arm_command_t, arm_status_t, mocap_frame_t, object_truth_t)
 _RANGES = {"int8_t": 7, "int16_t": 15, "int32_t": 31, "int64_t": 63}
@@ -136,3 +138,37 @@ def test_receiver_state_is_shared_by_copies_and_empty_drains_keep_it():
         "received": 1,
         "accepted": 1,
     }
+
+
+def test_encoders_scalar_sampling_equals_the_vector_formulas():
+    # The samples and the filtered velocity, bit for bit, against quantize and the numpy
+    # filter v += -expm1(-w dt) (raw - v), on a random walk that crosses count boundaries.
+    params = EncoderParams(rate=1000.0, counts_per_revolution=4096, velocity_cutoff=100.0)
+    encoders = JointEncoders(params)
+    simulator = Simulator(encoders)
+    context = simulator.get_mutable_context()
+    rng = np.random.default_rng(3)
+    arm = np.zeros(6)
+    encoders.get_input_port().FixValue(context, arm)
+    simulator.Initialize()
+    q_ref, v_ref, t_ref = encoders.quantize(arm[:3]), np.zeros(3), 0.0
+    gain_rate = 2.0 * math.pi * params.velocity_cutoff
+    for k in range(1, 200):
+        arm = arm + np.concatenate([rng.normal(0.0, 0.003, 3), np.zeros(3)])
+        arm[0] = (round(arm[0] / encoders.step) + 0.5) * encoders.step  # an exact half count
+        encoders.get_input_port().FixValue(context, arm)
+        simulator.AdvanceTo(k / params.rate)  # samples arm at t = (k - 1) / rate
+        t = encoders.GetOutputPort("status_time").Eval(context)[0]  # the sample's own time
+        assert t == pytest.approx((k - 1) / params.rate, abs=1e-12)
+        q = encoders.quantize(arm[:3])
+        if t > t_ref:
+            gain = -math.expm1(-gain_rate * (t - t_ref))
+            v_ref = v_ref + gain * ((q - q_ref) / (t - t_ref) - v_ref)
+        q_ref, t_ref = q, t
+        out = {
+            n: encoders.GetOutputPort(n).Eval(context)
+            for n in ("position_measured", "velocity_estimated")
+        }
+        assert out["position_measured"].tobytes() == q_ref.tobytes()
+        assert out["velocity_estimated"].tobytes() == v_ref.tobytes()
+    assert np.abs(v_ref).max() > 0.1  # the filter moved

@@ -298,13 +298,15 @@ class ContactEstimator(LeafSystem):
     # ---- the tick ------------------------------------------------------------------------------
     def _update(self, context, discrete_state):
         t = context.get_time()
-        q = self._position.Eval(context)
-        v = self._velocity.Eval(context)
-        command = self._command.Eval(context) if self._command.HasValue(context) else _ZERO3
-        if not math.isfinite(q.sum() + v.sum() + command.sum()):  # NaN and inf propagate
+        q = self._position.Eval(context).tolist()
+        v = self._velocity.Eval(context).tolist()
+        command = (
+            self._command.Eval(context).tolist() if self._command.HasValue(context) else [0.0] * 3
+        )
+        if not math.isfinite(sum(q) + sum(v) + sum(command)):  # NaN and inf propagate
             raise ContactEstimationError(
-                f"ContactEstimator: non-finite input at t = {t:g}: position_measured {list(q)}, "
-                f"velocity_estimated {list(v)}, hand_acceleration_command {list(command)}"
+                f"ContactEstimator: non-finite input at t = {t:g}: position_measured {q}, "
+                f"velocity_estimated {v}, hand_acceleration_command {command}"
             )
         e = discrete_state.get_mutable_vector(self._estimate).get_mutable_value()
         hist = discrete_state.get_mutable_vector(self._history).get_mutable_value()
@@ -319,8 +321,8 @@ class ContactEstimator(LeafSystem):
         else:
             xi = e[_XI].tolist()
             e[_STARTED] = 1.0
-        hand, twist = hand_state_from_joints(self._links, self._home, q.tolist(), v.tolist())
-        rows[tick % self._num_history] = (t, *hand, *twist, *command.tolist(), *xi)
+        hand, twist = hand_state_from_joints(self._links, self._home, q, v)
+        rows[tick % self._num_history] = (t, *hand, *twist, *command, *xi)
         e[_XI] = xi
         e[_HAND_TO_TIME] = (*hand, *twist, tick + 1, t)
         t_c = float(self._capture_time.Eval(context)[0])
@@ -506,7 +508,6 @@ class ContactEstimator(LeafSystem):
         return P
 
 
-_ZERO3 = np.zeros(3)
 _EYE3 = np.eye(3)
 
 

@@ -84,12 +84,20 @@ class JointEncoders(LeafSystem):
         discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
 
     def _sample(self, context, discrete_state):
+        # Scalar arithmetic (the same IEEE operations as quantize and the vector filter: round
+        # halves to even like np.round), without numpy's per-call cost at this size.
         t = context.get_time()
-        x = context.get_discrete_state(self._xd).value().copy()
-        q = self.quantize(self._arm_state.Eval(context)[:3])
+        x = context.get_discrete_state(self._xd).value().tolist()
+        step = self.step
+        angles = self._arm_state.Eval(context)[:3].tolist()
+        if all(map(math.isfinite, angles)):
+            # (a zero count keeps the angle's sign, as np.round's -0.0 does)
+            q = [(n * step if (n := round(a / step)) else math.copysign(0.0, a)) for a in angles]
+        else:  # round() has no NaN or infinity
+            q = self.quantize(angles).tolist()
+        v = x[3:6]
         dt = t - x[_TIME]
         if dt > 0.0:  # the first periodic sample may coincide with the initialization's
-            raw = (q - x[_Q]) / dt
-            x[_V] += -math.expm1(-self._omega_c * dt) * (raw - x[_V])
-        x[_Q], x[_TIME] = q, t
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(x)
+            gain = -math.expm1(-self._omega_c * dt)
+            v = [vi + gain * ((qi - pi) / dt - vi) for qi, pi, vi in zip(q, x[0:3], v, strict=True)]
+        discrete_state.get_mutable_vector(self._xd).SetFromVector([*q, *v, t])

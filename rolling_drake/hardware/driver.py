@@ -241,7 +241,7 @@ class ArmDriver(LeafSystem):
                 x[_QHOLD], x[_THOLD] = q, x[_TAU]  # hold where and as holding began
             x[_STATE], x[_REASON] = arm_status_t.STATE_HOLDING, reason
             tau = self.hold_torque(q, v, x[_QHOLD], x[_THOLD])
-        self._publish_status(context, x)
+        self._publish_status(context, x, q, v)
         if x[_FIRST] == _NONE:
             x[_FIRST] = t  # the first status is out: commands from now on may be accepted
         x[_TAU] = tau  # while holding, the accepted command's torque is not kept
@@ -251,15 +251,16 @@ class ArmDriver(LeafSystem):
         """How many arm statuses this driver has published (its context)."""
         return int(context.get_discrete_state(self._xd).value()[_NSTATUS])
 
-    def _publish_status(self, context, x) -> None:
+    def _publish_status(self, context, x, q, v) -> None:
+        """Publishes this period's encoder sample (q, v: its position_measured and
+        velocity_estimated) unless the encoders have not sampled since the last status."""
         t_status = self._t_status.Eval(context)[0]
         if t_status <= x[_LAST_STATUS]:
             return  # the encoders have not sampled since the last status
         x[_LAST_STATUS] = t_status
         status = arm_status_t()
         status.utime = utime_from_seconds(t_status)
-        status.joint_position = self._q.Eval(context).tolist()
-        status.joint_velocity = self._v.Eval(context).tolist()
+        status.joint_position, status.joint_velocity = q.tolist(), v.tolist()
         status.joint_torque = self._tau_measured.Eval(context).tolist()
         state, reason, applied = x[[_STATE, _REASON, _APPLIED]].tolist()
         status.last_command_sequence = int(applied)

@@ -21,6 +21,7 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (
     mocap_frame_t,
     object_truth_t,
 )
+from rolling_drake.hardware.watchdog import ESTOP, STALE_ARM_STATUS, StreamWatchdog
 from rolling_drake.systems.joint_encoders import JointEncoders
 
 FIXED = (arm_command_t, arm_status_t, mocap_frame_t, object_truth_t)
@@ -172,3 +173,24 @@ def test_encoders_scalar_sampling_equals_the_vector_formulas():
         assert out["position_measured"].tobytes() == q_ref.tobytes()
         assert out["velocity_estimated"].tobytes() == v_ref.tobytes()
     assert np.abs(v_ref).max() > 0.1  # the filter moved
+
+
+def test_a_paused_watchdog_skips_streams_but_sees_estops_until_reset():
+    watchdog = StreamWatchdog(status_limit=0.005, camera_limit=0.02, frames=1)
+    status = arm_status_t()
+    status.utime = 1000
+    frame = mocap_frame_t()
+    frame.frame_number, frame.tracking_valid = 1, True
+    watchdog.pause()
+    watchdog.on_status(messages.seal(status), 0.0)
+    watchdog.on_frame(messages.seal(frame), 0.0)
+    assert watchdog.check(0.001).reason == STALE_ARM_STATUS and watchdog.dropped == 0
+    watchdog.reset()  # ends the pause
+    watchdog.on_status(messages.seal(status), 0.0)
+    watchdog.on_frame(messages.seal(frame), 0.0)
+    assert watchdog.check(0.001).ready and watchdog.check(0.001).driver_time == 0.001
+    watchdog.pause()
+    estop = experiment_control_t()
+    estop.utime, estop.sequence, estop.command = 1, 1, experiment_control_t.ESTOP
+    watchdog.on_control(messages.seal(estop), 0.0)
+    assert watchdog.check(0.001).reason == ESTOP

@@ -12,6 +12,7 @@ share it).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 
 import numpy as np
@@ -33,6 +34,24 @@ COUNT_NAMES = (
 _COUNT = {name: i for i, name in enumerate(COUNT_NAMES)}
 # Discrete state of the receiver: counts, then the latch flag.
 _LATCH = len(COUNT_NAMES)
+
+
+class Accepted:
+    """The receiver's abstract state: the latest usable message (or None) and the last accepted
+    order key (or None). Never mutated once made (a drain makes a new one), so a copy of it is
+    itself: Drake copies a system's whole state around every unrestricted update, and a deep
+    copy of the message would cost more than the decode."""
+
+    __slots__ = ("message", "key")
+
+    def __init__(self, message=None, key=None):
+        self.message, self.key = message, key
+
+    def __copy__(self):
+        return self
+
+    def __deepcopy__(self, memo):
+        return self
 
 
 def utime_from_seconds(t: float) -> int:
@@ -80,8 +99,7 @@ class LcmMessageReceiver(LeafSystem):
         self._overflow = 0
         self._attached = True
         lcm.Subscribe(channel, self._on_message)
-        # Abstract state: (latest usable message or None, the last accepted order key or None).
-        self._latest = self.DeclareAbstractState(AbstractValue.Make((None, None)))
+        self._latest = self.DeclareAbstractState(AbstractValue.Make(Accepted()))
         self._counts = self.DeclareDiscreteState(len(COUNT_NAMES) + 1)
         self.DeclareAbstractOutputPort(
             "message",
@@ -120,7 +138,10 @@ class LcmMessageReceiver(LeafSystem):
             self._overflow += 1
 
     def _drain(self, context, state):
-        latest, last_key = context.get_abstract_state(self._latest).get_value()
+        if not self._pending and not self._overflow:
+            return  # nothing arrived: the state (copied in by Drake) stays as it was
+        accepted = context.get_abstract_state(self._latest).get_value()
+        latest, last_key = accepted.message, accepted.key
         counts = context.get_discrete_state(self._counts).value().copy()
         counts[_COUNT["overflow"]] += self._overflow
         counts[_COUNT["received"]] += self._overflow
@@ -146,11 +167,11 @@ class LcmMessageReceiver(LeafSystem):
                 latest = message
             else:
                 counts[_COUNT["unusable"]] += 1
-        state.get_mutable_abstract_state(self._latest).set_value((latest, last_key))
+        state.get_mutable_abstract_state(self._latest).set_value(Accepted(latest, last_key))
         state.get_mutable_discrete_state(self._counts).set_value(counts)
 
     def _calc_message(self, context, output):
-        output.set_value(context.get_abstract_state(self._latest).get_value()[0])
+        output.set_value(context.get_abstract_state(self._latest).get_value().message)
 
     def _calc_counts(self, context, output):
         output.SetFromVector(context.get_discrete_state(self._counts).value()[:_LATCH])
@@ -295,16 +316,16 @@ class ArmCommandSender(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(self.period, 0.0, self._send)
 
     def _send(self, context, discrete_state):
-        sent = context.get_discrete_state(self._sent).value().copy()
-        tau = np.asarray(self._torque.Eval(context), dtype=float)
+        last, holds = context.get_discrete_state(self._sent).value().tolist()
+        tau = self._torque.Eval(context).tolist()
+        t = context.get_time()
         command = arm_command_t()
-        command.utime = utime_from_seconds(context.get_time())
-        command.sequence = int(sent[0]) + 1
-        if np.all(np.isfinite(tau)):
-            command.mode, command.joint_torque = arm_command_t.MODE_TORQUE, tau.tolist()
+        command.utime = utime_from_seconds(t)
+        command.sequence = int(last) + 1
+        if all(map(math.isfinite, tau)):
+            command.mode, command.joint_torque = arm_command_t.MODE_TORQUE, tau
         else:
             command.mode, command.joint_torque = arm_command_t.MODE_HOLD, [0.0, 0.0, 0.0]
-            sent[1] += 1
-        self._lcm.Publish(self.channel, messages.seal(command), context.get_time())
-        sent[0] = command.sequence
-        discrete_state.get_mutable_vector(self._sent).SetFromVector(sent)
+            holds += 1
+        self._lcm.Publish(self.channel, messages.seal(command), t)
+        discrete_state.get_mutable_vector(self._sent).SetFromVector([command.sequence, holds])

@@ -213,12 +213,19 @@ def _cmd_lcm_proxy(args) -> int:
 
 def _cmd_replay(args) -> int:
     from rolling_drake import workflows
-    from rolling_drake.workflows.replay import load_replay_log, replay
+    from rolling_drake.experiments import experiment_spec
+    from rolling_drake.workflows.replay import load_replay_log, replay, select_trials
 
     log = load_replay_log(args.log)  # a log that cannot be replayed is bad input before any work
+    select_trials(log, args.trial)
     default = workflows.default_output_dir("replay", Path(args.log).stem)
+
+    def design(name, scenario):  # the run's design, as `experiment NAME` makes it
+        return experiment_spec(name).design(scenario, _progress)
+
     with _claim(args, default, protect=[args.log]) as out:
-        return _write(args, replay(log, progress=_progress), out)
+        result = replay(log, design=design, trial=args.trial, progress=_progress)
+        return _write(args, result, out)
 
 
 def _cmd_kinematics(args) -> int:
@@ -493,19 +500,25 @@ def _make_parser() -> argparse.ArgumentParser:
 
     replay = commands.add_parser(
         "replay",
-        help="re-run the station's estimator on an LCM log of a hardware run and plot it",
+        help="re-run the station's estimator (or controller) on an LCM log and plot it",
         description="Reads an LCM log written by `rolling-drake hardware-sim --log` or a "
         "hardware run (its ROLLING_DRAKE_SCENARIO event gives the scenario), decodes the arm "
         "statuses and mocap frames with the receivers' checks (corrupt, invalid and "
-        "out-of-sequence events are counted and skipped), re-runs the station's contact "
-        "estimator on them at their logged driver times and writes result.json (message "
-        "counts, time span, estimate-minus-camera residual statistics), world_angle.png, "
-        "residual.png, filmstrip.png, replay.npz, scenario.yaml and animation.html. Exit 0 "
+        "out-of-sequence events are counted and skipped), splits it into trials at its "
+        "START_TRIAL events, re-runs per trial the experiment's controller (or, without one, "
+        "the station's contact estimator with zero input) on them at their logged driver "
+        "times and writes result.json (per trial: message counts, time span, estimate-minus-"
+        "camera residuals, estimate-minus-truth errors, replayed-minus-logged commands), "
+        "world_angle*.png, residual*.png, truth_error*.png, commands*.png, filmstrip*.png, "
+        "replay*.npz, scenario.yaml and animation.html. Exit 0 "
         "when replayed, 1 on Ctrl-C (what was replayed is written), 2 when the log cannot be "
         "replayed (missing, not an LCM log, truncated, no scenario, no statuses or frames, not "
-        "a station scenario).",
+        "a station scenario, no such --trial).",
     )
     replay.add_argument("log", metavar="LOG", help="the LCM log file")
+    replay.add_argument(
+        "--trial", type=int, metavar="N", help="replay only trial N (default: every trial)"
+    )
     output_dir(replay, "./rolling_drake_out/replay-LOGNAME/")
     no_animation(replay)
     replay.set_defaults(run=_cmd_replay)

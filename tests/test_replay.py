@@ -60,8 +60,8 @@ def run(scenario, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def replayed(run):
-    """The replay of the logged run."""
-    return replay(run[0])
+    """The replay of the logged run (no trial: one segment, zero input)."""
+    return replay(run[0]).trials[0]
 
 
 def _logged_station_run(scenario, path, duration):
@@ -169,7 +169,7 @@ def test_the_reader_agrees_with_lcm_eventlog(run):
 def test_replay_equals_the_in_process_estimator(run, replayed):
     _, (t_ref, state_ref, quality_ref), (_, truth) = run
     result = replayed
-    assert result.status == "replayed" and result.success
+    assert not result.interrupted and result.estimator_input == "zero"
     # One sample per status tick, from the first status (0) to the last (0.599 s).
     n = round(DURATION * 1000)
     assert result.t.size == n
@@ -183,7 +183,7 @@ def test_replay_equals_the_in_process_estimator(run, replayed):
     late = result.t > 0.05
     assert np.max(np.abs(result.estimate[late, 3] - truth[:n][late, 3])) < 0.01
     # Counts: one status per ms, one frame per 4 ms less the camera's drops.
-    counts = result.log.counts
+    counts = result.segment.counts
     assert counts["arm_status"] == dict(counts["arm_status"], received=n, accepted=n)
     assert sum(v for k, v in counts["arm_status"].items() if k not in ("received", "accepted")) == 0
     frames = counts["mocap_frame"]["accepted"]
@@ -268,17 +268,24 @@ def test_corrupt_events_are_counted_and_skipped(scenario, run, tmp_path):
     assert counts["mocap_frame"]["bad_checksum"] + counts["mocap_frame"]["malformed"] == 1
     assert counts["experiment_control"]["accepted"] == 1
     # Skipped means skipped: the replay equals that of the log without those events.
-    np.testing.assert_array_equal(noisy.estimate, clean.estimate)
+    np.testing.assert_array_equal(noisy.trials[0].estimate, clean.trials[0].estimate)
     data = noisy.to_json_dict()
     assert data["experiment_control"] == [
-        {"utime_s": 0.25, "command": "estop", "trial_number": 0, "seed": 0}
+        {
+            "utime_s": 0.25,
+            "command": "estop",
+            "trial_number": 0,
+            "seed": 0,
+            "experiment": "",
+            "log_position": len(corrupted) - 2,
+        }
     ]
-    assert data["other_channels"] == {"TRUTH": 1}
-    assert data["truth"]["available"] is False and "1 TRUTH event" in data["truth"]["reason"]
+    assert data["other_channels"] == {"TRUTH": 1}  # not the scenario's truth channel
+    assert data["trials"][0]["truth"]["available"] is False
 
 
 def test_write_and_the_cli(run, replayed, tmp_path, capsys):
-    result = replayed
+    result = replay(run[0])
     written = result.write(tmp_path / "api", animation=False)
     for name in ("world_angle.png", "residual.png", "filmstrip.png", "replay.npz", "scenario.yaml"):
         assert name in written["artifacts"] and (tmp_path / "api" / name).stat().st_size > 0
@@ -286,14 +293,18 @@ def test_write_and_the_cli(run, replayed, tmp_path, capsys):
     data = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
     assert data["status"] == "replayed" and data["command"] == "replay"
     assert data["messages"]["arm_status"]["accepted"] == round(DURATION * 1000)
-    assert data["time_span"]["status_first_s"] == 0.0
-    assert data["time_span"]["driver_duration_s"] == pytest.approx(DURATION - 0.001)
+    (trial,) = data["trials"]
+    assert trial["trial"] is None and trial["estimator_input"] == "zero"
+    assert "no START_TRIAL" in trial["estimator"]["reason"]
+    assert trial["time_span"]["status_first_s"] == 0.0
+    assert trial["time_span"]["driver_duration_s"] == pytest.approx(DURATION - 0.001)
     # No controller: the driver held the arm for want of a command all along.
     n = round(DURATION * 1000)
-    assert data["driver"]["statuses_by_state"] == {"holding": n}
-    assert data["driver"]["statuses_by_reason"] == {"no_command": n}
-    assert data["driver"]["final"] == {"state": "holding", "reason": "no_command"}
-    assert data["residual_estimate_minus_camera"]["frames"] == result.residual_stats()["frames"]
+    assert trial["driver"]["statuses_by_state"] == {"holding": n}
+    assert trial["driver"]["statuses_by_reason"] == {"no_command": n}
+    assert trial["driver"]["final"] == {"state": "holding", "reason": "no_command"}
+    frames = result.trials[0].residual_stats()["frames"]
+    assert trial["residual_estimate_minus_camera"]["frames"] == frames
     assert data["animation"] == {"written": False, "reason": "disabled (no_animation)"}
     assert np.load(tmp_path / "api" / "replay.npz")["estimate"].shape == (600, 10)
     out = tmp_path / "cli"
@@ -313,9 +324,9 @@ def test_ctrl_c_keeps_what_was_replayed(run, tmp_path):
 
     result = replay(run[0], progress=interrupt)  # called once 0.5 s are replayed
     assert result.status == "interrupted" and not result.success
-    n = result.t.size
+    n = result.trials[0].t.size
     assert 400 < n < 600
-    np.testing.assert_allclose(result.estimate, state_ref[:n], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.trials[0].estimate, state_ref[:n], rtol=0, atol=1e-9)
     written = result.write(tmp_path / "out", animation=False)
     assert written["status"] == "interrupted" and "world_angle.png" in written["artifacts"]
 
@@ -337,14 +348,14 @@ def test_a_log_on_a_real_drivers_clock_replays_the_same(scenario, run, replayed,
             frame.frame_number += 10**9
             data = seal(frame)
         shifted.append((channel, data))
-    result = replay(_write_log(tmp_path / "shifted.lcmlog", shifted))
-    reference = replayed
+    whole = replay(_write_log(tmp_path / "shifted.lcmlog", shifted))
+    result, reference = whole.trials[0], replayed
     np.testing.assert_array_equal(result.t, reference.t)
     np.testing.assert_array_equal(result.estimate, reference.estimate)
     np.testing.assert_array_equal(result.residual, reference.residual)
-    span = result.to_json_dict()["time_span"]
-    assert span["status_first_s"] == shift / 1e6
-    assert result.to_json_dict()["replayed"]["clock_origin_s"] == shift / 1e6
+    data = whole.to_json_dict()["trials"][0]
+    assert data["time_span"]["status_first_s"] == shift / 1e6
+    assert data["replayed"]["clock_origin_s"] == shift / 1e6
 
 
 def test_a_hardware_sim_log_replays(scenario, tmp_path):
@@ -353,7 +364,11 @@ def test_a_hardware_sim_log_replays(scenario, tmp_path):
     result = replay(path)
     assert result.log.counts["arm_status"]["accepted"] == sim.statuses == 100
     assert result.log.counts["mocap_frame"]["accepted"] == sim.frames
-    assert result.t.size == 100 and result.residual_stats()["frames"] > 15
+    # hardware-sim publishes the truth (trial -1, no trial started): compared with the estimate
+    (trial,) = result.trials
+    assert result.log.counts["truth"]["accepted"] == len(trial.segment.truths) >= 25
+    assert trial.t.size == 100 and trial.residual_stats()["frames"] > 15
+    assert trial.truth_error.shape[0] > 15 and trial.truth("PLANAR_TRUTH")["available"]
 
 
 def _bad_logs(scenario, run, tmp_path):

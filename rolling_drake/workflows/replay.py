@@ -886,9 +886,6 @@ class ReplayResult(WorkflowResult):
     def success(self) -> bool:
         return not self.interrupted
 
-    def protected_paths(self) -> list[Path]:
-        return [self.log.path]
-
     def controls(self) -> list[dict]:
         """The accepted experiment_control_t messages: utime [s] (sender's clock), command by
         name, trial number, seed, experiment and log position."""

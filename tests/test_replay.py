@@ -18,7 +18,14 @@ from pydrake.systems.lcm import LcmInterfaceSystem  # noqa: E402
 from pydrake.systems.primitives import VectorLogSink  # noqa: E402
 
 from rolling_drake.cli import main  # noqa: E402
-from rolling_drake.diagrams import MakePlanarStation, SetPlanarStationInitialState  # noqa: E402
+from rolling_drake.config.station import TrialDraw  # noqa: E402
+from rolling_drake.diagrams import (  # noqa: E402
+    MakePlanarClosedLoop,
+    MakePlanarController,
+    MakePlanarStation,
+    SetPlanarStationInitialState,
+)
+from rolling_drake.experiments import experiment_spec  # noqa: E402
 from rolling_drake.hardware.driver import ArmDriver, MocapPublisher  # noqa: E402
 from rolling_drake.hardware.interface import LcmMessageReceiver  # noqa: E402
 from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (  # noqa: E402
@@ -26,12 +33,15 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (  # noqa: E402
     arm_status_t,
     experiment_control_t,
     mocap_frame_t,
+    object_truth_t,
 )
-from rolling_drake.hardware.messages import seal  # noqa: E402
+from rolling_drake.hardware.messages import decode_checked, seal  # noqa: E402
+from rolling_drake.hardware.watchdog import StreamWatchdog  # noqa: E402
 from rolling_drake.scenarios import DumpScenario, LoadScenario  # noqa: E402
 from rolling_drake.workflows.hardware_sim import (  # noqa: E402
     SCENARIO_CHANNEL,
     LcmLogWriter,
+    MakeHardwareSimulator,
     hardware_sim,
 )
 from rolling_drake.workflows.replay import (  # noqa: E402
@@ -431,3 +441,200 @@ def test_bad_logs_are_refused_with_one_line(scenario, run, tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, (name, err)
         assert not out.exists(), name  # refused before any work
+
+
+# ---- a hardware-style run: START_TRIAL, the controller side, the truth (RD-9 item 6) ----------
+HW_TRIALS = 2
+HW_DURATION = 0.15  # [s] of each trial, on the driver's clock
+
+
+@pytest.fixture(scope="module")
+def hardware_run(scenario, tmp_path_factory):
+    """Two damping trials as `experiment damping --hardware` runs them, in-process: START_TRIAL
+    logged, the simulator rebuilt at its start (its clock restarting at 0, the truth stamped
+    with the trial), the controller side (hardware station + MakePlanarController) started at
+    the start gate and advanced in 1 ms lockstep with it on one memq bus, then STOP. Returns
+    (log path, design, per trial the controller's (t, estimate, quality), the truth messages
+    heard on the bus)."""
+    path = tmp_path_factory.mktemp("hardware") / "hardware.lcmlog"
+    lcm = DrakeLcm("memq://")
+    channels = scenario.station.lcm.channels
+    period = 1.0 / scenario.station.controller_rate
+    spec = experiment_spec("damping")
+    design = spec.design(scenario)
+    setup = spec.setup(scenario, design, TrialDraw())
+    now = [0.0]
+    watchdog = StreamWatchdog().subscribe(lcm, channels, lambda: now[0])
+    truths = []
+    lcm.Subscribe(channels.truth, lambda b: truths.append(decode_checked(object_truth_t, b)))
+    builder = DiagramBuilder()
+    loop = builder.AddNamedSystem(
+        "loop",
+        MakePlanarClosedLoop(
+            MakePlanarStation(scenario, hardware=True, lcm=lcm),
+            MakePlanarController(scenario, design),
+        ),
+    )
+    sinks = {}
+    for name in ("controller.state_estimate", "controller.estimate_quality"):
+        port = loop.GetOutputPort(name)
+        sinks[name] = builder.AddNamedSystem(name, VectorLogSink(port.size(), period))
+        builder.Connect(port, sinks[name].get_input_port())
+    diagram = builder.Build()
+    sequence = iter(range(1, 100))
+
+    def control(command, trial=0, experiment=""):
+        m = experiment_control_t()
+        m.utime, m.sequence, m.command = 0, next(sequence), command
+        m.trial_number, m.seed, m.experiment = trial, 7 if experiment else 0, experiment
+        lcm.Publish(channels.experiment_control, seal(m))
+
+    runs, retired = [], []
+    with LcmLogWriter(path, lcm, scenario):
+        for trial in range(HW_TRIALS):
+            control(experiment_control_t.START_TRIAL, trial, "damping")
+            for old in retired:
+                for name in ("command_receiver", "control_receiver"):
+                    old.GetSubsystemByName(name).detach()
+            sim_diagram, driver_sim = MakeHardwareSimulator(
+                scenario, lcm, 0.0, s_o=setup.s_o, u_h=setup.u_h, trial_number=trial
+            )
+            retired.append(sim_diagram)
+            driver_sim.Initialize()
+            sim_context = driver_sim.get_mutable_context()
+            watchdog.reset()
+            now[0] = 0.0
+            while not watchdog.check(now[0]).ready:  # the start gate
+                driver_sim.AdvanceTo(sim_context.get_time() + 0.001)
+                lcm.HandleSubscriptions(0)
+                now[0] = sim_context.get_time()
+            simulator = Simulator(diagram)
+            context = simulator.get_mutable_context()
+            context.SetTime(sim_context.get_time())
+            simulator.Initialize()
+            while context.get_time() < HW_DURATION - 1e-9:
+                t_next = sim_context.get_time() + 0.001
+                driver_sim.AdvanceTo(t_next)
+                simulator.AdvanceTo(t_next)
+            logs = [sinks[name].FindLog(context) for name in sinks]
+            runs.append((logs[0].sample_times().copy(), *(log.data().T.copy() for log in logs)))
+            control(experiment_control_t.STOP)
+            lcm.HandleSubscriptions(0)
+        lcm.HandleSubscriptions(0)
+    return path, design, runs, truths
+
+
+@pytest.fixture(scope="module")
+def hardware_replayed(hardware_run):
+    path, design, _, _ = hardware_run
+    return replay(path, design=lambda name, scenario: design)
+
+
+def test_a_hardware_log_replays_its_controller_per_trial(hardware_run, hardware_replayed):
+    _, _, runs, _ = hardware_run
+    result = hardware_replayed
+    assert [r.segment.trial for r in result.trials] == list(range(HW_TRIALS))
+    for r, (t, estimate, quality) in zip(result.trials, runs, strict=True):
+        # Trial 0 starts the log's driver; trial 1 starts at the clock's restart.
+        assert r.segment.experiment == "damping"
+        assert r.segment.clock_restart == (r.segment.trial > 0)
+        assert r.estimator_input == "replayed_controller"
+        # Each trial on its own restarted clock, from the gate on: the same samples.
+        assert r.segment.statuses[0].utime == 0 and 0.015 < t[0] < 0.03
+        n = t.size
+        np.testing.assert_array_equal(r.t[:n], t)
+        # The whole controller side re-run on the logged schedule: the estimate the controller
+        # used, to round-off (here bit for bit), and the joint torques it sent.
+        np.testing.assert_allclose(r.estimate[:n], estimate, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r.quality[:n], quality, rtol=0, atol=1e-12)
+        compared = r.command_comparison()
+        # One command per ms from the gate (a tick before the first sample) to the end.
+        assert compared["compared"] == round((HW_DURATION - t[0]) * 1000) + 1
+        assert compared["max_abs_difference_Nm"] <= 1e-12
+        assert compared["max_abs_logged_Nm"] > 1.0  # the arm holds the object up
+    data = result.to_json_dict()
+    assert data["pre_trial"]["replayed"] is False
+    assert [c["command"] for c in data["experiment_control"]] == ["start_trial", "stop"] * 2
+
+
+def test_truth_errors_equal_the_in_process_ones(scenario, hardware_run, hardware_replayed):
+    _, _, runs, truths = hardware_run
+    model = make_replay_estimator(scenario).model
+    for r, (t, estimate, quality) in zip(hardware_replayed.trials, runs, strict=True):
+        mine = [m for m in truths if m.trial_number == r.segment.trial]
+        assert len(r.segment.truths) == len(mine) == round(HW_DURATION * 250)
+        # Directly: the controller's estimate at each truth time on its sample grid (valid
+        # there) minus the truth heard on the bus.
+        at = {round(x * 1e6): k for k, x in enumerate(t)}
+        rows = []
+        for m in mine:
+            k = at.get(m.utime)
+            if k is None or quality[k, 1] != 1.0:
+                continue
+            x = estimate[k]
+            angle = float(model.object_pose_planar(x)[2])
+            wrapped = (angle + m.theta_T + math.pi) % (2 * math.pi) - math.pi
+            rows.append([x[3] - m.s_o, x[4] - m.u_h, x[8] - m.ds_o, x[9] - m.du_h, wrapped])
+        direct = np.array(rows)
+        assert direct.shape[0] >= 0.8 * len(mine) - 8
+        np.testing.assert_allclose(r.truth_error, direct, rtol=0, atol=1e-12)
+        errors = r.truth("PLANAR_TRUTH")["errors"]
+        assert errors["world_angle_rad"]["rms"] == pytest.approx(
+            math.sqrt(np.mean(direct[:, 4] ** 2)), rel=1e-12
+        )
+        # The estimate follows the rocking object: within 10 mrad of the truth's angle.
+        assert errors["world_angle_rad"]["max_abs"] < 0.01
+        assert errors["u_h_m"]["max_abs"] < 0.002
+
+
+def test_without_a_design_the_estimator_gets_zero_input(scenario, hardware_run, tmp_path):
+    path, design, runs, _ = hardware_run
+    zero = replay(path)  # no design: zero input, said so
+    (t, estimate, _) = runs[0]
+    r = zero.trials[0]
+    assert r.estimator_input == "zero" and "no design" in r.input_reason
+    assert r.command_comparison()["compared"] == 0
+    # Without the controller's hand acceleration the estimate predicts otherwise.
+    k = np.searchsorted(r.t, t[-10] - 1e-9)
+    assert r.t[k] == pytest.approx(t[-10], abs=1e-9)
+    assert np.max(np.abs(r.estimate[k] - estimate[-10])) > 1e-6
+    # An experiment the design does not know: zero input, with the reason.
+    events = _events(path)
+    renamed = []
+    for channel, data in events:
+        if channel == scenario.station.lcm.channels.experiment_control:
+            m = experiment_control_t.decode(data)
+            m.experiment = "juggling" if m.experiment else ""
+            data = seal(m)
+        renamed.append((channel, data))
+    unknown = replay(
+        _write_log(tmp_path / "juggling.lcmlog", renamed),
+        design=lambda name, s: experiment_spec(name).design(s),
+    )
+    assert [r.estimator_input for r in unknown.trials] == ["zero"] * HW_TRIALS
+    assert "juggling" in unknown.trials[0].input_reason
+
+
+def test_one_trial_and_the_cli_on_a_hardware_log(hardware_run, hardware_replayed, tmp_path, capsys):
+    path = hardware_run[0]
+    one = replay(path, design=lambda name, s: hardware_run[1], trial=1)
+    (r,) = one.trials
+    np.testing.assert_array_equal(r.estimate, hardware_replayed.trials[1].estimate)
+    with pytest.raises(ReplayError, match="--trial: no trial 5 in it"):
+        replay(path, trial=5)
+    out = tmp_path / "cli"
+    assert main(["replay", str(path), "--output-dir", str(out), "--no-animation"]) == 0
+    assert "trial 1:" in capsys.readouterr().out
+    data = json.loads((out / "result.json").read_text())
+    assert [t["estimator_input"] for t in data["trials"]] == ["replayed_controller"] * HW_TRIALS
+    assert data["trials"][1]["commands_replayed_minus_logged"]["max_abs_difference_Nm"] <= 1e-12
+    assert data["trials"][0]["truth"]["available"] is True
+    for trial in range(HW_TRIALS):
+        for name in ("world_angle", "residual", "truth_error", "commands", "filmstrip"):
+            assert (out / f"{name}_trial{trial}.png").stat().st_size > 0
+    out1 = tmp_path / "cli1"
+    assert main(["replay", str(path), "--output-dir", str(out1), "--trial", "1"]) == 0
+    assert [t["trial"] for t in json.loads((out1 / "result.json").read_text())["trials"]] == [1]
+    capsys.readouterr()
+    assert main(["replay", str(path), "--output-dir", str(tmp_path / "x"), "--trial", "9"]) == 2
+    assert "no trial 9" in capsys.readouterr().err and not (tmp_path / "x").exists()

@@ -17,7 +17,8 @@ utime is below the one before it; a driver whose clock does not restart: at the 
 event itself) and end where the next trial's start. Events before the first trial form the
 `pre_trial` segment, replayed only when the log has no trial (a `hardware-sim --log` run).
 Within a segment, arm statuses, mocap frames, arm commands and the truth (object_truth_t on
-station.lcm.channels.truth; of the trial's number) are decoded with the receivers' checks
+station.lcm.channels.truth: those of the trial's number logged from its START_TRIAL on; others
+are counted `unusable`) are decoded with the receivers' checks
 (hardware.messages: decode_checked, then a strictly increasing order key): corrupt, invalid and
 out-of-sequence events are counted by reason and skipped, never raised; untracked frames are
 counted `unusable`.
@@ -256,7 +257,8 @@ class ReplayLog:
 
 
 def _trial_starts(controls, control_at, status_pairs) -> list[tuple]:
-    """(start position, START_TRIAL message, clock restarted) per trial (module docstring)."""
+    """(start position, START_TRIAL message, clock restarted, the START_TRIAL's position) per
+    trial (module docstring)."""
     from rolling_drake.hardware import messages
     from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import arm_status_t, experiment_control_t
 
@@ -284,7 +286,7 @@ def _trial_starts(controls, control_at, status_pairs) -> list[tuple]:
             if j > 0 and utime < utimes[j - 1][1]:
                 start, restarted = position, True
                 break
-        out.append((start, control, restarted))
+        out.append((start, control, restarted, at))
     return out
 
 
@@ -349,7 +351,7 @@ def load_replay_log(path) -> ReplayLog:
     control_at, controls = [p for p, _ in control_kept], [c for _, c in control_kept]
     status_pairs = by_channel.get(channels.arm_status, [])
     starts = _trial_starts(controls, control_at, status_pairs)
-    bounds = [0] + [start for start, _, _ in starts] + [len(events)]
+    bounds = [0] + [start for start, _, _, _ in starts] + [len(events)]
     streams = {
         "arm_status": (channels.arm_status, arm_status_t, None),
         "mocap_frame": (channels.mocap_frame, mocap_frame_t, is_tracked),
@@ -363,9 +365,13 @@ def load_replay_log(path) -> ReplayLog:
         trial = int(control.trial_number) if control is not None else None
         decoded, counts = {}, {}
         for name, (channel, message_type, usable) in streams.items():
-            pairs = [(i, e) for i, e in by_channel.get(channel, []) if lo <= i < hi]
+            first = lo
             if name == "truth" and trial is not None:
+                # The truth names its trial: from the START_TRIAL on (a truth of the new trial
+                # can precede the driver's first status), those of this trial's number.
+                first = starts[n - 1][3]
                 usable = lambda m, t=trial: m.trial_number == t  # noqa: E731
+            pairs = [(i, e) for i, e in by_channel.get(channel, []) if first <= i < hi]
             decoded[name], counts[name] = _decode_indexed(pairs, message_type, usable)
         decoded["mocap_frame"] = _frames_in_time_order(
             decoded["mocap_frame"], counts["mocap_frame"]

@@ -638,3 +638,30 @@ def test_one_trial_and_the_cli_on_a_hardware_log(hardware_run, hardware_replayed
     capsys.readouterr()
     assert main(["replay", str(path), "--output-dir", str(tmp_path / "x"), "--trial", "9"]) == 2
     assert "no trial 9" in capsys.readouterr().err and not (tmp_path / "x").exists()
+
+
+def test_a_log_missing_statuses_replays_a_different_schedule_and_says_so(
+    scenario, hardware_run, tmp_path
+):
+    # Trial 1 without the statuses logged before its first command: the replayed controller
+    # starts without a status (stale: its safe mode), unlike the run; the replayed commands
+    # differ from the logged ones, and result.json reports by how much. Trial 0 is unchanged.
+    path, design, runs, _ = hardware_run
+    channels = scenario.station.lcm.channels
+    events = _events(path)
+    starts = [i for i, (c, _) in enumerate(events) if c == channels.experiment_control]
+    first_command = next(
+        i for i, (c, _) in enumerate(events) if c == channels.arm_command and i > starts[2]
+    )
+    kept = [
+        e
+        for i, e in enumerate(events)
+        if not (e[0] == channels.arm_status and starts[2] < i < first_command)
+    ]
+    result = replay(_write_log(tmp_path / "late.lcmlog", kept), design=lambda n, s: design)
+    first, second = result.trials
+    assert first.stopped is None and second.stopped is None
+    np.testing.assert_allclose(first.estimate[: runs[0][0].size], runs[0][1], rtol=0, atol=1e-12)
+    assert first.command_comparison()["max_abs_difference_Nm"] <= 1e-12
+    data = result.to_json_dict()["trials"][1]["commands_replayed_minus_logged"]
+    assert data["max_abs_difference_Nm"] > 1e-3

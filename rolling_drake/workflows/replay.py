@@ -680,7 +680,9 @@ class TrialReplay:
             truth_errors at the compared ones.
         command_t: (C,) the logged MODE_TORQUE commands' utimes [s]; command_logged,
             command_replayed: (C, 3) [N m] (replayed controller only, else empty).
-        interrupted: Ctrl-C stopped this segment's replay.
+        interrupted: Ctrl-C stopped this segment's replay. stopped: why a system of the
+            replay raised (a RollingDrakeError, e.g. the controller refusing its input) and
+            when, the replay up to there kept; None when it ran to the end.
     """
 
     segment: LogSegment
@@ -705,6 +707,7 @@ class TrialReplay:
     command_replayed: np.ndarray
     hold_commands: int
     interrupted: bool
+    stopped: str | None = None
 
     @property
     def frames_fused(self) -> int:
@@ -798,7 +801,10 @@ class TrialReplay:
             "trial": seg.trial,
             "experiment": seg.experiment,
             "seed": seg.seed,
-            "status": "interrupted" if self.interrupted else "replayed",
+            "status": "interrupted"
+            if self.interrupted
+            else ("stopped" if self.stopped else "replayed"),
+            "stopped": self.stopped,
             "log_positions": [seg.start, seg.end],
             "clock_restart": seg.clock_restart,
             "messages": seg.counts,
@@ -1168,7 +1174,7 @@ def _replay_segment(scenario, segment, design, reason, progress) -> TrialReplay:
     simulator = Simulator(diagram)
     context = simulator.get_mutable_context()
     context.SetTime(t0)
-    interrupted = False
+    interrupted, stopped = False, None
     try:
         simulator.Initialize()
         next_progress = t0 + _PROGRESS_PERIOD
@@ -1179,7 +1185,13 @@ def _replay_segment(scenario, segment, design, reason, progress) -> TrialReplay:
                 next_progress += _PROGRESS_PERIOD
     except KeyboardInterrupt:
         interrupted = True
-    return _trial_result(scenario, segment, diagram, context, schedule, origin, reason, interrupted)
+    except RollingDrakeError as e:  # e.g. the controller refusing a non-finite input
+        stopped = f"at t = {context.get_time():.3f} s: {type(e).__name__}: {e}"
+    result = _trial_result(
+        scenario, segment, diagram, context, schedule, origin, reason, interrupted
+    )
+    result.stopped = stopped
+    return result
 
 
 def _trial_result(scenario, segment, diagram, context, schedule, origin, reason, interrupted):

@@ -18,7 +18,14 @@ from pydrake.systems.lcm import LcmInterfaceSystem  # noqa: E402
 from pydrake.systems.primitives import VectorLogSink  # noqa: E402
 
 from rolling_drake.cli import main  # noqa: E402
-from rolling_drake.diagrams import MakePlanarStation, SetPlanarStationInitialState  # noqa: E402
+from rolling_drake.config.station import TrialDraw  # noqa: E402
+from rolling_drake.diagrams import (  # noqa: E402
+    MakePlanarClosedLoop,
+    MakePlanarController,
+    MakePlanarStation,
+    SetPlanarStationInitialState,
+)
+from rolling_drake.experiments import experiment_spec  # noqa: E402
 from rolling_drake.hardware.driver import ArmDriver, MocapPublisher  # noqa: E402
 from rolling_drake.hardware.interface import LcmMessageReceiver  # noqa: E402
 from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (  # noqa: E402
@@ -26,12 +33,15 @@ from rolling_drake.hardware.lcmtypes.rolling_drake_lcm import (  # noqa: E402
     arm_status_t,
     experiment_control_t,
     mocap_frame_t,
+    object_truth_t,
 )
-from rolling_drake.hardware.messages import seal  # noqa: E402
+from rolling_drake.hardware.messages import decode_checked, seal  # noqa: E402
+from rolling_drake.hardware.watchdog import StreamWatchdog  # noqa: E402
 from rolling_drake.scenarios import DumpScenario, LoadScenario  # noqa: E402
 from rolling_drake.workflows.hardware_sim import (  # noqa: E402
     SCENARIO_CHANNEL,
     LcmLogWriter,
+    MakeHardwareSimulator,
     hardware_sim,
 )
 from rolling_drake.workflows.replay import (  # noqa: E402
@@ -60,8 +70,8 @@ def run(scenario, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def replayed(run):
-    """The replay of the logged run."""
-    return replay(run[0])
+    """The replay of the logged run (no trial: one segment, zero input)."""
+    return replay(run[0]).trials[0]
 
 
 def _logged_station_run(scenario, path, duration):
@@ -169,7 +179,7 @@ def test_the_reader_agrees_with_lcm_eventlog(run):
 def test_replay_equals_the_in_process_estimator(run, replayed):
     _, (t_ref, state_ref, quality_ref), (_, truth) = run
     result = replayed
-    assert result.status == "replayed" and result.success
+    assert not result.interrupted and result.estimator_input == "zero"
     # One sample per status tick, from the first status (0) to the last (0.599 s).
     n = round(DURATION * 1000)
     assert result.t.size == n
@@ -183,7 +193,7 @@ def test_replay_equals_the_in_process_estimator(run, replayed):
     late = result.t > 0.05
     assert np.max(np.abs(result.estimate[late, 3] - truth[:n][late, 3])) < 0.01
     # Counts: one status per ms, one frame per 4 ms less the camera's drops.
-    counts = result.log.counts
+    counts = result.segment.counts
     assert counts["arm_status"] == dict(counts["arm_status"], received=n, accepted=n)
     assert sum(v for k, v in counts["arm_status"].items() if k not in ("received", "accepted")) == 0
     frames = counts["mocap_frame"]["accepted"]
@@ -268,17 +278,24 @@ def test_corrupt_events_are_counted_and_skipped(scenario, run, tmp_path):
     assert counts["mocap_frame"]["bad_checksum"] + counts["mocap_frame"]["malformed"] == 1
     assert counts["experiment_control"]["accepted"] == 1
     # Skipped means skipped: the replay equals that of the log without those events.
-    np.testing.assert_array_equal(noisy.estimate, clean.estimate)
+    np.testing.assert_array_equal(noisy.trials[0].estimate, clean.trials[0].estimate)
     data = noisy.to_json_dict()
     assert data["experiment_control"] == [
-        {"utime_s": 0.25, "command": "estop", "trial_number": 0, "seed": 0}
+        {
+            "utime_s": 0.25,
+            "command": "estop",
+            "trial_number": 0,
+            "seed": 0,
+            "experiment": "",
+            "log_position": len(corrupted) - 2,
+        }
     ]
-    assert data["other_channels"] == {"TRUTH": 1}
-    assert data["truth"]["available"] is False and "1 TRUTH event" in data["truth"]["reason"]
+    assert data["other_channels"] == {"TRUTH": 1}  # not the scenario's truth channel
+    assert data["trials"][0]["truth"]["available"] is False
 
 
 def test_write_and_the_cli(run, replayed, tmp_path, capsys):
-    result = replayed
+    result = replay(run[0])
     written = result.write(tmp_path / "api", animation=False)
     for name in ("world_angle.png", "residual.png", "filmstrip.png", "replay.npz", "scenario.yaml"):
         assert name in written["artifacts"] and (tmp_path / "api" / name).stat().st_size > 0
@@ -286,14 +303,18 @@ def test_write_and_the_cli(run, replayed, tmp_path, capsys):
     data = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
     assert data["status"] == "replayed" and data["command"] == "replay"
     assert data["messages"]["arm_status"]["accepted"] == round(DURATION * 1000)
-    assert data["time_span"]["status_first_s"] == 0.0
-    assert data["time_span"]["driver_duration_s"] == pytest.approx(DURATION - 0.001)
+    (trial,) = data["trials"]
+    assert trial["trial"] is None and trial["estimator_input"] == "zero"
+    assert "no START_TRIAL" in trial["estimator"]["reason"]
+    assert trial["time_span"]["status_first_s"] == 0.0
+    assert trial["time_span"]["driver_duration_s"] == pytest.approx(DURATION - 0.001)
     # No controller: the driver held the arm for want of a command all along.
     n = round(DURATION * 1000)
-    assert data["driver"]["statuses_by_state"] == {"holding": n}
-    assert data["driver"]["statuses_by_reason"] == {"no_command": n}
-    assert data["driver"]["final"] == {"state": "holding", "reason": "no_command"}
-    assert data["residual_estimate_minus_camera"]["frames"] == result.residual_stats()["frames"]
+    assert trial["driver"]["statuses_by_state"] == {"holding": n}
+    assert trial["driver"]["statuses_by_reason"] == {"no_command": n}
+    assert trial["driver"]["final"] == {"state": "holding", "reason": "no_command"}
+    frames = result.trials[0].residual_stats()["frames"]
+    assert trial["residual_estimate_minus_camera"]["frames"] == frames
     assert data["animation"] == {"written": False, "reason": "disabled (no_animation)"}
     assert np.load(tmp_path / "api" / "replay.npz")["estimate"].shape == (600, 10)
     out = tmp_path / "cli"
@@ -313,9 +334,9 @@ def test_ctrl_c_keeps_what_was_replayed(run, tmp_path):
 
     result = replay(run[0], progress=interrupt)  # called once 0.5 s are replayed
     assert result.status == "interrupted" and not result.success
-    n = result.t.size
+    n = result.trials[0].t.size
     assert 400 < n < 600
-    np.testing.assert_allclose(result.estimate, state_ref[:n], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(result.trials[0].estimate, state_ref[:n], rtol=0, atol=1e-9)
     written = result.write(tmp_path / "out", animation=False)
     assert written["status"] == "interrupted" and "world_angle.png" in written["artifacts"]
 
@@ -337,14 +358,14 @@ def test_a_log_on_a_real_drivers_clock_replays_the_same(scenario, run, replayed,
             frame.frame_number += 10**9
             data = seal(frame)
         shifted.append((channel, data))
-    result = replay(_write_log(tmp_path / "shifted.lcmlog", shifted))
-    reference = replayed
+    whole = replay(_write_log(tmp_path / "shifted.lcmlog", shifted))
+    result, reference = whole.trials[0], replayed
     np.testing.assert_array_equal(result.t, reference.t)
     np.testing.assert_array_equal(result.estimate, reference.estimate)
     np.testing.assert_array_equal(result.residual, reference.residual)
-    span = result.to_json_dict()["time_span"]
-    assert span["status_first_s"] == shift / 1e6
-    assert result.to_json_dict()["replayed"]["clock_origin_s"] == shift / 1e6
+    data = whole.to_json_dict()["trials"][0]
+    assert data["time_span"]["status_first_s"] == shift / 1e6
+    assert data["replayed"]["clock_origin_s"] == shift / 1e6
 
 
 def test_a_hardware_sim_log_replays(scenario, tmp_path):
@@ -353,7 +374,11 @@ def test_a_hardware_sim_log_replays(scenario, tmp_path):
     result = replay(path)
     assert result.log.counts["arm_status"]["accepted"] == sim.statuses == 100
     assert result.log.counts["mocap_frame"]["accepted"] == sim.frames
-    assert result.t.size == 100 and result.residual_stats()["frames"] > 15
+    # hardware-sim publishes the truth (trial -1, no trial started): compared with the estimate
+    (trial,) = result.trials
+    assert result.log.counts["truth"]["accepted"] == len(trial.segment.truths) >= 25
+    assert trial.t.size == 100 and trial.residual_stats()["frames"] > 15
+    assert trial.truth_error.shape[0] > 15 and trial.truth("PLANAR_TRUTH")["available"]
 
 
 def _bad_logs(scenario, run, tmp_path):
@@ -416,3 +441,227 @@ def test_bad_logs_are_refused_with_one_line(scenario, run, tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, (name, err)
         assert not out.exists(), name  # refused before any work
+
+
+# ---- a hardware-style run: START_TRIAL, the controller side, the truth (RD-9 item 6) ----------
+HW_TRIALS = 2
+HW_DURATION = 0.15  # [s] of each trial, on the driver's clock
+
+
+@pytest.fixture(scope="module")
+def hardware_run(scenario, tmp_path_factory):
+    """Two damping trials as `experiment damping --hardware` runs them, in-process: START_TRIAL
+    logged, the simulator rebuilt at its start (its clock restarting at 0, the truth stamped
+    with the trial), the controller side (hardware station + MakePlanarController) started at
+    the start gate and advanced in 1 ms lockstep with it on one memq bus, then STOP. Returns
+    (log path, design, per trial the controller's (t, estimate, quality), the truth messages
+    heard on the bus)."""
+    path = tmp_path_factory.mktemp("hardware") / "hardware.lcmlog"
+    lcm = DrakeLcm("memq://")
+    channels = scenario.station.lcm.channels
+    period = 1.0 / scenario.station.controller_rate
+    spec = experiment_spec("damping")
+    design = spec.design(scenario)
+    setup = spec.setup(scenario, design, TrialDraw())
+    now = [0.0]
+    watchdog = StreamWatchdog().subscribe(lcm, channels, lambda: now[0])
+    truths = []
+    lcm.Subscribe(channels.truth, lambda b: truths.append(decode_checked(object_truth_t, b)))
+    builder = DiagramBuilder()
+    loop = builder.AddNamedSystem(
+        "loop",
+        MakePlanarClosedLoop(
+            MakePlanarStation(scenario, hardware=True, lcm=lcm),
+            MakePlanarController(scenario, design),
+        ),
+    )
+    sinks = {}
+    for name in ("controller.state_estimate", "controller.estimate_quality"):
+        port = loop.GetOutputPort(name)
+        sinks[name] = builder.AddNamedSystem(name, VectorLogSink(port.size(), period))
+        builder.Connect(port, sinks[name].get_input_port())
+    diagram = builder.Build()
+    sequence = iter(range(1, 100))
+
+    def control(command, trial=0, experiment=""):
+        m = experiment_control_t()
+        m.utime, m.sequence, m.command = 0, next(sequence), command
+        m.trial_number, m.seed, m.experiment = trial, 7 if experiment else 0, experiment
+        lcm.Publish(channels.experiment_control, seal(m))
+
+    runs, retired = [], []
+    with LcmLogWriter(path, lcm, scenario):
+        for trial in range(HW_TRIALS):
+            control(experiment_control_t.START_TRIAL, trial, "damping")
+            for old in retired:
+                for name in ("command_receiver", "control_receiver"):
+                    old.GetSubsystemByName(name).detach()
+            sim_diagram, driver_sim = MakeHardwareSimulator(
+                scenario, lcm, 0.0, s_o=setup.s_o, u_h=setup.u_h, trial_number=trial
+            )
+            retired.append(sim_diagram)
+            driver_sim.Initialize()
+            sim_context = driver_sim.get_mutable_context()
+            watchdog.reset()
+            now[0] = 0.0
+            while not watchdog.check(now[0]).ready:  # the start gate
+                driver_sim.AdvanceTo(sim_context.get_time() + 0.001)
+                lcm.HandleSubscriptions(0)
+                now[0] = sim_context.get_time()
+            simulator = Simulator(diagram)
+            context = simulator.get_mutable_context()
+            context.SetTime(sim_context.get_time())
+            simulator.Initialize()
+            while context.get_time() < HW_DURATION - 1e-9:
+                t_next = sim_context.get_time() + 0.001
+                driver_sim.AdvanceTo(t_next)
+                simulator.AdvanceTo(t_next)
+            logs = [sinks[name].FindLog(context) for name in sinks]
+            runs.append((logs[0].sample_times().copy(), *(log.data().T.copy() for log in logs)))
+            control(experiment_control_t.STOP)
+            lcm.HandleSubscriptions(0)
+        lcm.HandleSubscriptions(0)
+    return path, design, runs, truths
+
+
+@pytest.fixture(scope="module")
+def hardware_replayed(hardware_run):
+    path, design, _, _ = hardware_run
+    return replay(path, design=lambda name, scenario: design)
+
+
+def test_a_hardware_log_replays_its_controller_per_trial(hardware_run, hardware_replayed):
+    _, _, runs, _ = hardware_run
+    result = hardware_replayed
+    assert [r.segment.trial for r in result.trials] == list(range(HW_TRIALS))
+    for r, (t, estimate, quality) in zip(result.trials, runs, strict=True):
+        # Trial 0 starts the log's driver; trial 1 starts at the clock's restart.
+        assert r.segment.experiment == "damping"
+        assert r.segment.clock_restart == (r.segment.trial > 0)
+        assert r.estimator_input == "replayed_controller"
+        # Each trial on its own restarted clock, from the gate on: the same samples.
+        assert r.segment.statuses[0].utime == 0 and 0.015 < t[0] < 0.03
+        n = t.size
+        np.testing.assert_array_equal(r.t[:n], t)
+        # The whole controller side re-run on the logged schedule: the estimate the controller
+        # used, to round-off (here bit for bit), and the joint torques it sent.
+        np.testing.assert_allclose(r.estimate[:n], estimate, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r.quality[:n], quality, rtol=0, atol=1e-12)
+        compared = r.command_comparison()
+        # One command per ms from the gate (a tick before the first sample) to the end.
+        assert compared["compared"] == round((HW_DURATION - t[0]) * 1000) + 1
+        assert compared["max_abs_difference_Nm"] <= 1e-12
+        assert compared["max_abs_logged_Nm"] > 1.0  # the arm holds the object up
+    data = result.to_json_dict()
+    assert data["pre_trial"]["replayed"] is False
+    assert [c["command"] for c in data["experiment_control"]] == ["start_trial", "stop"] * 2
+
+
+def test_truth_errors_equal_the_in_process_ones(scenario, hardware_run, hardware_replayed):
+    _, _, runs, truths = hardware_run
+    model = make_replay_estimator(scenario).model
+    for r, (t, estimate, quality) in zip(hardware_replayed.trials, runs, strict=True):
+        mine = [m for m in truths if m.trial_number == r.segment.trial]
+        assert len(r.segment.truths) == len(mine) == round(HW_DURATION * 250)
+        # Directly: the controller's estimate at each truth time on its sample grid (valid
+        # there) minus the truth heard on the bus.
+        at = {round(x * 1e6): k for k, x in enumerate(t)}
+        rows = []
+        for m in mine:
+            k = at.get(m.utime)
+            if k is None or quality[k, 1] != 1.0:
+                continue
+            x = estimate[k]
+            angle = float(model.object_pose_planar(x)[2])
+            wrapped = (angle + m.theta_T + math.pi) % (2 * math.pi) - math.pi
+            rows.append([x[3] - m.s_o, x[4] - m.u_h, x[8] - m.ds_o, x[9] - m.du_h, wrapped])
+        direct = np.array(rows)
+        assert direct.shape[0] >= 0.8 * len(mine) - 8
+        np.testing.assert_allclose(r.truth_error, direct, rtol=0, atol=1e-12)
+        errors = r.truth("PLANAR_TRUTH")["errors"]
+        assert errors["world_angle_rad"]["rms"] == pytest.approx(
+            math.sqrt(np.mean(direct[:, 4] ** 2)), rel=1e-12
+        )
+        # The estimate follows the rocking object: within 10 mrad of the truth's angle.
+        assert errors["world_angle_rad"]["max_abs"] < 0.01
+        assert errors["u_h_m"]["max_abs"] < 0.002
+
+
+def test_without_a_design_the_estimator_gets_zero_input(scenario, hardware_run, tmp_path):
+    path, design, runs, _ = hardware_run
+    zero = replay(path)  # no design: zero input, said so
+    (t, estimate, _) = runs[0]
+    r = zero.trials[0]
+    assert r.estimator_input == "zero" and "no design" in r.input_reason
+    assert r.command_comparison()["compared"] == 0
+    # Without the controller's hand acceleration the estimate predicts otherwise.
+    k = np.searchsorted(r.t, t[-10] - 1e-9)
+    assert r.t[k] == pytest.approx(t[-10], abs=1e-9)
+    assert np.max(np.abs(r.estimate[k] - estimate[-10])) > 1e-6
+    # An experiment the design does not know: zero input, with the reason.
+    events = _events(path)
+    renamed = []
+    for channel, data in events:
+        if channel == scenario.station.lcm.channels.experiment_control:
+            m = experiment_control_t.decode(data)
+            m.experiment = "juggling" if m.experiment else ""
+            data = seal(m)
+        renamed.append((channel, data))
+    unknown = replay(
+        _write_log(tmp_path / "juggling.lcmlog", renamed),
+        design=lambda name, s: experiment_spec(name).design(s),
+    )
+    assert [r.estimator_input for r in unknown.trials] == ["zero"] * HW_TRIALS
+    assert "juggling" in unknown.trials[0].input_reason
+
+
+def test_one_trial_and_the_cli_on_a_hardware_log(hardware_run, hardware_replayed, tmp_path, capsys):
+    path = hardware_run[0]
+    one = replay(path, design=lambda name, s: hardware_run[1], trial=1)
+    (r,) = one.trials
+    np.testing.assert_array_equal(r.estimate, hardware_replayed.trials[1].estimate)
+    with pytest.raises(ReplayError, match="--trial: no trial 5 in it"):
+        replay(path, trial=5)
+    out = tmp_path / "cli"
+    assert main(["replay", str(path), "--output-dir", str(out), "--no-animation"]) == 0
+    assert "trial 1:" in capsys.readouterr().out
+    data = json.loads((out / "result.json").read_text())
+    assert [t["estimator_input"] for t in data["trials"]] == ["replayed_controller"] * HW_TRIALS
+    assert data["trials"][1]["commands_replayed_minus_logged"]["max_abs_difference_Nm"] <= 1e-12
+    assert data["trials"][0]["truth"]["available"] is True
+    for trial in range(HW_TRIALS):
+        for name in ("world_angle", "residual", "truth_error", "commands", "filmstrip"):
+            assert (out / f"{name}_trial{trial}.png").stat().st_size > 0
+    out1 = tmp_path / "cli1"
+    assert main(["replay", str(path), "--output-dir", str(out1), "--trial", "1"]) == 0
+    assert [t["trial"] for t in json.loads((out1 / "result.json").read_text())["trials"]] == [1]
+    capsys.readouterr()
+    assert main(["replay", str(path), "--output-dir", str(tmp_path / "x"), "--trial", "9"]) == 2
+    assert "no trial 9" in capsys.readouterr().err and not (tmp_path / "x").exists()
+
+
+def test_a_log_missing_statuses_replays_a_different_schedule_and_says_so(
+    scenario, hardware_run, tmp_path
+):
+    # Trial 1 without the statuses logged before its first command: the replayed controller
+    # starts without a status (stale: its safe mode), unlike the run; the replayed commands
+    # differ from the logged ones, and result.json reports by how much. Trial 0 is unchanged.
+    path, design, runs, _ = hardware_run
+    channels = scenario.station.lcm.channels
+    events = _events(path)
+    starts = [i for i, (c, _) in enumerate(events) if c == channels.experiment_control]
+    first_command = next(
+        i for i, (c, _) in enumerate(events) if c == channels.arm_command and i > starts[2]
+    )
+    kept = [
+        e
+        for i, e in enumerate(events)
+        if not (e[0] == channels.arm_status and starts[2] < i < first_command)
+    ]
+    result = replay(_write_log(tmp_path / "late.lcmlog", kept), design=lambda n, s: design)
+    first, second = result.trials
+    assert first.stopped is None and second.stopped is None
+    np.testing.assert_allclose(first.estimate[: runs[0][0].size], runs[0][1], rtol=0, atol=1e-12)
+    assert first.command_comparison()["max_abs_difference_Nm"] <= 1e-12
+    data = result.to_json_dict()["trials"][1]["commands_replayed_minus_logged"]
+    assert data["max_abs_difference_Nm"] > 1e-3

@@ -195,11 +195,15 @@ class ExperimentResult(WorkflowResult):
             {x["failure_reason"] for x in self.outcomes["closed_loop"] if x["failure_reason"]}
         )
         tail = f"; closed-loop failures: {', '.join(failures)}" if failures else ""
+        open_loop = (
+            f"open loop {100 * o:.0f} % (target <= {100 * self.spec.max_open_loop:.0f} %)"
+            if self.outcomes["open_loop"]
+            else "open loop not run"
+        )
         return (
             f"experiment {self.experiment}: {self.status}: closed loop {100 * c:.0f} % "
-            f"(target >= {100 * self.spec.target_closed_loop:.0f} %), open loop {100 * o:.0f} % "
-            f"(target <= {100 * self.spec.max_open_loop:.0f} %) over {n} trial(s), "
-            f"{self.wall_time_s.get('total', 0.0):.1f} s{tail}"
+            f"(target >= {100 * self.spec.target_closed_loop:.0f} %), {open_loop} over {n} "
+            f"trial(s), {self.wall_time_s.get('total', 0.0):.1f} s{tail}"
         )
 
 

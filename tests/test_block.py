@@ -106,6 +106,23 @@ def test_eq_2_3_matches_lagrange_multipliers_from_eq_2_1(corner, theta_l):
                                    atol=1e-9)  # fmt: skip
 
 
+def test_pfaffian_rows_of_a_fixed_corner_are_eq_2_2():
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        x = MODEL.place("FN", (0.5, 0.45, rng.uniform(-0.5, 0.5)), rng.normal(size=3),
+                        s=rng.uniform(-0.1, 0.1), tilt=rng.uniform(0.1, 1.4))  # fmt: skip
+        tm, w_c = x[2], MODEL.corner_terms("plate", 0, x)[0][0]
+        psi = MODEL.centerline_angle(0, x[5])
+        ell = math.hypot(W, H)
+        A2 = np.array([
+            [1, 0, -w_c * math.sin(tm), -1, 0, -ell * math.sin(psi)],
+            [0, 1, w_c * math.cos(tm), 0, -1, ell * math.cos(psi)],
+        ])  # fmt: skip
+        R = np.array([[math.cos(tm), -math.sin(tm)], [math.sin(tm), math.cos(tm)]])
+        np.testing.assert_allclose(-R @ MODEL.pfaffian("FN", x), A2, atol=1e-12)
+        np.testing.assert_allclose(MODEL.pfaffian("FN", x) @ x[6:12], 0.0, atol=1e-12)
+
+
 def test_fig_2_3_free_dimensions():
     expected = {"NN": 15, "FF": 9, "FN": 11, "NF": 11, "LN": 13, "NL": 13, "RN": 13, "NR": 13,
                 "LL": 11, "RR": 11}  # fmt: skip
@@ -177,6 +194,26 @@ def _bisect(f, a, b, n=60):
         else:
             b = mid
     return 0.5 * (a + b)
+
+
+def test_mode_estimator_recovers_every_mode_from_noisy_poses():
+    rng = np.random.default_rng(11)
+    modes = list(plate_modes()) + [ContactMode("ledge", "face", 2, "F"),
+                                          ContactMode("ledge", "corner", 3, "L")]  # fmt: skip
+    for mode in modes:
+        for _ in range(5):
+            hand = (0.55, 0.5, rng.uniform(-0.3, 0.3))
+            surface_s = 0.05 if mode.surface == "ledge" else rng.uniform(-0.1, 0.05)
+            x = MODEL.place(mode, hand, rng.normal(size=3) * 0.2, s=surface_s,
+                            s_dot={"L": -0.2, "R": 0.2}.get(mode.state, 0.0),
+                            tilt=rng.uniform(0.3, 1.2), tilt_rate=rng.normal())  # fmt: skip
+            if mode.surface is None:
+                x[4] += 0.05  # in flight, 5 cm above the plate
+            # The camera's noise (0.2 mm, 0.003 rad; velocities to 5 mm/s).
+            x[3:5] += rng.normal(size=2) * 2e-4
+            x[5] += rng.normal() * 3e-3
+            x[9:12] += rng.normal(size=3) * np.array([5e-3, 5e-3, 0.05])
+            assert MODEL.estimate_mode(x) == mode.name
 
 
 def test_fixed_face_guards_fire_where_the_wrench_leaves_the_cone():

@@ -9,6 +9,7 @@ from rolling_drake.errors import OptionsError
 from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
 from rolling_drake.planning.block_transitions import (
     find_transition_state,
+    plan_sequence,
     plan_throw,
     plan_transition_states,
     run_modes,
@@ -160,9 +161,43 @@ def test_throw_lands_on_the_ledge_and_comes_to_rest_turned_by_pi():
     corners = x[3:5] + (R @ MODEL.corner_offsets.T).T
     assert np.all((corners[:, 0] >= ledge.x_min) & (corners[:, 0] <= ledge.x_max))
     assert np.all(corners[:, 1] >= ledge.top - 1e-6)
+    # Each guard fired where its domain ends: the slip is zero where it stopped, the landing
+    # corner's gap is zero at a touchdown, and the cone's edge force is zero where it left it.
+    for prev, rec in zip(records, records[1:], strict=False):
+        mode = parse_mode(rec.mode)
+        if rec.guard == "slip_stopped":
+            slip = MODEL.corner_terms("ledge", mode.corners[0], rec.state)[1][0]
+            assert abs(slip) <= 1e-8
+        elif rec.guard.startswith("touchdown_c"):
+            corner = int(rec.guard.split("/")[0][-1])
+            assert abs(MODEL.gap("ledge", corner, rec.state)) <= 1e-9
+        elif rec.guard.startswith("cone_"):
+            w = MODEL.witnesses(prev.mode, rec.state, np.zeros(3))[rec.guard]
+            assert abs(w) <= 1e-8
+    fired = {r.guard.split("/")[0].rstrip("0123456789") for r in records[1:]}
+    assert {"slip_stopped", "touchdown_c", "cone_left_edge"} <= fired
     # Energy never rises along the landing (a fixed surface, plastic impacts, Coulomb slip).
     energies = [MODEL.energy(r.state) for r in records]
     assert all(b <= a + 1e-9 for a, b in zip(energies, energies[1:], strict=False))
+
+
+@pytest.mark.slow
+def test_cheapest_and_thesis_sequences_are_feasible_end_to_end(thesis):
+    x0 = MODEL.place("FF", MODEL.params.home_hand_pose(), s=-MODEL.params.block.width / 2)
+    cheapest = cheapest_mode_sequences(MODEL, k=1)[0]
+    for seq in (cheapest, thesis[1]):
+        plan = plan_sequence(MODEL, seq, x0)
+        assert plan.feasible, plan.reason
+        assert all(ts.success for ts in plan.transitions) and plan.throw.success
+        # The landing starts in the sequence's landing mode and rests in the goal, turned by pi.
+        i = seq.modes.index("flight")
+        assert plan.landing_modes[0] == seq.modes[i + 1]
+        assert plan.landing_modes[-1] == GOAL_MODE
+        x = plan.landing[-1].state
+        assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
+    # The thesis's throw is from a fixed face: a dynamic grasp joins the regrasp to the release.
+    assert plan.grasp is not None and plan.grasp.success
+    assert plan.grasp.min_force_margin >= 0.1 * MODEL.mass * MODEL.g - 1e-7
 
 
 def test_bad_transition_arguments_are_named():

@@ -25,7 +25,10 @@ theta_o - theta_s = -k pi/2, its corner k on the left. With the KKT system of th
 (W = C^T for fixed rows; a sliding row's column is A_o^T (s mu, 1), s = +1 for L, -1 for R),
 a mode's dynamics are q_o'' and its domain is lambda in the friction cone. The plastic impact
 into a mode is the same system at the velocity level:
-  [[M, -W], [C, 0]] [q_o'^+; P] = [M q_o'^-; -C_m q_s'].
+  [[M, -W], [C, 0]] [q_o'^+; P] = [M q_o'^-; -C_m q_s'],
+taken when the impulses fit the target's cone (or slide its way) and any other touching corner
+separates (a rocking block's pivot switch); a face landing at most `capture_speed` fast is a
+catch (the block sticks flat: the limit of the Zeno sequence of rocking impacts).
 
 Fig 2.3's names (two corners of face 0): NN flight, FF face0.F, FN corner0.F, NF corner1.F,
 LN/RN corner0.L/R, NL/NR corner1.L/R, LL/RR face0.L/R (`FIG_2_3`).
@@ -486,6 +489,33 @@ class BlockModel:
         slip = float(self.corner_terms(mode.surface, mode.corners[0], x_plus)[1][0])
         return -mode.slide_sign * slip > tol
 
+    def estimate_mode(self, x, *, gap_tolerance: float = 1e-3, slip_tolerance: float = 0.02):
+        """The contact mode a measured state is in (a mode estimator for the camera's block pose
+        and the hand's state): the corners within gap_tolerance [m] of the plate or the ledge,
+        on its extent, touch (two adjacent: a face; one: a corner; none: flight); the contact
+        is fixed if the first corner's slip |rho_t'| <= slip_tolerance [m/s], else sliding
+        left or right. Ties between surfaces go to the plate."""
+        x = self.check_state(x)
+        for surface in SURFACES:
+            touching = [
+                c
+                for c in range(4)
+                if abs(self.gap(surface, c, x)) <= gap_tolerance
+                and self.edge_margin(surface, c, x) >= -gap_tolerance
+            ]
+            if not touching:
+                continue
+            if len(touching) >= 2:
+                a, b = touching[0], touching[1]
+                k = a if (a + 1) % 4 == b else b
+                feature, first = "face", k
+            else:
+                feature, first = "corner", touching[0]
+            slip = float(self.corner_terms(surface, first, x)[1][0])
+            state = "F" if abs(slip) <= slip_tolerance else ("L" if slip < 0 else "R")
+            return ContactMode(surface, feature, first, state).name
+        return FLIGHT
+
     # ---- consistent states ------------------------------------------------------------------
     def place(self, mode, hand_pose, hand_velocity=(0.0, 0.0, 0.0), *, s=0.0, s_dot=0.0,
               tilt=0.0, tilt_rate=0.0) -> np.ndarray:  # fmt: skip
@@ -514,6 +544,13 @@ class BlockModel:
         x[3:5], x[5] = p_c - r_T, theta_o
         x[9:11], x[11] = v_c - omega_o * (S @ r_T), omega_o
         return x
+
+    def pfaffian(self, mode, x) -> np.ndarray:
+        """A_i(q) (rows x 6, columns (q_m, q_o)): the mode's Pfaffian rows, A_i(q) q' = 0 (for
+        a fixed corner on the plate, -R(theta_m) A_i is Eq 2.2 with h_m = 0)."""
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        C, Cm, _, _ = self.constraint_terms(mode, self.check_state(x))
+        return np.hstack([Cm, C])
 
     def constraint_residual(self, mode, x) -> np.ndarray:
         """phi(q) and A(q) q' of the mode's rows (gap rows and, for F, the slip rows' rates;

@@ -102,15 +102,25 @@ def _cmd_stabilize(args) -> int:
 
 def _cmd_experiment(args) -> int:
     from rolling_drake import experiments, workflows
+    from rolling_drake.errors import ScenarioError
+    from rolling_drake.experiments.definitions import HYBRID_EXPERIMENTS
     from rolling_drake.scenarios import LoadScenario
 
-    experiments.experiment_spec(args.name)  # an unknown name is bad input before any work
+    runner = HYBRID_EXPERIMENTS.get(args.name)
+    if runner is None:
+        experiments.experiment_spec(args.name)  # an unknown name is bad input before any work
+    if args.sequence is not None and runner is None:
+        raise ScenarioError(f"--sequence: only for {', '.join(HYBRID_EXPERIMENTS)}")
     scenario = LoadScenario(args.scenario)
     default = workflows.default_output_dir("experiment", args.name)
     with _claim(args, default) as out:
-        result = experiments.run_experiment(
-            args.name, scenario, trials=args.trials, seed=args.seed, progress=_progress
-        )
+        if runner is not None:
+            result = runner(scenario, trials=args.trials, seed=args.seed,
+                            sequence=args.sequence or "cheapest", progress=_progress)  # fmt: skip
+        else:
+            result = experiments.run_experiment(
+                args.name, scenario, trials=args.trials, seed=args.seed, progress=_progress
+            )
         return _write(args, result, out)
 
 
@@ -318,7 +328,12 @@ def _make_parser() -> argparse.ArgumentParser:
         "scenario.yaml. Exit 0 when the experiment's target rates are met, 1 when it ran but "
         "fell short, 2 on bad input.",
     )
-    experiment.add_argument("name", metavar="NAME", help="damping | flip_up")
+    experiment.add_argument("name", metavar="NAME", help="damping | flip_up | block_to_ledge")
+    experiment.add_argument(
+        "--sequence",
+        choices=("cheapest", "thesis"),
+        help="block_to_ledge: the cheapest feasible mode sequence (default) or the thesis's",
+    )
     experiment.add_argument(
         "--trials", type=int, default=10, metavar="N", help="number of trials (default 10)"
     )

@@ -179,3 +179,14 @@ EXPERIMENTS = {
         },
     ),
 }
+
+
+def _block_to_ledge(scenario=None, **kwargs):
+    from rolling_drake.experiments.block_to_ledge import run_block_to_ledge
+
+    return run_block_to_ledge(scenario, **kwargs)
+
+
+# Experiments with their own runner (not the station's design / setup / judge trials): name ->
+# runner(scenario, trials=, seed=, sequence=, progress=) returning a WorkflowResult.
+HYBRID_EXPERIMENTS = {"block_to_ledge": _block_to_ledge}

@@ -110,7 +110,7 @@ def plan_grasp(
     for k in range(knots):
         prog.AddBoundingBoxConstraint(-plate_angle_limit, plate_angle_limit, X[k, 2])
         prog.AddQuadraticCost(h * (U[k, 0] ** 2 + U[k, 1] ** 2 + 0.01 * U[k, 2] ** 2))
-        if 0 < k < knots - 1:
+        if k < knots - 1:  # the start too (the release's forces are zero by design)
             n_a, n_b, F_t, F_n = grasp_forces(model, face, s0, X[k], U[k])
             for expr in (n_a, n_b, mu * F_n - F_t, mu * F_n + F_t):
                 prog.AddConstraint(expr >= force_margin)
@@ -121,7 +121,7 @@ def plan_grasp(
     Xs, Us = result.GetSolution(X), result.GetSolution(U)
     margin = min(
         (min(v[0], v[1], mu * v[3] - v[2], mu * v[3] + v[2]) for v in
-         (grasp_forces(model, face, s0, Xs[k], Us[k], math) for k in range(1, knots - 1))),
+         (grasp_forces(model, face, s0, Xs[k], Us[k], math) for k in range(knots - 1))),
         default=0.0,
     )  # fmt: skip
     return GraspPlan(face, s0, np.linspace(0, duration, knots), Xs, Us,

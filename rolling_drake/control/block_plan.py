@@ -1,0 +1,518 @@
+"""The whole block-to-ledge plan (thesis Ch. 2.4-2.5, RD-8 items 4-5): a mode sequence, its
+transition states, a trajectory per mode by direct collocation on that mode's dynamics with its
+domain as constraints, and feedback gains per mode.
+
+Primitives (one per planned mode of a sequence; `supported_primitives` says which sequences
+this planner can build):
+  roll_up    FF -> corner k fixed (a corner lifts): trapezoidal collocation in the rolling mode
+             (`control.block_balance.plan_rolling`, Eq 2.3, the cone f_l, f_r >= 0 and the tilt
+             as constraints) from the block flat at rest to balanced on the corner.
+  roll_over  balanced -> the neighbouring face lands (touchdown impact): the same collocation to
+             the face flat, turning at `CATCH_RATE` so the plastic landing is a catch (approach
+             speed below the model's capture speed).
+  slide      FF -> face sliding (L/R) -> FF (the sliding regrasp): collocation on the hand's
+             double integrator with the block's Coulomb slide (`BlockModel.derivative` of the
+             sliding mode) as the dynamics, the normal forces >= a margin and the slip's sign as
+             the domain, slip zero at both ends.
+  grasp      FF (dynamic grasp) to the throw's release: collocation on the hand's double
+             integrator (the block rigid on it) with the mode's domain (both normal forces and
+             the cone's two edges >= a margin) at every knot, ending at the release state and
+             input (every contact force zero: the block in free fall).
+  flight     the ballistic flight of `block_transitions.plan_throw` onto a ledge corner.
+  landing    the state-determined ledge modes after the touchdown (no input acts).
+
+Gains: TVLQR in the rolling coordinates (`block_balance.tvlqr_gains`) for the roll primitives;
+for the grasp and slide primitives TVLQR on the hand's double integrator (x = (q_m, q_m'),
+u = q_m'') along the plan. The projection P_i (`block_balance.project` in rolling, and
+`project_grasp` here) acts on every feedback command when the plan is executed.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import time
+
+import numpy as np
+
+from rolling_drake.control.block_balance import (
+    full_state,
+    plan_rolling,
+    rolling_hand_acceleration,
+    tvlqr_gains,
+)
+from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
+from rolling_drake.planning.block_grasp import plan_grasp
+from rolling_drake.planning.block_transitions import ballistic, plan_throw, run_modes
+from rolling_drake.planning.mode_sequence import (
+    GOAL_MODE,
+    ModeSequence,
+    enumerate_mode_sequences,
+    is_thesis_sequence,
+    rank_of,
+)
+
+SEQUENCES = ("cheapest", "thesis")
+CATCH_RATE = 0.8  # [rad/s] the tilt rate at which the rolled-over face lands (a catch)
+ROLL_UP_TIME, ROLL_OVER_TIME = 1.0, 0.8  # [s]
+GRASP_KNOTS, SLIDE_KNOTS = 13, 13
+SLIDE_DISTANCE, SLIDE_TIME = 0.02, 0.4  # [m] along the plate, [s]
+FORCE_MARGIN = 0.05  # [N] kept by every planned grasp contact force that must not vanish
+ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
+ACCEL_LIMIT, THETADDOT_LIMIT = 30.0, 100.0  # [m/s^2], [rad/s^2]: the hand's accelerations
+# The throw's nominal releases tried in turn: hand pose, velocity (T), flight time [s].
+THROW_GUESSES = (
+    ((0.7, 0.4, 0.2), (0.8, 1.6, 1.0), 0.8),
+    ((0.75, 0.45, 0.3), (1.0, 1.6, 2.0), 0.7),
+    ((0.7, 0.5, 0.2), (1.6, 1.0, 2.0), 0.4),
+)
+GRASP_DURATIONS = (0.6, 0.9, 1.2)  # [s] tried in turn for the dynamic grasp to the release
+HAND_Q = np.diag([400.0, 400.0, 40.0, 4.0, 4.0, 0.4])
+HAND_R = np.diag([1e-2, 1e-2, 1e-3])
+
+
+def roll_coordinates(x) -> np.ndarray:
+    """x_roll (x_o, y_o, theta_o, theta_m and rates) from the block model's 12-state."""
+    x = np.asarray(x, dtype=float)
+    return x[[3, 4, 5, 2, 9, 10, 11, 8]]
+
+
+def rolling_hand_input(model: BlockModel, corner: int, w_c: float, x_roll, u_roll) -> np.ndarray:
+    """The hand input (x_m'', y_m'', theta_m'') realizing u_roll = (f_l, f_r, theta_m'')."""
+    a = rolling_hand_acceleration(model, corner, w_c, x_roll, u_roll, math)
+    return np.array([a[0], a[1], u_roll[2]])
+
+
+@dc.dataclass
+class Segment:
+    """One primitive of the plan.
+
+    Attributes:
+        primitive: roll_up, roll_over, slide, grasp, flight or landing (module doc).
+        modes: the contact modes the primitive passes (its planned mode first).
+        start_time: when it starts in the plan [s].
+        times: knot times from start_time [s] (relative).
+        states: the 12-states at the knots (N x 12).
+        inputs: the hand inputs at the knots (N x 3).
+        gains: the TVLQR gains at the knots (rolling N x 3 x 8, grasp/slide N x 3 x 6) or None.
+        roll: for a roll primitive (corner, w_c, the RollingPlan), else None.
+        success: the collocation's (or the throw's) solver success and checks.
+        info: numbers for the report (defects, margins, solver).
+    """
+
+    primitive: str
+    modes: tuple
+    start_time: float
+    times: np.ndarray
+    states: np.ndarray
+    inputs: np.ndarray
+    gains: np.ndarray | None = None
+    roll: tuple | None = None
+    success: bool = True
+    info: dict = dc.field(default_factory=dict)
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1]) if len(self.times) else 0.0
+
+    @property
+    def end_time(self) -> float:
+        return self.start_time + self.duration
+
+    def input_at(self, t: float) -> np.ndarray:
+        """The planned hand input at plan time t (linear between knots, held at the ends)."""
+        s = t - self.start_time
+        return np.array([np.interp(s, self.times, self.inputs[:, i]) for i in range(3)])
+
+    def state_at(self, t: float) -> np.ndarray:
+        s = t - self.start_time
+        return np.array([np.interp(s, self.times, self.states[:, i]) for i in range(12)])
+
+    def gain_at(self, t: float):
+        if self.gains is None:
+            return None
+        k = int(np.clip(np.searchsorted(self.times, t - self.start_time), 0, len(self.times) - 1))
+        return self.gains[k]
+
+
+@dc.dataclass
+class BlockPlan:
+    """The whole plan: the sequence, its primitives, the transition times and the plan time.
+
+    Attributes:
+        sequence: the ModeSequence planned.
+        which: "cheapest" or "thesis".
+        segments: the primitives in order.
+        x_start: the initial 12-state.
+        plan_time_s: wall-clock time of the whole plan (sequences, transition states,
+            collocations, gains) [s].
+        candidates: the sequences tried before this one (modes, cost, why not planned).
+        landing_records: the nominal landing's mode records (run_modes).
+    """
+
+    sequence: ModeSequence
+    which: str
+    segments: list
+    x_start: np.ndarray
+    plan_time_s: float
+    candidates: list
+    landing_records: list
+    rank: int | None = None
+
+    @property
+    def success(self) -> bool:
+        return all(s.success for s in self.segments)
+
+    @property
+    def release_time(self) -> float:
+        return next(s.start_time for s in self.segments if s.primitive == "flight")
+
+    def segment_at(self, t: float) -> Segment:
+        for s in self.segments:
+            if t < s.end_time:
+                return s
+        return self.segments[-1]
+
+    def transition_times(self) -> dict:
+        return {f"{i}:{s.primitive}": s.start_time for i, s in enumerate(self.segments)}
+
+    def to_json_dict(self) -> dict:
+        return {
+            "which": self.which,
+            "modes": list(self.sequence.modes),
+            "fig_2_3_names": list(self.sequence.fig23_names()),
+            "guards": [e.guard for e in self.sequence.edges],
+            "cost": float(self.sequence.cost),
+            "rank": self.rank,
+            "plan_time_s": float(self.plan_time_s),
+            "success": bool(self.success),
+            "segments": [
+                {
+                    "primitive": s.primitive,
+                    "modes": list(s.modes),
+                    "start_time": float(s.start_time),
+                    "duration": s.duration,
+                    "success": bool(s.success),
+                    **{k: v for k, v in s.info.items() if isinstance(v, int | float | str | bool)},
+                }
+                for s in self.segments
+            ],
+            "candidates_skipped": self.candidates,
+        }
+
+
+# ---- which sequences this planner builds ---------------------------------------------------
+def supported_primitives(seq: ModeSequence):
+    """The primitive list for a sequence this planner builds, or (None, reason). Supported:
+    FF on face f -> [corner c F -> FF on the other face of c (a catch)]* -> [face L/R -> FF
+    (a sliding regrasp)]* -> flight -> ledge corner k fixed -> ... -> the goal (the landing
+    state determined)."""
+    modes = [parse_mode(m) for m in seq.modes]
+    if modes[0].feature != "face" or modes[0].state != "F" or modes[0].surface != "plate":
+        return None, "does not start flat on the plate"
+    prims, i = [], 0
+    while modes[i].surface == "plate":
+        m, nxt = modes[i], modes[i + 1]
+        if nxt.surface is None:
+            prims += ["grasp", "flight"]
+            i += 1
+            break
+        if nxt.feature == "corner" and nxt.state == "F" and nxt.index in m.corners:
+            after = modes[i + 2]
+            if not (after.feature == "face" and after.state == "F" and after.surface == "plate"
+                    and nxt.index in after.corners and after.index != m.index):  # fmt: skip
+                return None, f"the roll about corner {nxt.index} does not end in a catch"
+            prims += ["roll_up", "roll_over"]
+            i += 2
+            continue
+        if nxt.feature == "face" and nxt.index == m.index and nxt.state in "LR":
+            if modes[i + 2].name != m.name:
+                return None, "the slide does not stop in the same face's FF"
+            prims.append("slide")
+            i += 2
+            continue
+        return None, f"no primitive for {m.name} -> {nxt.name}"
+    if modes[i].surface is not None or modes[i + 1].surface != "ledge":
+        return None, "does not fly onto the ledge"
+    landing, launch = modes[i + 1], modes[i - 1]
+    if landing.feature != "corner" or landing.state != "F":
+        return None, "the landing is not on a fixed ledge corner"
+    if (landing.index - 1) % 4 != parse_mode(GOAL_MODE).index:
+        return None, "the landing corner does not roll onto the goal face"
+    if launch.feature != "face":
+        return None, "the throw is not from a face"
+    return prims + ["landing"], ""
+
+
+def candidate_sequences(model: BlockModel, which: str, *, limit: int = 200000):
+    """Yield (rank, ModeSequence) for `which`: "cheapest": every sequence this planner supports,
+    cheapest first (skipped ones are collected in `skipped`, a list passed in by the caller);
+    "thesis": the thesis's (`is_thesis_sequence`)."""
+    if which not in SEQUENCES:
+        raise BlockError(f"sequence: must be one of {SEQUENCES}, got {which!r}")
+    if which == "thesis":
+        found = rank_of(model, is_thesis_sequence, limit=limit)
+        if found is None:
+            raise BlockError("sequence: the thesis's sequence was not found")
+        yield found
+        return
+    seen = set()
+    for rank, seq in enumerate(enumerate_mode_sequences(model), start=1):
+        if rank >= limit:
+            return
+        if supported_primitives(seq)[0] is None:
+            continue
+        # Sequences differing only after the first ledge contact are one plan: the landing
+        # is state determined (the run takes whichever ledge modes the impact selects).
+        first_ledge = next(i for i, m in enumerate(seq.modes) if m.startswith("ledge."))
+        prefix = seq.modes[: first_ledge + 1]
+        if prefix not in seen:
+            seen.add(prefix)
+            yield rank, seq
+
+
+# ---- the dynamic grasp: TVLQR on the hand and the projection ---------------------------------
+def hand_tvlqr(times, Q=HAND_Q, R=HAND_R, Qf=None) -> np.ndarray:
+    """Discrete TVLQR of the hand's double integrator along knot times (N x 3 x 6)."""
+    N = len(times)
+    S = np.asarray(Qf if Qf is not None else 10 * Q, float)
+    K = np.zeros((N, 3, 6))
+    for k in range(N - 1, -1, -1):
+        h = float(times[min(k + 1, N - 1)] - times[min(k, N - 2)])
+        A = np.block([[np.eye(3), h * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
+        B = np.vstack([0.5 * h * h * np.eye(3), h * np.eye(3)])
+        K[k] = np.linalg.solve(R * h + B.T @ S @ B, B.T @ S @ A)
+        S = Q * h + A.T @ S @ (A - B @ K[k])
+    return K
+
+
+def project_grasp(model: BlockModel, face: str, x, u_des, u_ref) -> np.ndarray:
+    """P_i in a dynamic grasp: saturate the hand's accelerations, then if a contact force would
+    leave the domain (a normal force below zero or the force outside the cone) pull the command
+    back along the segment to the feasible nominal u_ref."""
+    u = np.array(u_des, dtype=float)
+    u[:2] = np.clip(u[:2], -ACCEL_LIMIT, ACCEL_LIMIT)
+    u[2] = float(np.clip(u[2], -THETADDOT_LIMIT, THETADDOT_LIMIT))
+    mode = parse_mode(face)
+
+    def feasible(v):
+        try:
+            sol = model.solve(mode, x, v)
+        except BlockError:
+            return False
+        return all(w >= 0 for w in model.force_witnesses(mode, sol).values())
+
+    if feasible(u) or not feasible(u_ref):
+        return u
+    lo, hi = 0.0, 1.0
+    for _ in range(20):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if feasible(u_ref + mid * (u - u_ref)) else (lo, mid)
+    return u_ref + lo * (u - u_ref)
+
+
+# ---- rolling primitives ---------------------------------------------------------------------
+def _roll_segment(model, primitive, corner, w_c, x_roll_start, x_roll_goal, duration, modes,
+                  tilt_margin):  # fmt: skip
+    plan = plan_rolling(model, x_roll_start, x_roll_goal, corner=corner, w_c=w_c,
+                        duration=duration, knots=int(round(duration / 0.025)) + 1,
+                        force_min=ROLL_FORCE_MIN, tilt_margin=tilt_margin, accel_limit=ACCEL_LIMIT,
+                        thetaddot_limit=THETADDOT_LIMIT)  # fmt: skip
+    states = np.array([full_state(model, corner, w_c, xr) for xr in plan.states])
+    inputs = np.array([rolling_hand_input(model, corner, w_c, xr, ur)
+                       for xr, ur in zip(plan.states, plan.inputs, strict=True)])  # fmt: skip
+    gains = tvlqr_gains(model, plan)
+    ok = plan.success and plan.defect < 1e-5
+    return Segment(primitive, modes, 0.0, plan.times, states, inputs, gains, (corner, w_c, plan),
+                   ok, {"defect": plan.defect, "solver": plan.solver})  # fmt: skip
+
+
+def _balance_roll_state(model, corner, corner_T, theta_m=0.0):
+    """x_roll balanced on `corner` at the T point corner_T, the plate level, at rest."""
+    r = -model.corner_offsets[corner]
+    ell, theta_l = float(np.hypot(*r)), float(math.atan2(r[1], r[0]))
+    return np.array([corner_T[0], corner_T[1] + ell, math.pi / 2 - theta_l, theta_m, 0, 0, 0, 0])
+
+
+def _flat_roll_state(model, corner, corner_T, tilt, rate):
+    """x_roll on `corner` at corner_T with the tilt (0: face `corner` flat, pi/2: face
+    `corner - 1` flat) turning at `rate`, the plate level and at rest (the corner fixed)."""
+    r = -model.corner_offsets[corner]
+    ell, theta_l = float(np.hypot(*r)), float(math.atan2(r[1], r[0]))
+    theta_o = tilt - corner * math.pi / 2
+    psi = theta_o + theta_l
+    p = np.asarray(corner_T) + ell * np.array([math.cos(psi), math.sin(psi)])
+    v = rate * ell * np.array([-math.sin(psi), math.cos(psi)])
+    return np.array([p[0], p[1], theta_o, 0.0, v[0], v[1], rate, 0.0])
+
+
+def plan_block_to_ledge(model: BlockModel | None = None, which: str = "cheapest", *,
+                        progress=None, max_attempts: int = 3) -> BlockPlan:  # fmt: skip
+    """Plan the whole task (module doc) for `which` sequence: "cheapest": the supported
+    sequences in cost order until one plans successfully (at most `max_attempts`, the failed
+    ones listed in `candidates`); "thesis": the thesis's."""
+    start = time.perf_counter()
+    model = model or BlockModel()
+    say = progress or (lambda line: None)
+    tried = []
+    for rank, seq in candidate_sequences(model, which):
+        say(f"plan: sequence #{rank} ({' -> '.join(seq.fig23_names())})")
+        plan = plan_sequence(model, seq, which, rank, progress=say)
+        if plan.success or len(tried) + 1 >= max_attempts:
+            plan.candidates = tried
+            plan.plan_time_s = time.perf_counter() - start
+            return plan
+        failed = [sg.primitive for sg in plan.segments if not sg.success]
+        tried.append({"rank": rank, "modes": list(seq.modes), "cost": float(seq.cost),
+                      "failed": failed})  # fmt: skip
+    raise BlockError(f"sequence: no {which} sequence with supported primitives")
+
+
+def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
+                  rank: int | None = None, *, progress=None) -> BlockPlan:  # fmt: skip
+    """Plan one sequence's primitives (module doc)."""
+    start = time.perf_counter()
+    say = progress or (lambda line: None)
+    prims, reason = supported_primitives(seq)
+    if prims is None:
+        raise BlockError(f"sequence: {' -> '.join(seq.modes)} not supported: {reason}")
+    w = model.params.block.width
+    x = model.place(seq.modes[0], model.params.home_hand_pose(), s=-w / 2)
+    x_start = x.copy()
+    segments, t, i = [], 0.0, 0
+    modes = list(seq.modes)
+    face = modes[0]
+    while i < len(prims):
+        p = prims[i]
+        if p == "roll_up":
+            corner = parse_mode(modes[1]).index
+            after = modes[2]
+            w_c = float(model.corner_terms("plate", corner, x)[0][0])
+            corner_T = x[3:5] + _rot(x[5]) @ model.corner_offsets[corner]
+            tilt0 = 0.0 if parse_mode(face).index == corner else math.pi / 2
+            xr0 = roll_coordinates(x)
+            xb = _balance_roll_state(model, corner, corner_T)
+            up = _roll_segment(model, "roll_up", corner, w_c, xr0, xb, ROLL_UP_TIME,
+                               (face, modes[1]), 0.02)  # fmt: skip
+            tilt1 = math.pi / 2 - tilt0
+            rate = CATCH_RATE if tilt1 > tilt0 else -CATCH_RATE
+            xc = _flat_roll_state(model, corner, corner_T, tilt1, rate)
+            over = _roll_segment(model, "roll_over", corner, w_c, xb, xc, ROLL_OVER_TIME,
+                                 (modes[1], after), 0.0)  # fmt: skip
+            for seg in (up, over):
+                seg.start_time = t
+                t += seg.duration
+                segments.append(seg)
+                say(f"plan: {seg.primitive} {'ok' if seg.success else 'FAILED'}")
+            x = model.impact_reset(parse_mode(after), over.states[-1])
+            face = after
+            modes = modes[2:]
+            i += 2
+        elif p == "slide":
+            # The sliding regrasp on a fixed face (module doc: not planned; see SLIDE_NOTE).
+            seg = Segment("slide", (modes[1], face), t, np.zeros(1), x[None], np.zeros((1, 3)),
+                          success=False, info={"why": slide_note(model, face)})  # fmt: skip
+            segments.append(seg)
+            say(f"plan: slide not planned: {seg.info['why']}")
+            break
+        elif p == "grasp":
+            landing = modes[2]
+            k = parse_mode(face).index
+            s = float(model.corner_terms("plate", k, x)[0][0])
+            throw = None
+            for pose, vel, T in THROW_GUESSES:
+                x0 = model.place(face, pose, vel, s=s)
+                throw = plan_throw(model, face, landing, x0, flight_time=T,
+                                   roll_direction=_roll_direction(modes),
+                                   contact_location=s)  # fmt: skip
+                if throw.success:
+                    break
+            if not throw.success:
+                say("plan: throw FAILED")
+                segments.append(Segment("flight", (FLIGHT,), t, np.zeros(1), x[None],
+                                        np.zeros((1, 3)), success=False,
+                                        info={"why": "no throw found"}))  # fmt: skip
+                break
+            x_rel, u_rel = throw.release.x, throw.release.u
+            gp = None
+            for duration in GRASP_DURATIONS:
+                gp = plan_grasp(model, x, x_rel, u_rel, face=k, duration=duration)
+                if gp.success:
+                    break
+            states = np.array([model.place(face, h[:3], h[3:], s=s) for h in gp.hand])
+            grasp = Segment("grasp", (face,), t, gp.times, states, gp.inputs,
+                            hand_tvlqr(gp.times), success=gp.success,
+                            info={"force_margin": gp.min_force_margin})  # fmt: skip
+            t += grasp.duration
+            segments.append(grasp)
+            say(f"plan: grasp {'ok' if grasp.success else 'FAILED'} ({grasp.duration:.3f} s)")
+            T = throw.flight_time
+            ft = np.linspace(0, T, 21)
+            fl = np.array([ballistic(model, x_rel, tt) for tt in ft])
+            flight = Segment("flight", (FLIGHT,), t, ft, fl, np.zeros((21, 3)),
+                             success=throw.success,
+                             info={"flight_time": T, "hand_distance": throw.hand_distance,
+                                   "clears_ledge": throw.clears_ledge})  # fmt: skip
+            segments.append(flight)
+            t += T
+            say(f"plan: throw ok ({T:.3f} s flight)")
+            x = throw.landing.x_plus
+            i += 2
+        elif p == "landing":
+            records = run_modes(model, modes[2] if len(modes) > 2 else GOAL_MODE, x, t_final=3.0)
+            ok = records[-1].mode == GOAL_MODE
+            rt = np.array([r.time for r in records])
+            land = Segment("landing", tuple(r.mode for r in records), t, rt,
+                           np.array([r.state for r in records]), np.zeros((len(records), 3)),
+                           success=ok, info={"final_mode": records[-1].mode})  # fmt: skip
+            segments.append(land)
+            i += 1
+    return BlockPlan(seq, which, segments, x_start, time.perf_counter() - start, [],
+                     list(segments[-1].modes), rank)  # fmt: skip
+
+
+def _roll_direction(modes) -> float:
+    """+1 if the block rolls onto face k - 1 after landing on ledge corner k, else -1 (from the
+    ledge mode after the landing, as `block_transitions.plan_sequence` reads it)."""
+    i = list(modes).index(FLIGHT)
+    if i + 2 >= len(modes):
+        return 1.0
+    landing = parse_mode(modes[i + 1])
+    others = set(parse_mode(modes[i + 2]).corners) - {landing.index}
+    return -1.0 if (landing.index + 1) % 4 in others else 1.0
+
+
+def slide_note(model: BlockModel, face: str) -> str:
+    """Why a sliding regrasp on `face` is not planned: sliding, the friction mu N acts at the
+    plate, h_c below the centre; the normal forces, w_f/2 either side, balance its moment only
+    while mu h_c < w_f / 2 (less any j theta_m'' the plate's rotation supplies)."""
+    k = parse_mode(face).index
+    b = model.params.block
+    w_f = b.width if k % 2 == 0 else b.height
+    h_c = b.height / 2 if k % 2 == 0 else b.width / 2
+    limit = w_f / (2 * h_c)
+    return (
+        f"sliding regrasps are not planned yet (on face {k} the block tips while sliding "
+        f"for mu >= w_f/(2 h_c) = {limit:.3g}; mu = {b.mu:g})"
+    )
+
+
+def _rot(t):
+    c, s = math.cos(t), math.sin(t)
+    return np.array([[c, -s], [s, c]])
+
+
+__all__ = [
+    "SEQUENCES",
+    "BlockPlan",
+    "Segment",
+    "candidate_sequences",
+    "hand_tvlqr",
+    "plan_block_to_ledge",
+    "plan_sequence",
+    "project_grasp",
+    "roll_coordinates",
+    "slide_note",
+    "rolling_hand_input",
+    "supported_primitives",
+]

@@ -1,0 +1,149 @@
+"""The block-to-ledge experiment (RD-8 item 5): the judge on constructed final states, the
+plan's sequence on the transition map, the truth's hybrid step, the draws and bad input."""
+
+import math
+
+import numpy as np
+import pytest
+
+from rolling_drake.control.block_plan import slide_note, supported_primitives
+from rolling_drake.errors import ScenarioError
+from rolling_drake.experiments.block_to_ledge import (
+    BlockDraw,
+    BlockTrialLog,
+    block_draws,
+    hybrid_step,
+    judge,
+    planning_model,
+    run_block_to_ledge,
+    truth_model,
+)
+from rolling_drake.hybrid.block import FLIGHT, BlockModel, parse_mode
+from rolling_drake.planning.mode_sequence import (
+    GOAL_MODE,
+    enumerate_mode_sequences,
+    is_thesis_sequence,
+    mode_graph,
+)
+
+MODEL = BlockModel()
+
+
+def _resting_on_ledge(x_o: float, theta_o: float, speed: float = 0.0) -> np.ndarray:
+    """The block on the ledge (face 2 down when theta_o = pi), centre at x_o, its lowest
+    corner on the ledge's top."""
+    x = np.zeros(12)
+    x[3], x[5] = x_o, theta_o
+    c, s = math.cos(theta_o), math.sin(theta_o)
+    lowest = min(s * r[0] + c * r[1] for r in MODEL.corner_offsets)
+    x[4] = MODEL.params.ledge.top - lowest
+    x[9] = speed
+    return x
+
+
+def _log(x, mode=GOAL_MODE):
+    return BlockTrialLog(np.array([0.0, 1.0]), np.array([x, x]), np.zeros((2, 3)),
+                         [mode, mode], ["", mode], [], 0.0, {})  # fmt: skip
+
+
+def test_judge_accepts_only_at_rest_turned_and_entirely_on_the_ledge():
+    ok, why, metrics = judge(MODEL, _log(_resting_on_ledge(1.30, math.pi)))
+    assert ok and why is None and metrics["turn_error"] == pytest.approx(0.0, abs=1e-12)
+    # Turned within 0.1 rad passes, beyond fails.
+    assert judge(MODEL, _log(_resting_on_ledge(1.30, math.pi + 0.09)))[0]
+    assert judge(MODEL, _log(_resting_on_ledge(1.30, math.pi - 0.11)))[1] == "not_turned"
+    # Not turned at all (flat on face 0).
+    assert judge(MODEL, _log(_resting_on_ledge(1.30, 0.0)))[1] == "not_turned"
+    # A corner past the ledge's end: x_min = 1.20, half width 0.03.
+    assert judge(MODEL, _log(_resting_on_ledge(1.229, math.pi)))[1] == "not_on_ledge"
+    assert judge(MODEL, _log(_resting_on_ledge(1.231, math.pi)))[0]
+    assert judge(MODEL, _log(_resting_on_ledge(1.421, math.pi)))[1] == "not_on_ledge"
+    # Still moving.
+    assert judge(MODEL, _log(_resting_on_ledge(1.30, math.pi, 0.01)))[1] == "not_at_rest"
+    # Still on the plate, or fallen off it.
+    x = MODEL.place("plate.face0.F", MODEL.params.home_hand_pose())
+    assert judge(MODEL, _log(x, "plate.face0.F"))[1] == "not_on_ledge"
+    assert judge(MODEL, _log(x, "plate.off_edge"))[1] == "fell_off_plate"
+
+
+def test_judge_uses_the_trials_block_size():
+    # With a block 0.5 mm wider, a centre 0.0302 m from the ledge's end puts a corner past it.
+    draw = BlockDraw(size_delta=[0.0005, 0.0])
+    x = _resting_on_ledge(1.2302, math.pi)
+    assert judge(MODEL, _log(x))[0]
+    assert judge(MODEL, _log(x), draw)[1] == "not_on_ledge"
+
+
+def _sequence_on_the_map(seq):
+    graph = mode_graph(MODEL)
+    for a, b, e in zip(seq.modes[:-1], seq.modes[1:], seq.edges, strict=True):
+        assert e.source == a and e.target == b
+        assert any(g.target == b and g.guard == e.guard for g in graph[a])
+
+
+def test_the_cheapest_supported_sequence_is_valid_on_the_map():
+    found = None
+    for seq in enumerate_mode_sequences(MODEL):
+        prims, _ = supported_primitives(seq)
+        if prims is not None:
+            found = (seq, prims)
+            break
+    seq, prims = found
+    _sequence_on_the_map(seq)
+    assert seq.modes[0] == "plate.face0.F" and seq.modes[-1] == GOAL_MODE
+    assert FLIGHT in seq.modes and prims[-1] == "landing"
+    i = seq.modes.index(FLIGHT)
+    assert parse_mode(seq.modes[i - 1]).feature == "face"  # thrown from a grasp
+    assert parse_mode(seq.modes[i + 1]).name == "ledge.corner3.F"  # rolls onto face 2
+
+
+@pytest.mark.slow  # the thesis's sequence is rank 71936 of the search (~30 s on the shared host)
+def test_the_thesis_sequence_needs_a_slide_that_tips_this_block():
+    seq = next(s for s in enumerate_mode_sequences(MODEL) if is_thesis_sequence(s))
+    _sequence_on_the_map(seq)
+    prims, _ = supported_primitives(seq)
+    assert prims == ["roll_up", "roll_over", "slide", "grasp", "flight", "landing"]
+    # On face 3 (0.03 m long, centre 0.03 m up) sliding tips the block for mu >= 0.5.
+    assert "0.5" in slide_note(MODEL, "plate.face3.F")
+
+
+def test_hybrid_step_takes_a_release_into_flight_and_free_flight_exactly():
+    tm = MODEL.transition_map()
+    x = MODEL.place("plate.face0.F", MODEL.params.home_hand_pose())
+    # The hand drops faster than gravity: every normal force negative, the block flies.
+    mode, x1, events = hybrid_step(MODEL, tm, "plate.face0.F", x, np.array([0, -10.0, 0]), 0.01)
+    assert mode == FLIGHT and events and events[0][1].startswith("corner_lifts")
+    # Free flight is ballistic: RK4 exact for a quadratic.
+    x2 = hybrid_step(MODEL, tm, FLIGHT, x1, np.zeros(3), 0.01)[1]
+    np.testing.assert_allclose(x2[4], x1[4] + 0.01 * x1[10] - 0.5 * MODEL.g * 1e-4, atol=1e-12)
+    # Held still on the plate, the block stays (no guard, no drift).
+    mode, x3, events = hybrid_step(MODEL, tm, "plate.face0.F", x, np.zeros(3), 0.01)
+    assert mode == "plate.face0.F" and not events
+    np.testing.assert_allclose(x3, x, atol=1e-12)
+
+
+def test_draws_stay_in_the_scenarios_ranges_and_the_truth_follows_them():
+    from rolling_drake.scenarios import LoadScenario
+
+    scenario = LoadScenario("planar_station")
+    r = scenario.station.randomization
+    draws = block_draws(scenario, 3, 50)
+    assert draws == block_draws(scenario, 3, 50)
+    assert max(abs(d.inertia_scale) for d in draws) <= r.inertia
+    assert max(abs(v) for d in draws for v in d.size_delta) <= r.axes
+    assert max(abs(d.mu_delta) for d in draws) <= r.mu_s
+    d = draws[0]
+    truth = truth_model(MODEL, d)
+    assert truth.params.block.width == pytest.approx(0.06 + d.size_delta[0])
+    assert truth.params.block.mu == pytest.approx(0.5 + d.mu_delta)
+    assert truth.inertia == pytest.approx(MODEL.inertia * (1 + d.inertia_scale))
+    assert planning_model(MODEL, 0.1).params.block.mu == pytest.approx(0.4)
+
+
+def test_bad_input_is_named():
+    with pytest.raises(ScenarioError, match="--sequence"):
+        run_block_to_ledge(sequence="fastest")
+    with pytest.raises(ScenarioError, match="--trials"):
+        run_block_to_ledge(trials=0)
+    with pytest.raises(ScenarioError, match="mu_s"):
+        planning_model(MODEL, 0.6)

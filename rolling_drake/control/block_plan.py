@@ -42,7 +42,7 @@ from rolling_drake.control.block_balance import (
     tvlqr_gains,
 )
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
-from rolling_drake.planning.block_grasp import plan_grasp
+from rolling_drake.planning.block_grasp import grasp_forces, plan_grasp
 from rolling_drake.planning.block_transitions import ballistic, plan_throw, run_modes
 from rolling_drake.planning.mode_sequence import (
     GOAL_MODE,
@@ -66,7 +66,7 @@ THROW_GUESSES = (
     ((0.75, 0.45, 0.3), (1.0, 1.6, 2.0), 0.7),
     ((0.7, 0.5, 0.2), (1.6, 1.0, 2.0), 0.4),
 )
-GRASP_DURATIONS = (0.6, 0.9, 1.2)  # [s] tried in turn for the dynamic grasp to the release
+GRASP_DURATIONS = (0.6, 0.8, 1.0, 1.2, 1.5)  # [s] tried for the dynamic grasp
 HAND_Q = np.diag([400.0, 400.0, 40.0, 4.0, 4.0, 0.4])
 HAND_R = np.diag([1e-2, 1e-2, 1e-3])
 
@@ -98,6 +98,7 @@ class Segment:
         roll: for a roll primitive (corner, w_c, the RollingPlan), else None.
         success: the collocation's (or the throw's) solver success and checks.
         info: numbers for the report (defects, margins, solver).
+        hold: the inputs are held constant over each knot interval (`hand_hold_inputs`).
     """
 
     primitive: str
@@ -110,6 +111,7 @@ class Segment:
     roll: tuple | None = None
     success: bool = True
     info: dict = dc.field(default_factory=dict)
+    hold: bool = False
 
     @property
     def duration(self) -> float:
@@ -120,8 +122,13 @@ class Segment:
         return self.start_time + self.duration
 
     def input_at(self, t: float) -> np.ndarray:
-        """The planned hand input at plan time t (linear between knots, held at the ends)."""
+        """The planned hand input at plan time t (linear between knots, held at the ends; for a
+        `hold` segment constant over each knot interval)."""
         s = t - self.start_time
+        if self.hold:
+            k = int(np.clip(np.searchsorted(self.times, s, side="right") - 1, 0,
+                            len(self.times) - 1))  # fmt: skip
+            return self.inputs[k].copy()
         return np.array([np.interp(s, self.times, self.inputs[:, i]) for i in range(3)])
 
     def state_at(self, t: float) -> np.ndarray:
@@ -272,6 +279,24 @@ def candidate_sequences(model: BlockModel, which: str, *, limit: int = 200000):
 
 
 # ---- the dynamic grasp: TVLQR on the hand and the projection ---------------------------------
+def hand_hold_inputs(times, hand, inputs) -> np.ndarray:
+    """Inputs held over each knot interval that reproduce the collocation's knots exactly:
+    u_k = (v_{k+1} - v_k) / h (the trapezoid's mean of u_k and u_{k+1}); with it the hand's
+    positions follow q_{k+1} = q_k + h (v_k + v_{k+1}) / 2, the trapezoid's defect, exactly
+    (a linear u between the knots would add h^2 (u_{k+1} - u_k) / 12 to each step)."""
+    h = np.diff(times)[:, None]
+    held = np.array(inputs, dtype=float)
+    held[:-1] = (hand[1:, 3:6] - hand[:-1, 3:6]) / h
+    return held
+
+
+def grasp_forces_margin(model: BlockModel, face: int, s: float, hand, u) -> float:
+    """The least of n_a, n_b, mu F_n -+ F_t (the FF domain) at a hand state and input [N]."""
+    n_a, n_b, F_t, F_n = grasp_forces(model, face, s, hand, u, math)
+    mu = model.params.block.mu
+    return float(min(n_a, n_b, mu * F_n - F_t, mu * F_n + F_t))
+
+
 def hand_tvlqr(times, Q=HAND_Q, R=HAND_R, Qf=None) -> np.ndarray:
     """Discrete TVLQR of the hand's double integrator along knot times (N x 3 x 6)."""
     N = len(times)
@@ -434,15 +459,25 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
                                         info={"why": "no throw found"}))  # fmt: skip
                 break
             x_rel, u_rel = throw.release.x, throw.release.u
-            gp = None
+            # Of the durations tried, the grasp whose held inputs keep the largest margin.
+            best = None
             for duration in GRASP_DURATIONS:
                 gp = plan_grasp(model, x, x_rel, u_rel, face=k, duration=duration)
-                if gp.success:
-                    break
+                held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
+                margin = min(min(grasp_forces_margin(model, k, s, h, u)
+                                 for h, u in zip(gp.hand[:-1], held[:-1], strict=True)),
+                             gp.min_force_margin)  # fmt: skip
+                if gp.success and (best is None or margin > best[2]):
+                    best = (gp, held, margin)
+            if best is None:
+                best = (gp, held, margin)
+            gp, held, margin = best
             states = np.array([model.place(face, h[:3], h[3:], s=s) for h in gp.hand])
-            grasp = Segment("grasp", (face,), t, gp.times, states, gp.inputs,
+            grasp = Segment("grasp", (face,), t, gp.times, states, held,
                             hand_tvlqr(gp.times), success=gp.success,
-                            info={"force_margin": gp.min_force_margin})  # fmt: skip
+                            info={"force_margin": margin,
+                                  "max_abs_thetaddot": float(np.max(np.abs(held[:, 2])))},
+                            hold=True)  # fmt: skip
             t += grasp.duration
             segments.append(grasp)
             say(f"plan: grasp {'ok' if grasp.success else 'FAILED'} ({grasp.duration:.3f} s)")
@@ -507,6 +542,8 @@ __all__ = [
     "BlockPlan",
     "Segment",
     "candidate_sequences",
+    "grasp_forces_margin",
+    "hand_hold_inputs",
     "hand_tvlqr",
     "plan_block_to_ledge",
     "plan_sequence",

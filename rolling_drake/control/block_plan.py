@@ -55,7 +55,7 @@ from rolling_drake.planning.mode_sequence import (
 SEQUENCES = ("cheapest", "thesis")
 CATCH_RATE = 0.8  # [rad/s] the tilt rate at which the rolled-over face lands (a catch)
 ROLL_UP_TIME, ROLL_OVER_TIME = 1.0, 0.8  # [s]
-GRASP_KNOTS, SLIDE_KNOTS = 13, 13
+GRASP_KNOT_STEP = 0.02  # [s] the grasp's knot interval (5 camera periods: held inputs align)
 SLIDE_DISTANCE, SLIDE_TIME = 0.02, 0.4  # [m] along the plate, [s]
 FORCE_MARGIN = 0.05  # [N] kept by every planned grasp contact force that must not vanish
 ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
@@ -66,6 +66,7 @@ THROW_GUESSES = (
     ((0.75, 0.45, 0.3), (1.0, 1.6, 2.0), 0.7),
     ((0.7, 0.5, 0.2), (1.6, 1.0, 2.0), 0.4),
 )
+RELEASE_PUSH = 4.0  # [m/s^2] the grasp's final input presses this much harder than free fall
 GRASP_DURATIONS = (0.6, 0.8, 1.0, 1.2, 1.5)  # [s] tried for the dynamic grasp
 HAND_Q = np.diag([400.0, 400.0, 40.0, 4.0, 4.0, 0.4])
 HAND_R = np.diag([1e-2, 1e-2, 1e-3])
@@ -93,7 +94,8 @@ class Segment:
         start_time: when it starts in the plan [s].
         times: knot times from start_time [s] (relative).
         states: the 12-states at the knots (N x 12).
-        inputs: the hand inputs at the knots (N x 3).
+        inputs: the hand inputs at the knots (N x 3); for the flight the release's free-fall
+            input (the hand falling with the block, every contact force zero).
         gains: the TVLQR gains at the knots (rolling N x 3 x 8, grasp/slide N x 3 x 6) or None.
         roll: for a roll primitive (corner, w_c, the RollingPlan), else None.
         success: the collocation's (or the throw's) solver success and checks.
@@ -459,10 +461,24 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
                                         info={"why": "no throw found"}))  # fmt: skip
                 break
             x_rel, u_rel = throw.release.x, throw.release.u
+            # The grasp ends pressing the plate into the block (RELEASE_PUSH along the normal),
+            # so every force keeps a margin up to the release; there the hand's input jumps
+            # to the free fall u_rel less a drop (the experiment's AWAY_ACCEL): the forces go
+            # negative at once and the block leaves at the planned release state.
+            th = x_rel[2]
+            u_push = u_rel + RELEASE_PUSH * np.array([-math.sin(th), math.cos(th), 0.0])
             # Of the durations tried, the grasp whose held inputs keep the largest margin.
             best = None
             for duration in GRASP_DURATIONS:
-                gp = plan_grasp(model, x, x_rel, u_rel, face=k, duration=duration)
+                gp = plan_grasp(
+                    model,
+                    x,
+                    x_rel,
+                    u_push,
+                    face=k,
+                    duration=duration,
+                    knots=int(round(duration / GRASP_KNOT_STEP)) + 1,
+                )
                 held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
                 margin = min(min(grasp_forces_margin(model, k, s, h, u)
                                  for h, u in zip(gp.hand[:-1], held[:-1], strict=True)),
@@ -484,7 +500,7 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
             T = throw.flight_time
             ft = np.linspace(0, T, 21)
             fl = np.array([ballistic(model, x_rel, tt) for tt in ft])
-            flight = Segment("flight", (FLIGHT,), t, ft, fl, np.zeros((21, 3)),
+            flight = Segment("flight", (FLIGHT,), t, ft, fl, np.tile(u_rel, (21, 1)),
                              success=throw.success,
                              info={"flight_time": T, "hand_distance": throw.hand_distance,
                                    "clears_ledge": throw.clears_ledge})  # fmt: skip

@@ -50,7 +50,7 @@ EXPERIMENT = "block_to_ledge"
 DEFAULT_SCENARIO = "planar_station"
 DEFAULT_TRIALS = 20
 STEP = 0.004  # [s] RK4 step of the truth (the camera's period)
-RELEASE_LEAD = 0.02  # [s] the hand moves away this long before the plan's release
+RELEASE_LEAD = 0.0  # [s] the hand moves away this long before the plan's release
 SETTLE_TIME = 1.5  # [s] simulated after the plan's nominal landing
 REST_SPEED = 1e-3  # [m/s, rad/s]
 ANGLE_TOLERANCE = 0.1  # [rad]
@@ -139,14 +139,16 @@ ENTRY_TOLERANCE = 1e-7  # a witness this far below zero at a mode's entry fires 
 
 
 def _negative(model, cm, x, u, tol=-ENTRY_TOLERANCE, before=None):
-    """The witnesses below tol (with `before`: below -1e-10 and decreasing since then)."""
+    """The force witnesses below tol (with `before`: every witness that crossed from >= 0 to
+    below -1e-10 since then; one already negative, e.g. the plate's line far beside the
+    flying block, is no crossing)."""
     w = model.witnesses(cm, x, u)
     if before is None:
         # At a mode's entry only a force condition already violated fires (a state condition,
         # e.g. a corner below the ledge's line beside the box, fires when it is crossed).
         forces = model.force_witnesses(cm, model.solve(cm, x, u)) if cm.surface else {}
         return {n: v for n, v in forces.items() if v < tol}
-    return {n: v for n, v in w.items() if v < -1e-10 and v < before.get(n, 0.0)}
+    return {n: v for n, v in w.items() if v < -1e-10 <= before.get(n, 0.0)}
 
 
 def hybrid_step(model: BlockModel, tm, mode: str, x, u, h: float, *, entered: bool = True):
@@ -178,8 +180,13 @@ def hybrid_step(model: BlockModel, tm, mode: str, x, u, h: float, *, entered: bo
             x = _rk4(model, cm, x, u, hi)
             left -= hi
             fired = _negative(model, cm, x, u, before=w0) or fired
-        name = min(fired, key=fired.get)
-        guard = next((g for g in node.guards if g.name == name and g.enabled(x, u)), None)
+        # The most violated condition whose guard has a consistent target (a face whose
+        # normal forces and cone edges all fail leaves through a corner lifting: flight).
+        guard = None
+        for name in sorted(fired, key=fired.get):
+            guard = next((g for g in node.guards if g.name == name and g.enabled(x, u)), None)
+            if guard is not None:
+                break
         if guard is None:
             return mode, x, events  # no consistent target: stays (the next step re-checks)
         x = guard.reset(x, u)
@@ -192,7 +199,9 @@ def hybrid_step(model: BlockModel, tm, mode: str, x, u, h: float, *, entered: bo
         else:
             mode = guard.target
         if mode == cm.name:
-            return mode, x, events  # released back into the same mode: nothing happened
+            # Released back into the same mode (a touchdown whose impact fits no contact, e.g.
+            # the plate's line beside the block): the rest of the step is integrated as is.
+            return mode, _rk4(model, cm, x, u, left), events
         events.append((h - left, name, mode))
     return mode, x, events
 
@@ -276,9 +285,9 @@ def feedforward(plan: BlockPlan, t: float, x_hand) -> np.ndarray:
         tr = t - plan.release_time + RELEASE_LEAD
         if tr < AWAY_TIME:
             th = x_hand[2]
-            grasp = plan.segments[[s.primitive for s in plan.segments].index("flight") - 1]
+            flight = next(s for s in plan.segments if s.primitive == "flight")
             away = np.array([AWAY_ACCEL * math.sin(th), -AWAY_ACCEL * math.cos(th), 0.0])
-            return away + grasp.inputs[-1]
+            return away + flight.inputs[0]
         return -np.asarray(x_hand[6:9]) / BRAKE_TIME
     return plan.segment_at(t).input_at(t)
 

@@ -147,3 +147,30 @@ def test_bad_input_is_named():
         run_block_to_ledge(trials=0)
     with pytest.raises(ScenarioError, match="mu_s"):
         planning_model(MODEL, 0.6)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    from rolling_drake.control.block_plan import plan_block_to_ledge
+
+    return plan_block_to_ledge(planning_model(MODEL, 0.1), "cheapest")
+
+
+@pytest.mark.slow  # the plan (8-25 s on the shared host) and four trials
+def test_planned_throw_lands_turned_at_rest_open_and_closed_loop(plan):
+    from rolling_drake.config.station import CameraParams
+    from rolling_drake.experiments.block_to_ledge import run_block_trial
+
+    assert plan.success and plan.sequence.modes[1] == FLIGHT
+    controller = planning_model(MODEL, 0.1)
+    worst = BlockDraw(inertia_scale=0.05, size_delta=[0.0005, -0.0005], mu_delta=-0.1,
+                      offset=0.001, seed=3)  # fmt: skip
+    for draw in (BlockDraw(), worst):
+        for closed in (False, True):
+            log = run_block_trial(MODEL, plan, draw, CameraParams(), closed_loop=closed,
+                                  controller_model=controller)  # fmt: skip
+            ok, why, metrics = judge(MODEL, log, draw)
+            assert ok, (closed, draw, why, metrics["mode_sequence"])
+            # Released where planned: the flight starts at the grasp's end.
+            release = next(tt for tt, g, m in log.transitions if m == FLIGHT)
+            assert release == pytest.approx(plan.release_time, abs=4e-3)

@@ -381,7 +381,7 @@ def plan_block_to_ledge(model: BlockModel | None = None, which: str = "cheapest"
     start = time.perf_counter()
     model = model or BlockModel()
     say = progress or (lambda line: None)
-    tried = []
+    tried, plan = [], None
     for rank, seq in candidate_sequences(model, which):
         say(f"plan: sequence #{rank} ({' -> '.join(seq.fig23_names())})")
         plan = plan_sequence(model, seq, which, rank, progress=say)
@@ -392,7 +392,12 @@ def plan_block_to_ledge(model: BlockModel | None = None, which: str = "cheapest"
         failed = [sg.primitive for sg in plan.segments if not sg.success]
         tried.append({"rank": rank, "modes": list(seq.modes), "cost": float(seq.cost),
                       "failed": failed})  # fmt: skip
-    raise BlockError(f"sequence: no {which} sequence with supported primitives")
+    if plan is None:
+        raise BlockError(f"sequence: no {which} sequence with supported primitives")
+    # None planned: the last one tried, incomplete (its failed primitive says why).
+    plan.candidates = tried[:-1]
+    plan.plan_time_s = time.perf_counter() - start
+    return plan
 
 
 def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",

@@ -223,7 +223,7 @@ class Camera:
 
     def latest(self, t: float, n: int = 2) -> list:
         """The last n frames delivered by time t (capture time, pose)."""
-        out = [f for f in self.frames[-8:] if f[0] + self.p.latency <= t + 1e-12]
+        out = [f for f in self.frames[-(n + 4) :] if f[0] + self.p.latency <= t + 1e-12]
         return out[-n:]
 
 
@@ -333,6 +333,25 @@ def _roll_state_from_tilt(model, corner, w_c, x_hand, tilt, rate):
     return roll_coordinates(x)
 
 
+ESTIMATOR_FRAMES = 6  # the camera frames the mode estimator fits its block velocity to
+
+
+def estimated_mode(model: BlockModel, camera, t: float, x_hand) -> str:
+    """The mode estimator: `BlockModel.estimate_mode` on the block pose of the camera's last
+    frame and a velocity fitted (least squares) to its last ESTIMATOR_FRAMES frames, with the
+    hand's state from the encoders ("" before enough frames)."""
+    frames = camera.latest(t, ESTIMATOR_FRAMES)
+    if len(frames) < 3:
+        return ""
+    times = np.array([f[0] for f in frames])
+    poses = np.array([f[1] for f in frames])
+    slope = np.polyfit(times - times[-1], poses, 1)
+    x = np.array(x_hand, dtype=float)
+    x[3:6] = slope[1] + slope[0] * (t - times[-1])
+    x[9:12] = slope[0]
+    return model.estimate_mode(x)
+
+
 # ---- a trial -------------------------------------------------------------------------------
 @dc.dataclass
 class BlockTrialLog:
@@ -372,14 +391,7 @@ def run_block_trial(model: BlockModel, plan: BlockPlan, draw: BlockDraw, camera_
     while t < t_end:
         camera.capture(t, x)
         u = command(ctrl, plan, t, x, camera, closed_loop)
-        frames = camera.latest(t, 2)
-        if len(frames) == 2 and frames[1][0] > frames[0][0]:
-            xe = x.copy()
-            xe[3:6] = frames[1][1]
-            xe[9:12] = (frames[1][1] - frames[0][1]) / (frames[1][0] - frames[0][0])
-            est.append(truth.estimate_mode(xe))
-        else:
-            est.append("")
+        est.append(estimated_mode(ctrl, camera, t, x))
         ts.append(t)
         xs.append(x.copy())
         us.append(u.copy())
@@ -659,6 +671,7 @@ __all__ = [
     "BlockTrialLog",
     "block_draws",
     "command",
+    "estimated_mode",
     "feedforward",
     "hybrid_step",
     "judge",

@@ -60,7 +60,7 @@ def SaveBlockStrip(path, model, plan, log=None, frames: int = 5) -> None:
         ax.set_title(title, fontsize=8)
         ax.set_aspect("equal")
         ax.set_xlim(0.3, 1.5)
-        ax.set_ylim(0.0, 0.9)
+        ax.set_ylim(-0.15, 0.9)
         ax.tick_params(labelsize=6)
     fig.suptitle("block to ledge: " + " -> ".join(plan.sequence.fig23_names()), fontsize=9)
     fig.tight_layout()

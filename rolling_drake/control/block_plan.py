@@ -10,19 +10,18 @@ this planner can build):
   roll_over  balanced -> the neighbouring face lands (touchdown impact): the same collocation to
              the face flat, turning at `CATCH_RATE` so the plastic landing is a catch (approach
              speed below the model's capture speed).
-  slide      FF -> face sliding (L/R) -> FF (the sliding regrasp): collocation on the hand's
-             double integrator with the block's Coulomb slide (`BlockModel.derivative` of the
-             sliding mode) as the dynamics, the normal forces >= a margin and the slip's sign as
-             the domain, slip zero at both ends.
-  grasp      FF (dynamic grasp) to the throw's release: collocation on the hand's double
-             integrator (the block rigid on it) with the mode's domain (both normal forces and
-             the cone's two edges >= a margin) at every knot, ending at the release state and
-             input (every contact force zero: the block in free fall).
+  slide      FF -> face sliding (L/R) -> FF (the sliding regrasp): not planned; the plan stops
+             there, incomplete (`slide_note`: on face 3 this block tips while sliding).
+  grasp      FF (dynamic grasp) to the throw's release: `planning.block_grasp.plan_grasp`
+             (collocation on the hand's double integrator, the block rigid on it, both normal
+             forces and the cone's two edges >= a margin at every knot), ending at the release
+             state of `plan_throw(..., contact_location=s)` pressing RELEASE_PUSH harder than free
+             fall; its inputs held over each knot interval (`hand_hold_inputs`).
   flight     the ballistic flight of `block_transitions.plan_throw` onto a ledge corner.
   landing    the state-determined ledge modes after the touchdown (no input acts).
 
 Gains: TVLQR in the rolling coordinates (`block_balance.tvlqr_gains`) for the roll primitives;
-for the grasp and slide primitives TVLQR on the hand's double integrator (x = (q_m, q_m'),
+for the grasp TVLQR on the hand's double integrator (x = (q_m, q_m'),
 u = q_m'') along the plan. The projection P_i (`block_balance.project` in rolling, and
 `project_grasp` here) acts on every feedback command when the plan is executed.
 """
@@ -56,8 +55,6 @@ SEQUENCES = ("cheapest", "thesis")
 CATCH_RATE = 0.8  # [rad/s] the tilt rate at which the rolled-over face lands (a catch)
 ROLL_UP_TIME, ROLL_OVER_TIME = 1.0, 0.8  # [s]
 GRASP_KNOT_STEP = 0.02  # [s] the grasp's knot interval (5 camera periods: held inputs align)
-SLIDE_DISTANCE, SLIDE_TIME = 0.02, 0.4  # [m] along the plate, [s]
-FORCE_MARGIN = 0.05  # [N] kept by every planned grasp contact force that must not vanish
 ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
 ACCEL_LIMIT, THETADDOT_LIMIT = 30.0, 100.0  # [m/s^2], [rad/s^2]: the hand's accelerations
 # The throw's nominal releases tried in turn: hand pose, velocity (T), flight time [s].

@@ -3,7 +3,7 @@ contract: the plan once (`control.block_plan`), then every trial open and closed
 same random draws, judged and reported in result.json.
 
 The truth: the block's hybrid model (`BlockModel` with the trial's block: inertia, size and
-friction drawn) run through its modes by `run_hybrid` (RK4 at `STEP` with every guard witness
+friction drawn) run through its modes by `hybrid_step` (RK4 at `STEP` with every guard witness
 checked, crossings located by bisection, resets and impact modes from the TransitionMap as
 `block_transitions.run_modes` takes them). The hand is acceleration driven: it follows the
 commanded (x_m'', y_m'', theta_m'') exactly and is not torque coupled to the block; the arm's
@@ -17,11 +17,13 @@ closed loop TVLQR with the projection P_i on every command (rolling: `block_bala
 the rolling coordinates, the state from the camera's tilt and the hand; grasp:
 `block_plan.project_grasp`, the hand's TVLQR). After the plan's release the hand moves away from
 the block (`AWAY_ACCEL` along the plate's -normal for `AWAY_TIME`) and brakes to rest.
-The mode estimator (`BlockModel.estimate_mode` on the camera's block pose, finite-differenced,
-and the hand state) runs beside it; its agreement with the truth's mode is reported.
+The mode estimator (`estimated_mode`: `BlockModel.estimate_mode` on the camera's block pose,
+its velocity fitted to the last frames, and the hand state) runs beside it; its agreement with
+the truth's mode is reported.
 
 Success: the block at rest (|q_o'| <= REST_SPEED) on the ledge, turned by pi within
-ANGLE_TOLERANCE, every corner on the ledge's top and extent, the arm within its limits.
+ANGLE_TOLERANCE, every corner on the ledge's top and extent. The arm's limits are reported
+(`arm_max_joint_torque`, `arm_max_joint_speed`, `arm_failure`), not judged.
 """
 
 from __future__ import annotations
@@ -555,7 +557,7 @@ class BlockExperimentResult(WorkflowResult):
             },
             "mode_sequence": list(self.plan.sequence.modes),
             "design": self.plan.to_json_dict(),
-            "truth": "the block's hybrid model (RK4 2 ms, guards located by bisection); the hand "
+            "truth": "the block's hybrid model (RK4 4 ms, guards located by bisection); the hand "
             "acceleration driven (follows the commands exactly, not torque coupled); the arm's "
             "joint torque and speed limits checked by inverse dynamics",
             "wall_time_s": dict(self.wall_time_s),

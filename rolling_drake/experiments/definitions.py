@@ -218,3 +218,14 @@ for _name, _target, _thesis in (
         trial=throw_catch.run_throw_trial,
         write_artifacts=throw_catch.write_artifacts,
     )
+
+
+def _block_to_ledge(scenario=None, **kwargs):
+    from rolling_drake.experiments.block_to_ledge import run_block_to_ledge
+
+    return run_block_to_ledge(scenario, **kwargs)
+
+
+# Experiments with their own runner (not the station's design / setup / judge trials): name ->
+# runner(scenario, trials=, seed=, sequence=, progress=) returning a WorkflowResult.
+HYBRID_EXPERIMENTS = {"block_to_ledge": _block_to_ledge}

@@ -46,6 +46,7 @@ import numpy as np
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.experiments.hand_level import simulate_hand_plan
 from rolling_drake.hybrid.planar import EDGE, FLIGHT, IMPACT, ROLLING, SLIDE_DIRECTION
+from rolling_drake.systems.planar_station_plant import JOINT_VELOCITY_LIMIT
 
 THROW_CATCH = "throw_catch"
 THROW_CATCH_BALANCE = "throw_catch_balance"
@@ -67,7 +68,18 @@ MAX_CATCH_SHIFT = 0.06
 BALANCE_SETTLE = 1.0
 # The alpha-beta filter's gains on the relative angle (per camera frame).
 FILTER_ALPHA, FILTER_BETA = 0.5, 0.15
-FAILURES = ("missed_catch", "bounced", "slid_off", "fell_from_balance", "simulation_error")
+FAILURES = (
+    "missed_catch",
+    "bounced",
+    "slid_off",
+    "fell_from_balance",
+    "joint_velocity_limit",
+    "simulation_error",
+)
+# The feed-forward's hand-level run goes this long past the release [s].
+PREDICTION_MARGIN = 0.01
+# Logged samples per second of a trial.
+TRIAL_LOG_RATE = 500.0  # [Hz]
 
 
 @dc.dataclass
@@ -78,7 +90,10 @@ class ThrowCatchDesign:
         name: the experiment. plan: the ThrowPlan (the balance catch's for the balance).
         gain: the post-catch LQR gain (3x10, zero on u_h and du_h). s_rest: the curve parameter
             the controller regulates to after the catch (lying, or upright). end_time: the
-            trials' duration [s]. info: for result.json.
+            trials' duration [s]. info: for result.json. prediction: (times (N,), wrenches
+            (N, 3)): the wrench the object applies to the plate in {h} (torque about H) along
+            the plan as the hand-level model predicts it (the nominal object on the planned
+            hand motion; zero in flight), the torque commander's feed-forward.
     """
 
     name: str
@@ -87,24 +102,66 @@ class ThrowCatchDesign:
     s_rest: float
     end_time: float
     info: dict
+    prediction: tuple = ()
+
+
+def station_scenario(scenario):
+    """The scenario the trials' station runs: with hybrid contact (a scenario without
+    `hybrid.enabled` takes the built-in planar_station_hybrid's hybrid options)."""
+    options = scenario.hybrid
+    if options is not None and options.enabled:
+        return scenario
+    from rolling_drake.scenarios import LoadScenario
+
+    return dc.replace(scenario, hybrid=LoadScenario("planar_station_hybrid").hybrid)
+
+
+def trial_truth(scenario, draw=None):
+    """The trial's truth: the draw's semi-axes, inertia and friction; the centre-of-mass offset
+    not applied (the hybrid models need the centre of mass at the ellipse's centre)."""
+    from rolling_drake.dynamics.station_truth import station_truth
+
+    return dc.replace(station_truth(scenario).with_draw(draw), com_offset=(0.0, 0.0))
 
 
 def _hybrid_model(scenario, draw=None):
-    from rolling_drake.dynamics.station_truth import station_truth
     from rolling_drake.hybrid.planar import PlanarHybridModel
 
-    truth = dc.replace(station_truth(scenario).with_draw(draw), com_offset=(0.0, 0.0))
-    options = scenario.hybrid
-    kwargs = {}
-    if options is not None:
-        kwargs = {
-            "mu_k": options.mu_k,
-            "restitution": options.restitution,
-            "capture_speed": options.capture_speed,
-        }
+    options = station_scenario(scenario).hybrid
     return PlanarHybridModel(
-        truth.object_model(), plate_width=scenario.station.arm.plate_width, **kwargs
+        trial_truth(scenario, draw).object_model(),
+        plate_width=scenario.station.arm.plate_width,
+        mu_k=options.mu_k,
+        restitution=options.restitution,
+        capture_speed=options.capture_speed,
     )
+
+
+def predicted_plate_wrench(model, plan, s_rest: float) -> tuple[np.ndarray, np.ndarray]:
+    """(times, wrenches (N, 3)): the wrench the object applies to the plate in {h}, torque
+    about H, as the hand-level model predicts it along the plan: rolling (and sliding) from the
+    start to the release, the nominal object on the planned hand (the model's contact wrench
+    moved to H); zero in flight; from the planned touch-down the object at rest at s_rest on
+    the catch point of the hand at the catch pose (its weight: the rocking's share of an arm's
+    torque is small and not predicted)."""
+    from rolling_drake.dynamics.planar_arm import plate_wrench_from_contact_wrench
+
+    run = simulate_hand_plan(
+        model, plan.hand_acceleration, plan.start, plan.t_throw + PREDICTION_MARGIN, accuracy=1e-6
+    )
+    times, wrenches = [], []
+    for t, mode, x in zip(run.t, run.mode, run.x, strict=True):
+        w = np.zeros(3)
+        if mode in (ROLLING, *SLIDE_DIRECTION):
+            contact = model.contact_wrench(mode, x, plan.hand_acceleration(float(t)))
+            w = plate_wrench_from_contact_wrench(contact, float(x[13]))
+        times.append(float(t))
+        wrenches.append(w)
+    u_catch = float(plan.catch_point[0] - plan.catch_pose[1])
+    rest = model.rolling.consistent_state(plan.catch_pose, s_rest, u_catch)
+    times.append(float(plan.t_land))
+    wrenches.append(np.asarray(model.rolling.wrench_on_hand(rest, np.zeros(3)), dtype=float))
+    return np.array(times), np.array(wrenches)
 
 
 def design(name: str, scenario, progress=None) -> ThrowCatchDesign:
@@ -154,74 +211,83 @@ def design(name: str, scenario, progress=None) -> ThrowCatchDesign:
         if name == THROW_CATCH
         else TAKEOVER_DELAY + BALANCE_SETTLE + BALANCE_TIME
     )
+    end_time = float(plan.t_land + duration + 0.2)
+    prediction = predicted_plate_wrench(model, plan, float(s_rest))
     info["design_time_s"] = time.perf_counter() - start
-    info["plant"] = "hand-level PlanarHybridPlant (the hand follows its commanded acceleration)"
+    info["plant"] = (
+        "PlanarHybridStationPlant (the arm and the object coupled exactly) under the planned "
+        "hand accelerations through RD-6's HandAccelerationController"
+    )
     return ThrowCatchDesign(
         name=name,
         plan=plan,
         gain=np.asarray(gain, dtype=float),
         s_rest=float(s_rest),
-        end_time=float(plan.t_land + duration + 0.2),
+        end_time=end_time,
         info=info,
+        prediction=prediction,
     )
 
 
-# ---- the closed loop --------------------------------------------------------------------------
-class CatchController:
-    """The closed loop's policy (module docstring): camera frames, the flight fit, the re-planned
-    catch, the contact estimate and the post-catch LQR. Called at 1 kHz by HandCommand with the
-    truth's hybrid state, from which it reads only the hand (the encoders) and, through the
-    camera model, the object's pose."""
+# ---- the commands -----------------------------------------------------------------------------
+class PlannedCommand:
+    """The open loop's command (and the closed loop's until its re-plan): the planned hand
+    acceleration and the wrench the hand-level model predicts the object applies to the plate
+    along the plan (design.prediction: the plan's contact wrench in rolling and sliding, none in
+    flight), a callable(t, hand, frame) -> (u, wrench) for StationHandCommand."""
 
-    def __init__(self, name, design_, model, scenario, seed: int):
+    def __init__(self, design_):
+        self.plan = design_.plan
+        self.times, self.wrenches = design_.prediction
+
+    def planned_wrench(self, t) -> np.ndarray:
+        """The predicted wrench on the plate at t (the plan's, zero-order held) (3)."""
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        return self.wrenches[min(max(k, 0), len(self.times) - 1)]
+
+    def __call__(self, t, hand, frame):
+        return self.plan.hand_acceleration(t), self.planned_wrench(t)
+
+
+class CatchController(PlannedCommand):
+    """The closed loop's policy (module docstring): the station camera's frames, the flight fit,
+    the re-planned catch, the contact estimate and the post-catch LQR. Called at 1 kHz by
+    StationHandCommand with the encoders' hand (pose in {s}, body twist in {h}) and the newest
+    camera frame; returns the hand's acceleration and the predicted wrench on the plate (the
+    plan's before the re-plan, none in flight, the rolling model's at the estimate after the
+    catch)."""
+
+    def __init__(self, name, design_, model):
+        super().__init__(design_)
         from rolling_drake.planning import throw
 
         self.throw = throw
         self.name, self.design, self.model = name, design_, model
-        self.plan = design_.plan
-        self.camera = scenario.station.camera
-        self.seed = int(seed)
-        self.period = 1.0 / self.camera.rate
         self.frames = []  # (capture time, x, z, theta)
-        self.next_frame = 0
         self.t_replan = self.plan.t_throw + REPLAN_SHARE * (self.plan.t_land - self.plan.t_throw)
         self.replanned = None  # (t0, coeffs, t_arrive, catch_pose, t_catch, catch_point)
         self.filter = None  # (time, phi, phi')
         self.takeover = None
         self.events = {}
 
-    # The camera: frame k captured at k / rate, available `latency` later.
-    def _capture(self, t, body):
-        while self.next_frame * self.period <= t - self.camera.latency + 1e-12:
-            k = self.next_frame
-            self.next_frame += 1
-            rng = np.random.default_rng([self.seed, k])
-            noise = rng.normal(size=3) * [
-                self.camera.position_noise,
-                self.camera.position_noise,
-                self.camera.angle_noise,
-            ]
-            if rng.uniform() < self.camera.drop_rate:
-                continue
-            # The pose at capture: the state now less the latency (the body's velocity).
-            back = t - k * self.period
-            pose = body[0:3] - back * body[3:6]
-            self.frames.append((k * self.period, *(pose + noise)))
+    def add_frame(self, frame) -> None:
+        """Keeps a camera frame (capture time, x, z, theta in {s}) if it is a new one."""
+        if frame is not None and (not self.frames or frame[0] > self.frames[-1][0]):
+            self.frames.append(tuple(float(v) for v in frame))
 
-    def __call__(self, t, x, body):
-        self._capture(t, body)
-        nominal = self.plan.hand_acceleration(t)
+    def __call__(self, t, hand, frame):
+        self.add_frame(frame)
         if t < self.t_replan:
-            return np.zeros(3)
+            return super().__call__(t, hand, frame)
         if self.replanned is None:
-            self._replan(t, x)
-        t0, coeffs, t_arrive, catch_pose, t_catch, _ = self.replanned
+            self._replan(t, hand)
+        t0, coeffs, t_arrive, _, t_catch, _ = self.replanned
         if t < t_catch:
             u = np.zeros(3)
             if t < t_arrive:
                 u = self.throw.quintic_body_acceleration(coeffs, t - t0)
-            return u - nominal
-        return self._after_catch(t, x) - nominal
+            return u, np.zeros(3)
+        return self._after_catch(t, hand)
 
     def _fit_flight(self, t):
         frames = np.array([f for f in self.frames if f[0] >= self.plan.t_throw + FIT_START])
@@ -237,14 +303,14 @@ class CatchController:
         # The free body at the release from the fit: (x, z, theta, x', z', theta').
         return np.array([fit[0][0], fit[1][0], fit[2][0], fit[0][1], fit[1][1], fit[2][1]])
 
-    def _replan(self, t, x):
+    def _replan(self, t, hand):
         throw, plan, model = self.throw, self.plan, self.model
         body0 = self._fit_flight(t)
         catch_pose, t_catch = plan.catch_pose.copy(), plan.t_land
         if body0 is not None:
             catch_pose, t_catch = self._catch_on(body0)
-        pose = x[0:3]
-        twist = x[3:6]
+        pose = hand[0:3]
+        twist = hand[3:6]
         vel = throw.world_velocity_from_body(pose, twist)
         acc = throw.world_acceleration_from_body(pose, twist, plan.hand_acceleration(t))
         duration = max(t_catch - plan.info["budget"]["settle"] - t, 0.05)
@@ -303,12 +369,12 @@ class CatchController:
         x_hand = landing[0] - curve.terms(s, math).offset_x - u_planned
         return np.array([0.0, x_hand, z]), plan.t_throw + t_fly
 
-    def _estimate(self, t, x):
+    def _estimate(self, t, hand6):
         """The rolling 10-state estimate: the hand from the encoders, (s_o, u_h) from the
         newest frame on it, s_o' from the filtered relative angle."""
         from rolling_drake.estimation.planar import planar_contact_coordinates
 
-        hand = x[0:3]
+        hand = hand6[0:3]
         frame = self.frames[-1]
         phi_meas = frame[3] - hand[0]
         if self.filter is None:
@@ -333,10 +399,10 @@ class CatchController:
         s = s + 2 * math.pi * round((self.design.s_rest - s) / (2 * math.pi))
         terms = self.model.curve.terms(s, math)
         ds = rate / terms.turn
-        return np.array([*hand, s, u_h, *x[3:6], ds, terms.speed * ds]), phi_now, rate
+        return np.array([*hand, s, u_h, *hand6[3:6], ds, terms.speed * ds]), phi_now, rate
 
-    def _after_catch(self, t, x):
-        est, phi, rate = self._estimate(t, x)
+    def _after_catch(self, t, hand):
+        est, phi, rate = self._estimate(t, hand)
         catch_pose = self.replanned[3]
         x_nom = np.zeros(10)
         x_nom[0:3] = catch_pose
@@ -353,8 +419,13 @@ class CatchController:
                 self.takeover = float(t)
                 self.events["takeover"] = float(t)
             else:
-                return np.zeros(3)
-        return -self.design.gain @ (est - x_nom)
+                return np.zeros(3), self._wrench(est, np.zeros(3))
+        u = -self.design.gain @ (est - x_nom)
+        return u, self._wrench(est, u)
+
+    def _wrench(self, est, u) -> np.ndarray:
+        """The rolling model's wrench of the object on the plate at the estimate (3)."""
+        return np.asarray(self.model.rolling.wrench_on_hand(est, u), dtype=float)
 
 
 # ---- trials -----------------------------------------------------------------------------------
@@ -385,61 +456,132 @@ class ThrowTrialLog:
 
 
 def run_throw_trial(scenario, design_: ThrowCatchDesign, setup, draw, *, closed_loop: bool):
-    """One trial on the hand-level hybrid plant (the trial's randomized truth)."""
-    from rolling_drake.dynamics.planar_arm import (
-        build_planar_arm,
-        joint_positions_from_hand_pose,
-        table_pose_from_s,
-    )
-    from rolling_drake.errors import ArmInputError
+    """One trial on the hybrid station (MakePlanarStation of station_scenario(scenario), the
+    trial's truth and sensor seed): StationHandCommand (PlannedCommand open loop,
+    CatchController closed loop) into RD-6's HandAccelerationController, whose torque drives the
+    arm; the command reads the station's encoders and camera."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import Multiplexer, VectorLogSink
 
-    model = _hybrid_model(scenario, draw)
-    nominal_model = _hybrid_model(scenario)
-    plan = design_.plan
-    x0 = model.from_rolling_state(
-        model.rolling.consistent_state((0.0, 0.0, 0.0), setup.s_o, setup.u_h)
+    from rolling_drake.diagrams import MakePlanarStation, SetPlanarStationInitialState
+    from rolling_drake.dynamics.planar_arm import build_planar_arm
+    from rolling_drake.systems import HandAccelerationController
+    from rolling_drake.systems.hand_command import StationHandCommand
+
+    hybrid_scenario = station_scenario(scenario)
+    truth = trial_truth(scenario, draw)
+    station_params = scenario.station
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem(
+        "station", MakePlanarStation(hybrid_scenario, truth=truth, sensor_seed=draw.seed)
     )
-    controller = None
     if closed_loop:
-        controller = CatchController(design_.name, design_, nominal_model, scenario, draw.seed)
-    run = simulate_hand_plan(model, plan.hand_acceleration, x0, setup.duration, policy=controller)
-    contact = np.full(len(run.t), np.nan)
-    in_contact = np.isin(run.mode, [ROLLING, *SLIDE_DIRECTION])
-    for k in np.nonzero(in_contact)[0]:
-        beta, xh = run.x[k, 0], run.x[k, 1]
-        contact[k] = xh + math.cos(beta) * run.x[k, 13]
-    arm = build_planar_arm(scenario.station.arm)
-    arm_state = np.zeros((len(run.t), 6))
-    for k, xk in enumerate(run.x):
-        try:
-            arm_state[k, :3] = joint_positions_from_hand_pose(
-                arm, table_pose_from_s(xk[0:3], arm.home_hand_position)
-            )
-        except ArmInputError:
-            arm_state[k, :3] = np.nan
-    catch = plan.catch_point
+        command = CatchController(design_.name, design_, _hybrid_model(scenario))
+    else:
+        command = PlannedCommand(design_)
+    arm = build_planar_arm(station_params.arm)
+    commander = builder.AddNamedSystem(
+        "command",
+        StationHandCommand(
+            command,
+            station_params.arm.link_lengths,
+            arm.home_hand_position,
+            1.0 / station_params.controller_rate,
+        ),
+    )
+    hand = builder.AddNamedSystem("hand_controller", HandAccelerationController(arm))
+    arm_state = builder.AddNamedSystem("arm_state", Multiplexer([3, 3]))
+    for name in (
+        "arm.position_measured",
+        "arm.velocity_estimated",
+        "camera.object_pose",
+        "camera.capture_time",
+    ):
+        builder.Connect(station.GetOutputPort(name), commander.GetInputPort(name))
+    builder.Connect(station.GetOutputPort("arm.position_measured"), arm_state.get_input_port(0))
+    builder.Connect(station.GetOutputPort("arm.velocity_estimated"), arm_state.get_input_port(1))
+    builder.Connect(arm_state.get_output_port(0), hand.GetInputPort("arm_state"))
+    builder.Connect(
+        commander.GetOutputPort("hand_acceleration"), hand.GetInputPort("hand_acceleration")
+    )
+    builder.Connect(
+        commander.GetOutputPort("predicted_wrench"), hand.GetInputPort("contact_wrench")
+    )
+    builder.Connect(hand.GetOutputPort("torque"), station.GetInputPort("arm.torque"))
+    sinks = {}
+    for name in ("truth.arm_state", "truth.object_state", "truth.object_body_state", "truth.mode"):
+        port = station.GetOutputPort(name)
+        sink = builder.AddNamedSystem(
+            f"log:{name}", VectorLogSink(port.size(), 1.0 / TRIAL_LOG_RATE)
+        )
+        builder.Connect(port, sink.get_input_port())
+        sinks[name] = sink
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    ApplySimulatorConfig(hybrid_scenario.simulator, simulator)
+    context = simulator.get_mutable_context()
+    SetPlanarStationInitialState(station, context, hybrid_scenario, s_o=setup.s_o, u_h=setup.u_h)
+    start = time.perf_counter()
+    ended = ""
+    try:
+        status = simulator.Initialize()
+        if status.reason() != status.ReturnReason.kReachedTerminationCondition:
+            status = simulator.AdvanceTo(setup.duration)
+        if status.reason() == status.ReturnReason.kReachedTerminationCondition:
+            ended = status.FormatMessage()
+    except RollingDrakeError as err:
+        # The hybrid model could not go on (e.g. a reset's contact coordinates out of
+        # tolerance): the trial ends here, named, with its logs so far.
+        ended = f"error: {err}"
+    wall = time.perf_counter() - start
+    plant = station.GetSubsystemByName("plant")
+    station_context = station.GetMyContextFromRoot(context)
+    history = station.GetOutputPort("truth.mode_history").Eval(station_context)
+
+    def read(name):
+        log = sinks[name].FindLog(context)
+        return log.sample_times().copy(), log.data().T.copy()
+
+    t, body = read("truth.object_body_state")
+    x10 = read("truth.object_state")[1]
+    modes = np.array([plant.mode_names[int(round(v))] for v in read("truth.mode")[1][:, 0]])
+    contact = np.full(len(t), np.nan)
+    in_contact = np.isin(modes, [ROLLING, *SLIDE_DIRECTION])
+    contact[in_contact] = x10[in_contact, 1] + np.cos(x10[in_contact, 0]) * x10[in_contact, 4]
+    catch = design_.plan.catch_point
     takeover = math.nan
     events = {}
-    if controller is not None:
-        if controller.replanned is not None:
-            catch = controller.replanned[5]
-        takeover = controller.takeover if controller.takeover is not None else math.nan
-        events = controller.events
+    if closed_loop:
+        if command.replanned is not None:
+            catch = command.replanned[5]
+        takeover = command.takeover if command.takeover is not None else math.nan
+        events = command.events
     return ThrowTrialLog(
-        t=run.t,
-        object_pose=run.body[:, 0:3],
-        object_state=run.body,
-        world_angle=run.body[:, 2],
+        t=t,
+        object_pose=body[:, 0:3],
+        object_state=body,
+        world_angle=body[:, 2],
         contact_point=contact,
-        mode=run.mode,
-        history=run.history_dicts(),
-        arm_state=arm_state,
+        mode=modes,
+        history=[{"mode": r.mode, "time": float(r.time), "guard": r.guard} for r in history],
+        arm_state=read("truth.arm_state")[1],
         catch_point=np.asarray(catch, dtype=float),
         takeover=float(takeover),
         events=events,
-        event=run.ended if run.ended.startswith("error") else ("edge" if EDGE in run.mode else ""),
-        wall_time=run.wall_time,
+        event=_ended(ended),
+        wall_time=wall,
     )
+
+
+def _ended(message: str) -> str:
+    """The run's end: "error: ..." (the model raised), a terminal mode's name, or ""."""
+    if message.startswith("error") or not message:
+        return message
+    for name in (EDGE, JOINT_VELOCITY_LIMIT):
+        if name in message:
+            return name
+    return message
 
 
 def trial_setup(scenario, design_: ThrowCatchDesign, draw):
@@ -484,6 +626,8 @@ def judge(name: str, scenario, design_: ThrowCatchDesign, log: ThrowTrialLog):
     if log.event.startswith("error"):
         metrics["simulation_error"] = log.event
         return False, "simulation_error", metrics
+    if log.event == JOINT_VELOCITY_LIMIT:
+        return False, JOINT_VELOCITY_LIMIT, metrics
     if record is None:
         return False, "missed_catch", metrics
     t_c = float(record["time"])

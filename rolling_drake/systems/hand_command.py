@@ -9,12 +9,17 @@ velocity in {s}, for a camera model) at the update, so the output has no direct 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from pydrake.systems.framework import BasicVector, EventStatus, LeafSystem
 
 from rolling_drake.hybrid.framework import HybridError
+from rolling_drake.systems.contact_estimator import (
+    hand_state_from_joints,
+    object_pose_s_from_table,
+)
 
 
 class HandCommand(LeafSystem):
@@ -57,3 +62,73 @@ class HandCommand(LeafSystem):
     def _calc_output(self, context, output):
         u = np.asarray(self._nominal(float(context.get_time())), dtype=float)
         output.SetFromVector(u + context.get_discrete_state(self._held).CopyToVector())
+
+
+class StationHandCommand(LeafSystem):
+    """The station's hand command: a policy of the encoders' hand and the camera's frames that
+    returns the hand's body acceleration and the wrench the object is predicted to apply to the
+    plate, the inputs of RD-6's HandAccelerationController (task-space inverse dynamics).
+
+    Every `period` it reads the encoders (q, v) and turns them into the hand's pose in {s} and
+    body twist in {h} (contact_estimator.hand_state_from_joints), and the camera's newest frame
+    (capture time, pose in T -> {s}; None before the first); it calls
+    command(t, hand (6), frame) -> (u (3), wrench (3)) and holds both (zero-order, no direct
+    feedthrough: HandAccelerationController updating at the same instant reads the previous
+    tick's, as it reads PlanarRollingController's).
+
+    Args:
+        command: callable(t, hand, frame) -> (u, wrench); frame is (capture time, x, z, theta)
+            of the object in {s} or None.
+        link_lengths: the arm's (L1, L2, L3) [m]. home_hand_position: H's (x, y) in T at home.
+        period: the update period [s].
+
+    Input ports: arm.position_measured (3), arm.velocity_estimated (3), camera.object_pose (3),
+        camera.capture_time (1). Output ports: hand_acceleration (3), predicted_wrench (3).
+    """
+
+    def __init__(self, command: Callable, link_lengths, home_hand_position, period: float = 1e-3):
+        super().__init__()
+        if not callable(command):
+            raise HybridError("StationHandCommand: command must be a callable")
+        if not (isinstance(period, int | float) and period > 0):
+            raise HybridError(f"StationHandCommand: period must be > 0, got {period!r}")
+        self._command = command
+        self._links = tuple(float(v) for v in link_lengths)
+        self._home = tuple(float(v) for v in home_hand_position)
+        self._q = self.DeclareVectorInputPort("arm.position_measured", 3)
+        self._v = self.DeclareVectorInputPort("arm.velocity_estimated", 3)
+        self._pose = self.DeclareVectorInputPort("camera.object_pose", 3)
+        self._capture = self.DeclareVectorInputPort("camera.capture_time", 1)
+        self._held = self.DeclareDiscreteState(6)
+        tickets = {self.xd_ticket()}
+        for name, rows in (("hand_acceleration", slice(0, 3)), ("predicted_wrench", slice(3, 6))):
+            self.DeclareVectorOutputPort(
+                name,
+                BasicVector(3),
+                self._reader(rows),
+                prerequisites_of_calc=tickets,
+            )
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+
+    def _reader(self, rows):
+        def calc(context, output):
+            output.SetFromVector(context.get_discrete_state(self._held).value()[rows])
+
+        return calc
+
+    def _update(self, context, discrete_state):
+        q, v = self._q.Eval(context).tolist(), self._v.Eval(context).tolist()
+        pose, twist = hand_state_from_joints(self._links, self._home, q, v)
+        capture = float(self._capture.Eval(context)[0])
+        frame = None
+        if math.isfinite(capture):
+            frame = (capture, *object_pose_s_from_table(self._pose.Eval(context), self._home))
+        u, wrench = self._command(float(context.get_time()), np.array([*pose, *twist]), frame)
+        value = np.concatenate([np.asarray(u, dtype=float), np.asarray(wrench, dtype=float)])
+        if value.shape != (6,) or not np.all(np.isfinite(value)):
+            raise HybridError(
+                f"StationHandCommand: the command returned {value!r}, not 3 + 3 finite numbers"
+            )
+        discrete_state.get_mutable_vector(self._held).SetFromVector(value)
+        return EventStatus.Succeeded()

@@ -63,7 +63,7 @@ TAKEOVER_DELAY = 1.0  # [s]
 FIT_START = 0.02  # [s]
 REPLAN_SHARE = 0.35
 # The re-planned catch's height may differ from the plan's by at most this [m].
-MAX_CATCH_SHIFT = 0.06
+MAX_CATCH_SHIFT = 0.10
 # The balance's window starts this long after the takeover (the LQR's settling) [s].
 BALANCE_SETTLE = 1.0
 # The alpha-beta filter's gains on the relative angle (per camera frame).
@@ -78,6 +78,8 @@ FAILURES = (
 )
 # The feed-forward's hand-level run goes this long past the release [s].
 PREDICTION_MARGIN = 0.01
+# The arm's tracking of the planned hand motion: HandAccelerationController's PD frequency.
+TRACKING_FREQUENCY = 30.0  # [rad/s]
 # Logged samples per second of a trial.
 TRIAL_LOG_RATE = 500.0  # [Hz]
 
@@ -245,7 +247,7 @@ class PlannedCommand:
         k = int(np.searchsorted(self.times, t, side="right")) - 1
         return self.wrenches[min(max(k, 0), len(self.times) - 1)]
 
-    def __call__(self, t, hand, frame):
+    def __call__(self, t, hand, frame, reference=None):
         return self.plan.hand_acceleration(t), self.planned_wrench(t)
 
 
@@ -275,12 +277,13 @@ class CatchController(PlannedCommand):
         if frame is not None and (not self.frames or frame[0] > self.frames[-1][0]):
             self.frames.append(tuple(float(v) for v in frame))
 
-    def __call__(self, t, hand, frame):
+    def __call__(self, t, hand, frame, reference=None):
         self.add_frame(frame)
         if t < self.t_replan:
             return super().__call__(t, hand, frame)
         if self.replanned is None:
-            self._replan(t, hand)
+            # The return starts from what the arm tracks (its reference), else the encoders.
+            self._replan(t, hand if reference is None else reference)
         t0, coeffs, t_arrive, _, t_catch, _ = self.replanned
         if t < t_catch:
             u = np.zeros(3)
@@ -467,6 +470,7 @@ def run_throw_trial(scenario, design_: ThrowCatchDesign, setup, draw, *, closed_
     from rolling_drake.diagrams import MakePlanarStation, SetPlanarStationInitialState
     from rolling_drake.dynamics.planar_arm import build_planar_arm
     from rolling_drake.systems import HandAccelerationController
+    from rolling_drake.systems.hand_acceleration_controller import HandControllerParams
     from rolling_drake.systems.hand_command import StationHandCommand
 
     hybrid_scenario = station_scenario(scenario)
@@ -490,7 +494,12 @@ def run_throw_trial(scenario, design_: ThrowCatchDesign, setup, draw, *, closed_
             1.0 / station_params.controller_rate,
         ),
     )
-    hand = builder.AddNamedSystem("hand_controller", HandAccelerationController(arm))
+    hand = builder.AddNamedSystem(
+        "hand_controller",
+        HandAccelerationController(
+            arm, HandControllerParams(tracking_frequency=TRACKING_FREQUENCY)
+        ),
+    )
     arm_state = builder.AddNamedSystem("arm_state", Multiplexer([3, 3]))
     for name in (
         "arm.position_measured",
@@ -509,6 +518,7 @@ def run_throw_trial(scenario, design_: ThrowCatchDesign, setup, draw, *, closed_
         commander.GetOutputPort("predicted_wrench"), hand.GetInputPort("contact_wrench")
     )
     builder.Connect(hand.GetOutputPort("torque"), station.GetInputPort("arm.torque"))
+    builder.Connect(hand.GetOutputPort("hand_reference"), commander.GetInputPort("hand_reference"))
     sinks = {}
     for name in ("truth.arm_state", "truth.object_state", "truth.object_body_state", "truth.mode"):
         port = station.GetOutputPort(name)

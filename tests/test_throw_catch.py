@@ -1,6 +1,6 @@
 """The throw-and-catch experiments (experiments/throw_catch.py): registration in RD-6's contract,
 the judge's named failures on constructed logs, the closed loop's flight fit on camera frames,
-and (slow) whole trials on the hand-level hybrid plant."""
+and (slow) whole trials on the hybrid station (the arm coupled exactly)."""
 
 import math
 import types
@@ -147,14 +147,31 @@ def test_the_closed_loop_fits_the_flight_from_camera_frames():
         catch_point=throw.catch_point(model.curve, landing, np.zeros(3)),
         info={"budget": {"settle": 0.05, "min_return": 0.12}},
     )
-    design = tc.ThrowCatchDesign(tc.THROW_CATCH, plan, np.zeros((3, 10)), -math.pi / 2, 4.0, {})
-    controller = tc.CatchController(tc.THROW_CATCH, design, model, scenario, seed=3)
-    # A slightly different flight (the truth): 0.05 rad/s more spin.
+    design = tc.ThrowCatchDesign(
+        tc.THROW_CATCH,
+        plan,
+        np.zeros((3, 10)),
+        -math.pi / 2,
+        4.0,
+        {},
+        (np.zeros(1), np.zeros((1, 3))),
+    )
+    controller = tc.CatchController(tc.THROW_CATCH, design, model)
+    # A slightly different flight (the truth): 0.05 rad/s more spin; frames at the camera's
+    # rate with its noise, each offered at every 1 kHz tick until the next (kept once).
     truth0 = body0 + np.array([0.0, 0.0, 0.0, 0.0, 0.0, -0.05])
-    for t in np.arange(0.2, controller.t_replan, 1e-3):
-        controller._capture(t, throw.ballistic_flight(truth0, model.gravity, t - 0.2))
-    fit = controller._fit_flight(controller.t_replan)
     camera = scenario.station.camera
+    rng = np.random.default_rng(3)
+    noise = [camera.position_noise, camera.position_noise, camera.angle_noise]
+    for k in range(int(0.2 * camera.rate), int(controller.t_replan * camera.rate)):
+        t = k / camera.rate
+        pose = (
+            throw.ballistic_flight(truth0, model.gravity, t - 0.2)[0:3] + rng.normal(size=3) * noise
+        )
+        for _ in range(4):
+            controller.add_frame((t, *pose))
+    assert len(controller.frames) == int(controller.t_replan * camera.rate) - int(0.2 * camera.rate)
+    fit = controller._fit_flight(controller.t_replan)
     assert np.all(np.abs(fit[0:2] - truth0[0:2]) < 5 * camera.position_noise)
     assert abs(fit[5] - truth0[5]) < 0.02
     pose, t_catch = controller._catch_on(fit)
@@ -168,10 +185,10 @@ def test_the_closed_loop_fits_the_flight_from_camera_frames():
 @pytest.mark.slow
 @pytest.mark.parametrize("closed_loop", [False, True])
 def test_a_throw_catch_trial(closed_loop):
-    """Trial 0 of seed 0: closed loop a success; open loop caught lying on the plate at the
-    catch point (the thesis's sense), though the lossless truth's undamped rocking leaves its
-    1 s mean angle 0.075 rad off (a missed_catch by the issue's 0.02 rad)."""
-    scenario = LoadScenario("planar_station")
+    """Trial 0 of seed 0 on the hybrid station: closed loop a success; open loop caught lying
+    on the plate at the catch point (the thesis's sense), though the lossless truth's undamped
+    rocking leaves its 1 s mean angle 0.05 rad off (a missed_catch by the issue's 0.02 rad)."""
+    scenario = LoadScenario("planar_station_hybrid")
     spec = experiments.experiment_spec(tc.THROW_CATCH)
     design = spec.design(scenario, None)
     draw = experiments.trial_draws(scenario, 0, 1)[0]
@@ -190,7 +207,7 @@ def test_a_throw_catch_trial(closed_loop):
 
 @pytest.mark.slow
 def test_a_closed_loop_balance_trial_balances():
-    scenario = LoadScenario("planar_station")
+    scenario = LoadScenario("planar_station_hybrid")
     spec = experiments.experiment_spec(tc.THROW_CATCH_BALANCE)
     design = spec.design(scenario, None)
     assert abs(design.info["balance_catch"]["residual"]) < 1e-12

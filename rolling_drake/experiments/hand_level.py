@@ -1,6 +1,7 @@
 """Simulating a planned hand motion on the hand-level hybrid plant (PlanarHybridPlant): the hand
 follows its commanded body acceleration exactly (no arm), the object rolls, slides, flies and
-lands (rolling_drake.hybrid.planar). Used by the throw-and-catch experiments and their tests.
+lands (rolling_drake.hybrid.planar). The throw-and-catch experiments use it for the plan's
+predicted plate wrench (their trials run on the station); the planner's tests for the plan.
 """
 
 from __future__ import annotations
@@ -47,24 +48,19 @@ def simulate_hand_plan(
     x0,
     duration: float,
     *,
-    policy=None,
     initial_mode: str = "rolling",
     accuracy: float = 1e-8,
-    period: float = 1e-3,
     max_step: float = 2e-3,
 ) -> HybridRun:
-    """Runs PlanarHybridPlant(model) from (initial_mode, x0) under HandCommand(nominal, policy).
+    """Runs PlanarHybridPlant(model) from (initial_mode, x0) under HandCommand(nominal).
 
     Args:
         model: the PlanarHybridModel (the truth).
         nominal: callable(t) -> the planned hand acceleration (3).
         x0: the hybrid 16-state at t = 0.
         duration: simulated time [s].
-        policy: callable(t, x16, body6) -> a feedback acceleration added at `period` (None:
-            none); it reads the hand from x16 and the object's pose from body6.
         initial_mode: the plant's first mode.
         accuracy: the error-controlled RK3's accuracy and the witnesses' isolation accuracy.
-        period: the policy's period [s].
         max_step: the integrator's largest step [s].
     """
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
@@ -76,10 +72,8 @@ def simulate_hand_plan(
 
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", PlanarHybridPlant(model, initial_mode=initial_mode))
-    command = builder.AddNamedSystem("command", HandCommand(nominal, policy, period))
+    command = builder.AddNamedSystem("command", HandCommand(nominal))
     builder.Connect(command.get_output_port(), plant.GetInputPort("hand_acceleration"))
-    builder.Connect(plant.GetOutputPort("hybrid_state"), command.GetInputPort("hybrid_state"))
-    builder.Connect(plant.GetOutputPort("object_state"), command.GetInputPort("object_state"))
     sinks = {}
     for name in ("hybrid_state", "mode"):
         port = plant.GetOutputPort(name)

@@ -1,6 +1,17 @@
-"""The throw-and-catch experiments of thesis Ch. 5.9.5 (RD-7 items 3-4), on the hand-level hybrid
-plant (experiments.hand_level: the hand follows its commanded acceleration exactly; the arm's
-limits are checked by the planner, not simulated).
+"""The throw-and-catch experiments of thesis Ch. 5.9.5 (RD-7 items 3-4), on the hybrid station
+(MakePlanarStation with hybrid contact: PlanarHybridStationPlant, the arm and the object coupled
+exactly through rolling, sliding, flight and impacts; its camera and encoders).
+
+The torque commander. StationHandCommand (systems.hand_command) gives RD-6's
+HandAccelerationController (task-space inverse dynamics at 1 kHz, with its PD tracking of the
+integrated commands: the arm's own tracking of the planned hand motion) the hand's acceleration
+and the wrench the object is predicted to put on the plate: open loop (PlannedCommand) the
+planned hand acceleration and the hand-level model's wrench along the plan (rolling: its contact
+wrench; flight: none; after the planned touch-down the object's weight at the catch point);
+closed loop (CatchController) the same until the re-plan, then the re-planned return (started
+from the arm's reference) with no wrench, then the post-catch LQR with the rolling model's
+wrench at the estimate. The planner (planning.throw) plans on the hand-level model
+(experiments.hand_level), checking the arm's limits through the inverse dynamics.
 
 throw_catch: the planned throw (planning.throw.plan_throw: the thesis's example, from rest lying
     at u_h = -0.1 m to the same x, z turned by pi) and a catch on the flat hand at home.
@@ -8,11 +19,12 @@ throw_catch_balance: the same throw, caught where the plastic impact leaves just
     roll up to upright (planning.catch.balance_catch, the return re-planned), then balanced.
 
 Open loop (the thesis's setting): the planned motion only, the catch at the planned point, zero
-gains after it. Closed loop: the same throw; from the camera's frames of the flight (250 Hz,
-noise, latency, drops: the scenario's station.camera) a least-squares fit of the parabola and
-the constant spin predicts the flight, the catch is re-planned on it (the hand's height and x so
-that the object lands lying flat with the contact at the planned u_h; for the balance, the
-balance condition on the fitted flight) and the hand's return re-planned from its state then;
+gains after it. Closed loop: the same throw; from the station camera's frames of the flight
+(250 Hz, noise, latency, drops: the scenario's station.camera) a least-squares fit of the
+parabola and the constant spin predicts the flight, the catch is re-planned on it (the hand's
+height and x so that the object lands lying flat with the contact at the planned u_h; for the
+balance, the balance condition on the fitted flight) and the hand's return re-planned from the
+arm's reference;
 after the catch RD-6's controllers run on an estimate of (s_o, s_o') from the camera frames
 (the contact coordinates of the frame's pose on the encoders' hand, an alpha-beta filter on the
 relative angle): the damping LQR (throw_catch) about rest at the catch, or (throw_catch_balance)
@@ -27,12 +39,14 @@ upright for BALANCE_TIME from BALANCE_SETTLE after the takeover (the LQR's settl
 takeover the object may be TAKEOVER_ANGLE away; open loop, the time the same rule gives).
 Failures: missed_catch (no touch-down on the plate's top, or not lying/at the catch point after
 it without sliding), bounced (back in flight after the catch), slid_off (the plate's edge, or a
-sliding phase and the contact off the catch point), fell_from_balance; simulation_error when the
-hybrid model could not go on (its message in the outcome).
+sliding phase and the contact off the catch point), fell_from_balance, joint_velocity_limit (the
+station's terminal mode); simulation_error when the hybrid model could not go on (its message
+in the outcome).
 
 The truth per trial is the scenario's randomized object (the trial draw's semi-axes, inertia and
-friction and initial s_o offset; the centre-of-mass offset is not applied: the hybrid model
-needs the centre of mass at the ellipse's centre).
+friction and initial s_o offset; the centre-of-mass offset is not applied: the hybrid station
+needs the centre of mass at the ellipse's centre) and the draw's camera seed; a scenario without
+hybrid.enabled runs with planar_station_hybrid's hybrid options (station_scenario).
 """
 
 from __future__ import annotations
@@ -236,7 +250,7 @@ class PlannedCommand:
     """The open loop's command (and the closed loop's until its re-plan): the planned hand
     acceleration and the wrench the hand-level model predicts the object applies to the plate
     along the plan (design.prediction: the plan's contact wrench in rolling and sliding, none in
-    flight), a callable(t, hand, frame) -> (u, wrench) for StationHandCommand."""
+    flight), a callable(t, hand, frame, reference) -> (u, wrench) for StationHandCommand."""
 
     def __init__(self, design_):
         self.plan = design_.plan
@@ -434,12 +448,12 @@ class CatchController(PlannedCommand):
 # ---- trials -----------------------------------------------------------------------------------
 @dc.dataclass
 class ThrowTrialLog:
-    """A throw trial: the hand-level run and what the judge and the report need.
+    """A throw trial on the station: the truth and what the judge and the report need.
 
     Attributes:
         t, object_pose (N, 3), world_angle (N,), contact_point (N,) (x in {s} of the contact
         on the plate, nan off contact), mode (N,) names, history (mode records as dicts),
-        arm_state (N, 6): the arm's joints carrying the hand (inverse kinematics, zero rates),
+        arm_state (N, 6): the arm's true joint state,
         catch_point (x, z) and takeover time (nan: none), controller events, wall_time.
     """
 

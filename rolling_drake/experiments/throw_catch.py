@@ -76,8 +76,12 @@ TAKEOVER_DELAY = 1.0  # [s]
 # at REPLAN_SHARE of the planned flight.
 FIT_START = 0.02  # [s]
 REPLAN_SHARE = 0.35
-# The re-planned catch's height may differ from the plan's by at most this [m].
+# The re-planned catch's height may differ from the plan's by at most this [m]: throw_catch's
+# flat catch (on the station the arm's tracking adds ~0.2 rad/s of spin at the release, and the
+# flat landing comes ~7 cm higher), the balance catch's (its condition has further roots lower
+# down, from which the object does not roll up).
 MAX_CATCH_SHIFT = 0.10
+MAX_BALANCE_SHIFT = 0.06
 # The balance's window starts this long after the takeover (the LQR's settling) [s].
 BALANCE_SETTLE = 1.0
 # The alpha-beta filter's gains on the relative angle (per camera frame).
@@ -359,13 +363,13 @@ class CatchController(PlannedCommand):
                     model.rolling,
                     body0,
                     g,
-                    plate_z_floor=plan.catch_pose[2] - MAX_CATCH_SHIFT,
+                    plate_z_floor=plan.catch_pose[2] - MAX_BALANCE_SHIFT,
                     mu_s=model.mu_s,
                     t_min=earliest,
                 )
             except catch.BalanceCatchError:
                 return plan.catch_pose.copy(), plan.t_land
-            if abs(bc.catch_pose[2] - plan.catch_pose[2]) > MAX_CATCH_SHIFT:
+            if abs(bc.catch_pose[2] - plan.catch_pose[2]) > MAX_BALANCE_SHIFT:
                 return plan.catch_pose.copy(), plan.t_land
             return bc.catch_pose, plan.t_throw + bc.t_catch
         # Lying flat at the touch-down: the time the fitted angle is the planned landing's.

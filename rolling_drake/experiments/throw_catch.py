@@ -96,8 +96,10 @@ FAILURES = (
 )
 # The feed-forward's hand-level run goes this long past the release [s].
 PREDICTION_MARGIN = 0.01
-# The arm's tracking of the planned hand motion: HandAccelerationController's PD frequency.
-TRACKING_FREQUENCY = 30.0  # [rad/s]
+# The arm's tracking of the planned hand motion: HandAccelerationController's PD frequency (RD-6's
+# default 30 rad/s lets the arm release the throw with ~0.2 rad/s more spin than planned, beyond
+# the balance catch's re-plan; 60 halves that).
+TRACKING_FREQUENCY = 60.0  # [rad/s]
 # Logged samples per second of a trial.
 TRIAL_LOG_RATE = 500.0  # [Hz]
 
@@ -287,13 +289,23 @@ class CatchController(PlannedCommand):
         self.t_replan = self.plan.t_throw + REPLAN_SHARE * (self.plan.t_land - self.plan.t_throw)
         self.replanned = None  # (t0, coeffs, t_arrive, catch_pose, t_catch, catch_point)
         self.filter = None  # (time, phi, phi')
+        self.contact = (
+            self.design.s_rest,
+            float(self.plan.catch_point[0] - self.plan.catch_pose[1]),
+        )
         self.takeover = None
         self.events = {}
 
     def add_frame(self, frame) -> None:
-        """Keeps a camera frame (capture time, x, z, theta in {s}) if it is a new one."""
-        if frame is not None and (not self.frames or frame[0] > self.frames[-1][0]):
-            self.frames.append(tuple(float(v) for v in frame))
+        """Keeps a camera frame (capture time, x, z, theta in {s}) if it is a new one, its angle
+        unwrapped to the previous frame's branch (the camera reports theta in (-pi, pi])."""
+        if frame is None or (self.frames and frame[0] <= self.frames[-1][0]):
+            return
+        t_c, x, z, theta = (float(v) for v in frame)
+        if self.frames:
+            previous = self.frames[-1][3]
+            theta = previous + (theta - previous + math.pi) % (2 * math.pi) - math.pi
+        self.frames.append((t_c, x, z, theta))
 
     def __call__(self, t, hand, frame, reference=None):
         self.add_frame(frame)
@@ -391,13 +403,17 @@ class CatchController(PlannedCommand):
         return np.array([0.0, x_hand, z]), plan.t_throw + t_fly
 
     def _estimate(self, t, hand6):
-        """The rolling 10-state estimate: the hand from the encoders, (s_o, u_h) from the
-        newest frame on it, s_o' from the filtered relative angle."""
+        """The rolling 10-state estimate: the hand from the encoders; (s_o, u_h) from the
+        newest frame on the hand as it was at the frame's capture (the encoders' hand moved back
+        by its velocity over the frame's age), carried to now by the filtered rate; s_o' from the
+        filtered relative angle."""
         from rolling_drake.estimation.planar import planar_contact_coordinates
 
         hand = hand6[0:3]
         frame = self.frames[-1]
-        phi_meas = frame[3] - hand[0]
+        age = max(t - frame[0], 0.0)
+        hand_at_frame = hand - age * self.throw.world_velocity_from_body(hand, hand6[3:6])
+        phi_meas = frame[3] - hand_at_frame[0]
         if self.filter is None:
             # Started at rest: the rate through the plastic impact is not measured yet.
             self.filter = (frame[0], phi_meas, 0.0)
@@ -409,17 +425,20 @@ class CatchController(PlannedCommand):
             self.filter = (frame[0], predicted + FILTER_ALPHA * r, rate + FILTER_BETA * r / dt)
         t0, phi, rate = self.filter
         phi_now = phi + rate * (t - t0)
-        pose = np.array([frame[1], frame[2], hand[0] + phi_now])
+        pose = np.array([frame[1], frame[2], hand_at_frame[0] + phi])
         try:
             (s, u_h), _ = planar_contact_coordinates(
-                self.model.curve, pose, hand, gap_tolerance=0.02
+                self.model.curve, pose, hand_at_frame, gap_tolerance=0.02
             )
-        except RollingDrakeError:  # a frame far from contact (the impact's instant): rest
-            s = self.design.s_rest
-            u_h = 0.0
+        except RollingDrakeError:
+            # A frame far from contact (the impact's instant): the last contact estimate (at
+            # first the rest at the catch point).
+            s, u_h = self.contact
         s = s + 2 * math.pi * round((self.design.s_rest - s) / (2 * math.pi))
+        self.contact = (s, u_h)
         terms = self.model.curve.terms(s, math)
         ds = rate / terms.turn
+        s, u_h = s + ds * (t - t0), u_h + terms.speed * ds * (t - t0)
         return np.array([*hand, s, u_h, *hand6[3:6], ds, terms.speed * ds]), phi_now, rate
 
     def _after_catch(self, t, hand):

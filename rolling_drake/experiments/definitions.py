@@ -189,7 +189,7 @@ EXPERIMENTS = {
 }
 
 
-# RD-7: the throw-and-catch experiments (thesis 5.9.5), on the hand-level hybrid plant.
+# RD-7: the throw-and-catch experiments (thesis 5.9.5), on the hybrid station.
 for _name, _target, _thesis in (
     (
         throw_catch.THROW_CATCH,

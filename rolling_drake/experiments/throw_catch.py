@@ -96,10 +96,12 @@ FAILURES = (
 )
 # The feed-forward's hand-level run goes this long past the release [s].
 PREDICTION_MARGIN = 0.01
-# The arm's tracking of the planned hand motion: HandAccelerationController's PD frequency (RD-6's
-# default 30 rad/s lets the arm release the throw with ~0.2 rad/s more spin than planned, beyond
-# the balance catch's re-plan; 60 halves that).
-TRACKING_FREQUENCY = 60.0  # [rad/s]
+# The arm's tracking of the planned hand motion: HandAccelerationController's PD frequency [rad/s].
+# RD-6's default 30 rad/s releases the throw with ~0.2 rad/s more spin than planned: throw_catch's
+# flat catch re-plans on it; the balance catch's re-plan cannot (its shift limit), and 60 rad/s
+# halves the spin error; but at 60 rad/s the arm's recovery from the impact's velocity jump makes
+# throw_catch's object slide and hop after 2 of 10 catches (seed 0), so each has its own.
+TRACKING_FREQUENCY = {THROW_CATCH: 30.0, THROW_CATCH_BALANCE: 60.0}
 # Logged samples per second of a trial.
 TRIAL_LOG_RATE = 500.0  # [Hz]
 
@@ -534,7 +536,7 @@ def run_throw_trial(scenario, design_: ThrowCatchDesign, setup, draw, *, closed_
     hand = builder.AddNamedSystem(
         "hand_controller",
         HandAccelerationController(
-            arm, HandControllerParams(tracking_frequency=TRACKING_FREQUENCY)
+            arm, HandControllerParams(tracking_frequency=TRACKING_FREQUENCY[design_.name])
         ),
     )
     arm_state = builder.AddNamedSystem("arm_state", Multiplexer([3, 3]))

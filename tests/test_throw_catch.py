@@ -208,12 +208,9 @@ def test_a_throw_catch_trial(closed_loop):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="on the station the balance LQR on the camera's alpha-beta estimate loses the object "
-    "(slides, then a joint's velocity limit); on the hand-level plant it balanced",
-)
 def test_a_closed_loop_balance_trial_balances():
+    """Trial 0 of seed 0 on the hybrid station: the balance catch re-planned on the camera's
+    fit of the flight, the takeover near upright within 1 s of the catch, then balanced."""
     scenario = LoadScenario("planar_station_hybrid")
     spec = experiments.experiment_spec(tc.THROW_CATCH_BALANCE)
     design = spec.design(scenario, None)

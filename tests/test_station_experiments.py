@@ -165,3 +165,9 @@ def test_the_station_animation_is_standalone_html(scenario, tmp_path):
     path = ExportStationAnimation(tmp_path / "a.html", scenario, t, arm, x)
     html = path.read_text()
     assert "<html" in html[:1000].lower() and len(html) > 100_000
+    # A flight (the throw experiments): the ellipse's poses in {s}, rising and turning.
+    poses = np.column_stack([np.zeros(t.size), np.linspace(0.03, 0.3, t.size), np.pi * t])
+    path = ExportStationAnimation(tmp_path / "b.html", scenario, t, arm, object_poses=poses)
+    assert len(path.read_text()) > 100_000
+    with pytest.raises(ValueError, match="not both"):
+        ExportStationAnimation(tmp_path / "c.html", scenario, t, arm, x, object_poses=poses)

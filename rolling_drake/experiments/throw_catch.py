@@ -141,11 +141,10 @@ def station_scenario(scenario):
 
 
 def trial_truth(scenario, draw=None):
-    """The trial's truth: the draw's semi-axes, inertia and friction; the centre-of-mass offset
-    not applied (the hybrid models need the centre of mass at the ellipse's centre)."""
+    """The trial's truth: RD-6's draw (semi-axes, inertia, friction, centre-of-mass offset)."""
     from rolling_drake.dynamics.station_truth import station_truth
 
-    return dc.replace(station_truth(scenario).with_draw(draw), com_offset=(0.0, 0.0))
+    return station_truth(scenario).with_draw(draw)
 
 
 def _hybrid_model(scenario, draw=None):
@@ -731,8 +730,9 @@ def _takeover_time(log, t_c, upright) -> float:
 
 # ---- the report -------------------------------------------------------------------------------
 def write_artifacts(result, writer, animation: bool) -> dict:
-    """trials.npz, world_angle.png and filmstrip.png (Fig 5.14/5.15 analogue) of a throw
-    experiment's result; the Meshcat animation is not written (module docstring of run)."""
+    """trials.npz, world_angle.png, filmstrip.png (Fig 5.14/5.15 analogue) and the Meshcat
+    animation.html (the first closed-loop trial: arm, plate and the ellipse through its flight)
+    of a throw experiment's result."""
     from rolling_drake.scenarios import DumpScenario
     from rolling_drake.visualization.station_plots import SaveExperimentAngleFigure
     from rolling_drake.visualization.throw_plots import SaveThrowFilmstrip
@@ -773,9 +773,17 @@ def write_artifacts(result, writer, animation: bool) -> dict:
                 p, result.scenario, log.t, log.arm_state, log.object_pose, times
             ),
         )
-    reason = (
-        "disabled (no_animation)"
-        if not animation
-        else ("not built: the station animation reads the rolling 10-state, a flight has none")
+    if not result.logs["closed_loop"]:
+        return {"animation": {"written": False, "reason": "no trial ran"}}
+    from rolling_drake.visualization.station_animation import ExportStationAnimation
+    from rolling_drake.workflows.common import ExportAnimation
+
+    log = result.logs["closed_loop"][0]
+    status = ExportAnimation(
+        writer,
+        animation,
+        lambda p: ExportStationAnimation(
+            p, result.scenario, log.t, log.arm_state, object_poses=log.object_pose
+        ),
     )
-    return {"animation": {"written": False, "reason": reason}}
+    return {"animation": status}

@@ -24,7 +24,15 @@ def _pose(angle: float, x: float, y: float) -> RigidTransform:
 
 
 def ExportStationAnimation(
-    filename, scenario, t, arm_state, object_state, *, fps: float = 30.0, meshcat=None
+    filename,
+    scenario,
+    t,
+    arm_state,
+    object_state=None,
+    *,
+    object_poses=None,
+    fps: float = 30.0,
+    meshcat=None,
 ) -> Path:
     """Animates a station run: the links as boxes from the joint angles, the plate across the
     end of link 3 and the ellipse at its pose; writes Meshcat's standalone HTML.
@@ -33,7 +41,8 @@ def ExportStationAnimation(
         filename: the HTML file to write.
         scenario: the station scenario (link lengths, plate, the ellipse's semi-axes).
         t: (N,) [s]; arm_state: (N, 6) joint angles and velocities; object_state: (N, 10) the
-            planar states in {s}.
+            planar rolling states in {s}; or object_poses: (N, 3) the ellipse's pose
+            (x_s, z_s, theta) in {s}, for runs whose object also flies (a hybrid truth).
         fps: frames per second (very long runs are shown faster, at most MAX_FRAMES frames).
         meshcat: a Meshcat to draw into (default StartMeshcat()).
 
@@ -42,6 +51,8 @@ def ExportStationAnimation(
     """
     from rolling_drake.scenarios.builders import make_planar_model
 
+    if (object_state is None) == (object_poses is None):
+        raise ValueError("ExportStationAnimation: give object_state or object_poses, not both")
     t = np.asarray(t, dtype=float)
     arm = scenario.station.arm
     lengths = np.asarray(arm.link_lengths, dtype=float)
@@ -77,7 +88,10 @@ def ExportStationAnimation(
         plate = ends[-1] - 0.5 * arm.plate_thickness * y_h
         animation.SetTransform(k, f"{ROOT}/plate", _pose(phi, *plate))
         # The object's pose in {s} (x_s = x_T, z_s = y_T, about y_s = -z_T) moved to T.
-        cx, cz, theta = (float(v) for v in model.object_pose_planar(object_state[i]))
+        pose = (
+            model.object_pose_planar(object_state[i]) if object_poses is None else object_poses[i]
+        )
+        cx, cz, theta = (float(v) for v in pose)
         animation.SetTransform(k, f"{ROOT}/object", _pose(-theta, cx + home[0], cz + home[1]))
     meshcat.SetAnimation(animation)
     path = Path(filename)

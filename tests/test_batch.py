@@ -4,7 +4,6 @@ concurrent workers, the CLI. Tiny studies: a few 1-iteration plans with N = 6 on
 sphere_on_sphere (about 0.3 s each)."""
 
 import hashlib
-import importlib.util
 import json
 import math
 import os
@@ -292,11 +291,6 @@ def test_two_workers_compiling_one_new_geometry_at_once_both_succeed(tmp_path, m
     assert {r["pid"] for r in result.records} and len(list(cache.rglob("*.so"))) >= 1
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("rolling_drake.control.planar_designs") is None,
-    reason="experiments.run_single_trial cannot run yet: rolling_drake.control.planar_designs "
-    "(the station designs) is being built",
-)
 def test_an_experiment_study_runs_trials(tmp_path):
     text = "name: d\nbase: planar_station\ncommand: experiment:damping\nseed: 1\nrepeat: 2\n"
     result = batch.run_study(batch.LoadStudy(write(tmp_path, text)), workers=2,

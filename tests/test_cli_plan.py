@@ -157,6 +157,7 @@ def test_stabilize_bad_arguments_exit_2(tmp_path, capsys, argv, expected):
     assert expected in _one_line_error(capsys)
 
 
+@pytest.mark.slow  # ~35 s; dynamic TVLQR: test_dynamic_planning; its CLI: test_workflows
 def test_stabilize_a_dynamic_scenario_writes_the_fig_5_9_report(tmp_path):
     out = tmp_path / "dyn"
     assert main(["stabilize", "ball_on_plate_reorient", "--output-dir", str(out)]) == 0

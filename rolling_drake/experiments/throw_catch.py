@@ -84,6 +84,15 @@ MAX_CATCH_SHIFT = 0.10
 MAX_BALANCE_SHIFT = 0.06
 # The balance's window starts this long after the takeover (the LQR's settling) [s].
 BALANCE_SETTLE = 1.0
+# After the catch the LQR's command is scaled so that the rolling model's friction at the
+# estimate uses at most this share of the mu_s cone (its unscaled first response to the catch's
+# error leaves the cone, and the object slides ~60 ms after the catch).
+CONE_SHARE = 0.6
+# throw_catch's hand levelling after the catch (CatchController._level): from LEVEL_START after
+# the catch [s], the hand's angle target moves at LEVEL_RATE [1/s] times minus the camera's
+# world-angle error.
+LEVEL_START = 0.3
+LEVEL_RATE = 2.0
 # The alpha-beta filter's gains on the relative angle (per camera frame).
 FILTER_ALPHA, FILTER_BETA = 0.5, 0.15
 FAILURES = (
@@ -296,6 +305,7 @@ class CatchController(PlannedCommand):
         )
         self.takeover = None
         self.events = {}
+        self.level, self.level_time = 0.0, None
 
     def add_frame(self, frame) -> None:
         """Keeps a camera frame (capture time, x, z, theta in {s}) if it is a new one, its angle
@@ -461,8 +471,43 @@ class CatchController(PlannedCommand):
                 self.events["takeover"] = float(t)
             else:
                 return np.zeros(3), self._wrench(est, np.zeros(3))
-        u = -self.design.gain @ (est - x_nom)
+        if self.name == THROW_CATCH:
+            x_nom[0] += self._level(t, t_catch)
+        u = self._in_cone(est, -self.design.gain @ (est - x_nom))
         return u, self._wrench(est, u)
+
+    def _level(self, t, t_catch) -> float:
+        """throw_catch's hand-angle offset: the integral of minus the camera's world-angle error
+        (the newest frame's angle from the plan's landing, modulo 2 pi) from LEVEL_START after
+        the catch, at LEVEL_RATE. A centre-of-mass offset the model does not know tilts the
+        object's rest on the level hand; the hand tilts until the object's world angle is the
+        goal's."""
+        previous, self.level_time = self.level_time, float(t)
+        if previous is None or t < t_catch + LEVEL_START:
+            return self.level
+        error = self.frames[-1][3] - float(self.plan.landing[2])
+        error = (error + math.pi) % (2 * math.pi) - math.pi
+        self.level -= LEVEL_RATE * error * (t - previous)
+        return self.level
+
+    def _in_cone(self, est, u) -> np.ndarray:
+        """u scaled by the largest factor in [0, 1] at which the rolling model's contact force at
+        the estimate stays within CONE_SHARE of the mu_s cone (the contact wrench is affine in
+        u); u itself if even u = 0 leaves it (nothing to gain by scaling)."""
+        rolling = self.model.rolling
+        _, fx0, fz0 = (float(v) for v in rolling.contact_wrench(est, np.zeros(3)))
+        _, fx1, fz1 = (float(v) for v in rolling.contact_wrench(est, u))
+        bound = CONE_SHARE * rolling.mu_s
+        scale = 1.0
+        for sign in (1.0, -1.0):
+            # sign f_x - bound f_z <= 0 along u(l) = l u: a + b l <= 0.
+            a = sign * fx0 - bound * fz0
+            b = sign * (fx1 - fx0) - bound * (fz1 - fz0)
+            if a > 0.0:
+                return u
+            if a + b > 0.0:
+                scale = min(scale, -a / b)
+        return scale * np.asarray(u, dtype=float)
 
     def _wrench(self, est, u) -> np.ndarray:
         """The rolling model's wrench of the object on the plate at the estimate (3)."""

@@ -241,3 +241,61 @@ def test_the_cli_runs_a_throw_catch_trial_under_the_contract(tmp_path):
     assert outcome["mode_history"][1]["guard"] == "contact_lost"
     assert {"filmstrip.png", "world_angle.png", "trials.npz"} <= set(result["artifacts"])
     assert len(result["randomization"]["draws"]) == 1
+
+
+def _lying_controller():
+    scenario = LoadScenario("planar_station")
+    model = tc._hybrid_model(scenario)
+    plan = types.SimpleNamespace(
+        t_throw=0.2,
+        t_land=0.9,
+        landing=np.array([0.0, 0.1, -math.pi / 2]),
+        catch_pose=np.zeros(3),
+        catch_point=np.zeros(2),
+    )
+    design = tc.ThrowCatchDesign(
+        tc.THROW_CATCH,
+        plan,
+        np.zeros((3, 10)),
+        -math.pi / 2,
+        4.0,
+        {},
+        (np.zeros(1), np.zeros((1, 3))),
+    )
+    return tc.CatchController(tc.THROW_CATCH, design, model), model
+
+
+def test_the_post_catch_command_is_scaled_into_the_friction_cone():
+    """Lying at rest on the level hand: a command whose rolling-model friction leaves the cone
+    is scaled along itself until the friction is CONE_SHARE of the mu_s cone (the wrench is
+    affine in u); a command well inside is unchanged."""
+    controller, model = _lying_controller()
+    est = np.zeros(10)
+    est[3] = -math.pi / 2
+    big = np.array([80.0, 12.0, 0.0])
+    assert model.rolling.friction_ratio(est, big) > 1.0
+    scaled = controller._in_cone(est, big)
+    factor = scaled[0] / big[0]
+    assert 0.0 < factor < 1.0
+    assert np.allclose(scaled, factor * big, rtol=1e-12)
+    assert model.rolling.friction_ratio(est, scaled) == pytest.approx(tc.CONE_SHARE, rel=1e-9)
+    small = np.array([0.5, 0.05, 0.0])
+    assert model.rolling.friction_ratio(est, small) < tc.CONE_SHARE
+    assert np.array_equal(controller._in_cone(est, small), small)
+
+
+def test_the_hand_levels_on_the_cameras_world_angle_error():
+    """A constant world-angle error e in the frames (2 pi wrapped): no offset before
+    LEVEL_START after the catch, then the offset integrates -LEVEL_RATE e per second."""
+    controller, _ = _lying_controller()
+    error = 0.01
+    controller.add_frame((1.0, 0.0, 0.1, -math.pi / 2 + 2 * math.pi + error))
+    t_catch, dt = 0.9, 1e-3
+    steps = 1000
+    for k in range(steps + 1):
+        t = t_catch + k * dt
+        level = controller._level(t, t_catch)
+        if t < t_catch + tc.LEVEL_START - 1e-9:
+            assert level == 0.0
+    integrated = (steps * dt - tc.LEVEL_START) * tc.LEVEL_RATE * error
+    assert level == pytest.approx(-integrated, rel=0.01)

@@ -29,7 +29,10 @@ after the catch RD-6's controllers run on an estimate of (s_o, s_o') from the ca
 (the contact coordinates of the frame's pose on the encoders' hand, an alpha-beta filter on the
 relative angle): the damping LQR (throw_catch) about rest at the catch, or (throw_catch_balance)
 the balancing LQR about upright, taking over within TAKEOVER_ANGLE of upright moving toward
-it, or TAKEOVER_DELAY after the impact at the latest (zero gains before).
+it, or TAKEOVER_DELAY after the impact at the latest (zero gains before). The LQR's command is
+scaled into CONE_SHARE of the friction cone at the estimate (unscaled, its first response to the
+catch left the cone: a slide ~60 ms after the catch), and throw_catch levels the hand on the
+camera's world-angle error (an unmodelled centre-of-mass offset tilts the object's rest).
 
 Success. throw_catch: SETTLE_TIME after the catch the object is in rolling contact, and over the
 following MEAN_WINDOW its mean world angle is within ANGLE_TOLERANCE of the start's turned by

@@ -183,15 +183,19 @@ def test_the_closed_loop_fits_the_flight_from_camera_frames():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("closed_loop", [False, True])
-def test_a_throw_catch_trial(closed_loop):
-    """Trial 0 of seed 0 on the hybrid station: closed loop a success; open loop caught lying
-    on the plate at the catch point (the thesis's sense), though the lossless truth's undamped
-    rocking leaves its 1 s mean angle 0.05 rad off (a missed_catch by the issue's 0.02 rad)."""
+@pytest.mark.parametrize(("closed_loop", "trial"), [(False, 0), (True, 1)])
+def test_a_throw_catch_trial(closed_loop, trial):
+    """Seed 0 on the hybrid station. Closed loop, trial 1 (a centre-of-mass offset of 0.41 mm
+    along the major axis): a success that rolls from the catch on without sliding (the LQR's
+    command scaled into the cone) and ends within the tolerances (the hand levelled on the
+    camera's angle; unlevelled, the offset's tilted rest ended 11 mm and 0.030 rad off). Open
+    loop, trial 0: caught lying on the plate at the catch point (the thesis's sense), though the
+    lossless truth's undamped rocking leaves its 1 s mean angle 0.05 rad off (a missed_catch by
+    the issue's 0.02 rad)."""
     scenario = LoadScenario("planar_station_hybrid")
     spec = experiments.experiment_spec(tc.THROW_CATCH)
     design = spec.design(scenario, None)
-    draw = experiments.trial_draws(scenario, 0, 1)[0]
+    draw = experiments.trial_draws(scenario, 0, trial + 1)[trial]
     outcome, log = experiments.run_single_trial(
         tc.THROW_CATCH, scenario, design, draw, closed_loop=closed_loop
     )
@@ -199,26 +203,37 @@ def test_a_throw_catch_trial(closed_loop):
     assert modes[:4] == ["rolling", "flight", "impact", "rolling"]
     assert abs(outcome["mean_point_error"]) < tc.POINT_TOLERANCE
     if closed_loop:
-        # The arm's velocity jump at the impact makes the object slide briefly; it rolls again.
         assert outcome["success"], outcome
-        assert modes[-1] == "rolling"
+        assert modes == ["rolling", "flight", "impact", "rolling"]
+        assert abs(outcome["mean_angle_error"]) < tc.ANGLE_TOLERANCE / 2
     else:
         assert outcome["failure_reason"] == "missed_catch"
         assert tc.ANGLE_TOLERANCE < abs(outcome["mean_angle_error"]) < 0.1
 
 
 @pytest.mark.slow
-def test_a_closed_loop_balance_trial_balances():
-    """Trial 0 of seed 0 on the hybrid station: the balance catch re-planned on the camera's
-    fit of the flight, the takeover near upright within 1 s of the catch, then balanced."""
+@pytest.mark.parametrize("trial", [0, 2])
+def test_a_closed_loop_balance_trial(trial):
+    """Seed 0 on the hybrid station, the balance catch re-planned on the camera's fit of the
+    flight. Trial 2: the takeover near upright within 1 s of the catch, then balanced. Trial 0
+    never comes within 0.3 rad of upright: the late takeover's command, scaled into the cone,
+    fails safe (fell_from_balance, the arm within its limits; unscaled it drove a joint to its
+    velocity limit)."""
     scenario = LoadScenario("planar_station_hybrid")
     spec = experiments.experiment_spec(tc.THROW_CATCH_BALANCE)
     design = spec.design(scenario, None)
     assert abs(design.info["balance_catch"]["residual"]) < 1e-12
-    draw = experiments.trial_draws(scenario, 0, 1)[0]
+    draw = experiments.trial_draws(scenario, 0, trial + 1)[trial]
     outcome, _ = experiments.run_single_trial(
         tc.THROW_CATCH_BALANCE, scenario, design, draw, closed_loop=True
     )
+    if trial == 0:
+        assert outcome["failure_reason"] == "fell_from_balance", outcome
+        assert outcome["takeover_time"] == pytest.approx(
+            outcome["catch_time"] + tc.TAKEOVER_DELAY, abs=0.01
+        )
+        assert outcome["mode_history"][-1]["mode"] == "rolling"
+        return
     assert outcome["success"], outcome
     assert outcome["takeover_time"] < outcome["catch_time"] + tc.TAKEOVER_DELAY
 

@@ -81,9 +81,10 @@ FIT_START = 0.02  # [s]
 REPLAN_SHARE = 0.35
 # The re-planned catch's height may differ from the plan's by at most this [m]: throw_catch's
 # flat catch (on the station the arm's tracking adds ~0.2 rad/s of spin at the release, and the
-# flat landing comes ~7 cm higher), the balance catch's (its condition has further roots lower
-# down, from which the object does not roll up).
-MAX_CATCH_SHIFT = 0.10
+# flat landing comes 7-10.5 cm higher: seed 0's trial 0 fitted 10.5 cm, and the fallback, a
+# flat landing at the plan's height, touched down 0.33 rad off lying), the balance catch's (its
+# condition has further roots lower down, from which the object does not roll up).
+MAX_CATCH_SHIFT = 0.12
 MAX_BALANCE_SHIFT = 0.06
 # The balance's window starts this long after the takeover (the LQR's settling) [s].
 BALANCE_SETTLE = 1.0

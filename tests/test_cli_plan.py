@@ -88,21 +88,6 @@ def test_plan_prints_progress_per_idc_iteration(tmp_path, capsys):
     assert (code == 0) == (result["status"] == "converged")
 
 
-def test_stabilize_a_saved_plan(sphere_plan, tmp_path):
-    _, plan_dir = sphere_plan
-    out = tmp_path / "stab"
-    argv = ["stabilize", "sphere_on_sphere", "--plan", str(plan_dir), "--no-animation"]
-    assert main([*argv, "--output-dir", str(out)]) == 0
-    result = _result(out)
-    assert result["nominal"]["source"] == "saved_plan"
-    assert result["nominal"]["status"] == "converged"
-    assert result["gramian_rank"] == 5  # the 3.8.1 plan is full rank (3.7.3)
-    assert result["final_error_closed_loop"] < 0.01 < result["final_error_open_loop"]
-    # The nominal is the plan's controls re-simulated: it ends within eta of the goal.
-    assert result["distance_to_goal_nominal"] <= 0.01
-    assert result["distance_to_goal_closed_loop"] < 0.02
-
-
 def test_stabilize_equator_roll_reproduces_fig_3_9a(tmp_path, capsys):
     out = tmp_path / "equator"
     argv = ["stabilize", "sphere_equator_roll", "--no-animation", "--output-dir", str(out)]
@@ -249,23 +234,6 @@ def test_plan_dynamic_ball_on_plate_reorient_converges(tmp_path):
     data = np.load(out / "trajectory.npz")
     assert data["s"].shape == (data["t"].size, 16) and data["u"].shape[1] == 2
     assert list(data["state_names"][:3]) == ["theta_sh", "beta_sh", "gamma_sh"]
-
-
-def test_demo_plans_and_stabilizes_the_ellipsoid_task(tmp_path, monkeypatch, capsys):
-    monkeypatch.chdir(tmp_path)
-    assert main(["demo", "--no-animation"]) == 0  # default output ./rolling_drake_out/demo/
-    out = tmp_path / "rolling_drake_out" / "demo"
-    assert str(out.relative_to(tmp_path)) in capsys.readouterr().out
-    result = _result(out)
-    assert result["command"] == "demo" and result["scenario"] == "ellipsoid_on_ellipsoid"
-    assert result["status"] == "stabilized" and result["nominal"]["status"] == "converged"
-    assert result["nominal"]["final_error"] <= 0.01
-    assert result["gramian_rank"] == 5  # the 3.8.2 plan is full rank
-    assert result["initial_error"] == pytest.approx(0.158, abs=0.001)
-    # Fig 3.9(b): the thesis ends at 0.0004; target <= 1e-4.
-    assert result["final_error_closed_loop"] <= 1e-4 < 0.01 < result["final_error_open_loop"]
-    assert result["thesis"]["final_error_closed_loop"] == 0.0004
-    assert {"plan/result.json", "plan/plan.png", "stabilization.png"} <= set(result["artifacts"])
 
 
 @pytest.mark.meshcat

@@ -182,7 +182,6 @@ def test_damping_through_lcm_meets_rd6s_criterion(simulator, relaxed, tmp_path):
         assert judged == pytest.approx(amplitude(t, angle, at, AMPLITUDE_WINDOW), abs=1e-3)
 
 
-@pytest.mark.slow  # the flip-up design alone takes ~16 s here; the trial 7 s simulated
 @pytest.mark.lcm_udp
 def test_flip_up_through_lcm_meets_rd6s_criterion(simulator, relaxed, tmp_path):
     code, result = _run("flip_up", relaxed, tmp_path)

@@ -194,8 +194,12 @@ def test_stabilize_cli_writes_the_api_numbers_and_a_saved_plan_loads_back(tmp_pa
     assert main([*argv, "--output-dir", str(out)]) == 0
     cli = _result(out)
     assert cli["final_error_closed_loop"] == pytest.approx(api.final_error_closed_loop, rel=1e-6)
-    assert cli["gramian_rank"] == api.gramian["gramian_rank"] == 5
-    assert cli["nominal"]["source"] == "saved_plan"
+    assert cli["gramian_rank"] == api.gramian["gramian_rank"] == 5  # 3.8.1 is full rank (3.7.3)
+    assert cli["nominal"]["source"] == "saved_plan" and cli["nominal"]["status"] == "converged"
+    assert cli["final_error_closed_loop"] < 0.01 < cli["final_error_open_loop"]
+    # The nominal is the plan's controls re-simulated: it ends within eta of the goal.
+    assert cli["distance_to_goal_nominal"] <= 0.01
+    assert cli["distance_to_goal_closed_loop"] < 0.02
 
 
 def test_stabilize_refuses_another_scenarios_plan_and_its_own_plan_dir(tmp_path, capsys):
@@ -333,14 +337,25 @@ def test_kinematics_and_scenarios_cli_print_the_api_results(capsys):
     assert capsys.readouterr().out.strip() == list_scenarios().summary()
 
 
-def test_demo_cli_writes_the_api_numbers(tmp_path):
+def test_demo_cli_writes_the_api_numbers(tmp_path, monkeypatch, capsys):
     api = workflows.demo()
     assert api.status == "stabilized" and api.command == "demo"
-    assert main(["demo", "--no-animation", "--output-dir", str(tmp_path)]) == 0
-    cli = _result(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main(["demo", "--no-animation"]) == 0  # default output ./rolling_drake_out/demo/
+    out = tmp_path / "rolling_drake_out" / "demo"
+    assert str(out.relative_to(tmp_path)) in capsys.readouterr().out
+    cli = _result(out)
     assert cli["final_error_closed_loop"] == pytest.approx(api.final_error_closed_loop, rel=1e-6)
     assert cli["nominal"]["cost"] == pytest.approx(api.nominal_info["cost"], rel=1e-9)
+    assert cli["command"] == "demo" and cli["scenario"] == "ellipsoid_on_ellipsoid"
+    assert cli["status"] == "stabilized" and cli["nominal"]["status"] == "converged"
+    assert cli["nominal"]["final_error"] <= 0.01
+    assert cli["gramian_rank"] == 5  # the 3.8.2 plan is full rank
+    assert cli["initial_error"] == pytest.approx(0.158, abs=0.001)
+    # Fig 3.9(b): the thesis ends at 0.0004; target <= 1e-4.
+    assert cli["final_error_closed_loop"] <= 1e-4 < 0.01 < cli["final_error_open_loop"]
     assert cli["thesis"]["final_error_closed_loop"] == 0.0004
+    assert {"plan/result.json", "plan/plan.png", "stabilization.png"} <= set(cli["artifacts"])
 
 
 def test_a_nominal_that_leaves_the_chart_names_its_source(tmp_path, capsys):

@@ -183,6 +183,7 @@ def test_damping_through_lcm_meets_rd6s_criterion(simulator, relaxed, tmp_path):
 
 
 @pytest.mark.lcm_udp
+@pytest.mark.slow  # ~95 s: both processes design the flip-up (16-56 s each) at START_TRIAL
 def test_flip_up_through_lcm_meets_rd6s_criterion(simulator, relaxed, tmp_path):
     code, result = _run("flip_up", relaxed, tmp_path)
     outcome = result["closed_loop"]["outcomes"][0]

@@ -242,8 +242,10 @@ class DynamicSimulationResult(WorkflowResult):
             )
         else:
             ended = f"reached t = {run.t[-1]:.6g} s"
+        # A moving hand does work: the relative energy change is then not a conservation check.
+        energy = "energy drift" if self._hand_at_rest() else "energy change (the hand does work)"
         return (
-            f"{self.command} {self.scenario.name}: {ended}; energy drift {run.energy_drift:.3g}, "
+            f"{self.command} {self.scenario.name}: {ended}; {energy} {run.energy_drift:.3g}, "
             f"max constraint residual {run.max_constraint_residual:.2g}, "
             f"{run.wall_time:.2f} s ({run.real_time_factor:.3g}x real time)"
         )

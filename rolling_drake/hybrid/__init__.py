@@ -12,6 +12,7 @@ from rolling_drake.hybrid.framework import (
     Mode,
     TransitionMap,
     identity_reset,
+    impact_mode,
 )
 from rolling_drake.hybrid.planar import (
     HYBRID_STATE_NAMES,
@@ -40,6 +41,7 @@ __all__ = [
     "SpatialHybridModel",
     "TransitionMap",
     "identity_reset",
+    "impact_mode",
     "plastic_impulse",
     "routh_impulse",
 ]

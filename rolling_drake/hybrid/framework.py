@@ -149,6 +149,34 @@ class Mode:
         raise HybridError(f"Mode {self.name}: no guard's condition holds at the state")
 
 
+def impact_mode(
+    name: str,
+    *,
+    off_plate: Callable,
+    edge: str,
+    bounces: Callable,
+    flight: str,
+    to_contact: Callable,
+    stick: Callable,
+    rolling: str,
+    slips: tuple = (),
+    description: str = "",
+) -> Mode:
+    """The instantaneous impact mode every contact model here shares: its guards, in the order
+    they are tried, are `edge_contact` (the touch-down missed the plate: `edge`), `bounce` (the
+    separation speed exceeds the capture speed: `flight`), `stick` (the plastic no-slip impulse
+    fits the cone: `rolling`, reset by `to_contact`), then each slip guard of `slips`, given as
+    (guard name, target mode, reset, condition), and `released` (back to `flight`)."""
+    guards = (
+        Guard("edge_contact", None, edge, condition=off_plate),
+        Guard("bounce", None, flight, condition=bounces),
+        Guard("stick", None, rolling, to_contact, condition=stick),
+        *(Guard(g, None, target, reset, condition=c) for g, target, reset, c in slips),
+        Guard("released", None, flight),
+    )
+    return Mode(name, None, guards, instantaneous=True, description=description)
+
+
 @dc.dataclass(frozen=True)
 class Edge:
     """One transition: source -> target through the guard `guard`."""

@@ -104,7 +104,7 @@ from rolling_drake.dynamics.guards import (
 )
 from rolling_drake.dynamics.planar_curve import PlanarRollingModel
 from rolling_drake.estimation.planar import planar_contact_coordinates
-from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
+from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap, impact_mode
 
 HYBRID_STATE_NAMES = (
     "beta_sh",
@@ -781,40 +781,19 @@ class PlanarHybridModel:
             )
         )
         modes.append(
-            Mode(
+            impact_mode(
                 IMPACT,
-                None,
-                (
-                    Guard(
-                        "edge_contact",
-                        None,
-                        EDGE,
-                        condition=lambda x, u: not self.plate_contact(x).on_plate,
-                    ),
-                    Guard(
-                        "bounce",
-                        None,
-                        FLIGHT,
-                        condition=lambda x, u: self._normal_speed(x) > self.capture_speed,
-                    ),
-                    Guard("stick", None, ROLLING, self._to_contact, condition=self._impact_stick),
-                    Guard(
-                        "slip_forward",
-                        None,
-                        SLIDING_FORWARD,
-                        self._to_contact,
-                        condition=self._impact_slip(1.0),
-                    ),
-                    Guard(
-                        "slip_backward",
-                        None,
-                        SLIDING_BACKWARD,
-                        self._to_contact,
-                        condition=self._impact_slip(-1.0),
-                    ),
-                    Guard("released", None, FLIGHT),
+                off_plate=lambda x, u: not self.plate_contact(x).on_plate,
+                edge=EDGE,
+                bounces=lambda x, u: self._normal_speed(x) > self.capture_speed,
+                flight=FLIGHT,
+                to_contact=self._to_contact,
+                stick=self._impact_stick,
+                rolling=ROLLING,
+                slips=(
+                    ("slip_forward", SLIDING_FORWARD, self._to_contact, self._impact_slip(1.0)),
+                    ("slip_backward", SLIDING_BACKWARD, self._to_contact, self._impact_slip(-1.0)),
                 ),
-                instantaneous=True,
                 description="impulse at the touch-down point (Routh, Poisson, capture rule)",
             )
         )

@@ -94,7 +94,7 @@ from rolling_drake.dynamics.rolling_dynamics import STATE_NAMES as ROLLING_STATE
 from rolling_drake.errors import RollingDrakeError
 from rolling_drake.estimation.contact import contact_coordinates
 from rolling_drake.geometry.surface import math_namespace
-from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
+from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap, impact_mode
 from rolling_drake.hybrid.planar import PainleveError
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
 
@@ -1093,33 +1093,16 @@ class SpatialHybridModel:
                 ),
                 description="free rigid body under gravity",
             ),
-            Mode(
+            impact_mode(
                 IMPACT,
-                None,
-                (
-                    Guard(
-                        "edge_contact",
-                        None,
-                        EDGE,
-                        condition=lambda x, u: not self.hand_contact(x).on_plate,
-                    ),
-                    Guard(
-                        "bounce",
-                        None,
-                        FLIGHT,
-                        condition=lambda x, u: self._normal_speed(x) > self.capture_speed,
-                    ),
-                    Guard("stick", None, ROLLING, self._to_contact, condition=self._impact_stick),
-                    Guard(
-                        "slip",
-                        None,
-                        SLIDING,
-                        self._to_sliding_from_impact,
-                        condition=self._impact_slip,
-                    ),
-                    Guard("released", None, FLIGHT),
-                ),
-                instantaneous=True,
+                off_plate=lambda x, u: not self.hand_contact(x).on_plate,
+                edge=EDGE,
+                bounces=lambda x, u: self._normal_speed(x) > self.capture_speed,
+                flight=FLIGHT,
+                to_contact=self._to_contact,
+                stick=self._impact_stick,
+                rolling=ROLLING,
+                slips=(("slip", SLIDING, self._to_sliding_from_impact, self._impact_slip),),
                 description="impulse at the touch-down point (plastic or Routh, capture rule)",
             ),
             Mode(EDGE, None, description="the contact reached the plate's edge"),

@@ -81,7 +81,7 @@ from rolling_drake.dynamics.guards import (
 from rolling_drake.dynamics.planar_arm import saturate
 from rolling_drake.dynamics.station_truth import PlanarStationTruth
 from rolling_drake.errors import ArmInputError
-from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap
+from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap, impact_mode
 from rolling_drake.hybrid.planar import (
     EDGE,
     FLIGHT,
@@ -663,42 +663,20 @@ class PlanarHybridStationPlant(LeafSystem):
         modes.append(
             Mode(FLIGHT, dynamics(FLIGHT), (touchdown, limit), description="arm alone, free body")
         )
-        impact_guards = (
-            Guard(
-                "edge_contact",
-                None,
-                EDGE,
-                condition=lambda x, u: not self._relative_contact(x)[0].on_plate,
-            ),
-            Guard(
-                "bounce",
-                None,
-                FLIGHT,
-                condition=lambda x, u: not self._captured(x),
-            ),
-            Guard("stick", None, ROLLING, self._to_contact, condition=self._impact_stick),
-            Guard(
-                "slip_forward",
-                None,
-                SLIDING_FORWARD,
-                self._to_contact,
-                condition=self._impact_slip(1.0),
-            ),
-            Guard(
-                "slip_backward",
-                None,
-                SLIDING_BACKWARD,
-                self._to_contact,
-                condition=self._impact_slip(-1.0),
-            ),
-            Guard("released", None, FLIGHT),
-        )
         modes.append(
-            Mode(
+            impact_mode(
                 IMPACT,
-                None,
-                impact_guards,
-                instantaneous=True,
+                off_plate=lambda x, u: not self._relative_contact(x)[0].on_plate,
+                edge=EDGE,
+                bounces=lambda x, u: not self._captured(x),
+                flight=FLIGHT,
+                to_contact=self._to_contact,
+                stick=self._impact_stick,
+                rolling=ROLLING,
+                slips=(
+                    ("slip_forward", SLIDING_FORWARD, self._to_contact, self._impact_slip(1.0)),
+                    ("slip_backward", SLIDING_BACKWARD, self._to_contact, self._impact_slip(-1.0)),
+                ),
                 description="one impulse on the object and the arm (J M^-1 J^T)",
             )
         )

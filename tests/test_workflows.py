@@ -128,6 +128,9 @@ def test_result_json_is_strict_and_written_atomically(tmp_path):
     assert "NaN" not in text and "Infinity" not in text
     assert json.loads(text) == {"x": None, "y": [None, 1.5], "n": 3}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r.json"]  # no temporary left
+    # The same permissions as a file written directly (mkstemp's are 0600).
+    (tmp_path / "plain").write_text("")
+    assert path.stat().st_mode & 0o777 == (tmp_path / "plain").stat().st_mode & 0o777
 
 
 def test_ctrl_c_while_writing_keeps_a_result_listing_exactly_the_files_present(tmp_path):

@@ -193,6 +193,8 @@ def write_json_atomic(path, data: dict) -> Path:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     with _sigint_deferred():
         try:
+            # mkstemp creates the file 0600; result.json gets the mode any other file would.
+            os.fchmod(fd, 0o666 & ~_umask())
             with os.fdopen(fd, "w") as f:
                 f.write(text)
             os.replace(tmp, path)
@@ -201,6 +203,12 @@ def write_json_atomic(path, data: dict) -> Path:
                 os.unlink(tmp)
             raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 @contextlib.contextmanager

@@ -185,54 +185,20 @@ class DynamicSimulationResult(WorkflowResult):
         }
 
     def _write_files(self, writer, animation: bool) -> dict:
-        from rolling_drake.scenarios import DumpScenario
-        from rolling_drake.visualization import (
-            ExportDynamicMeshcatAnimation,
-            SaveDynamicTrajectoryFigure,
-        )
-
-        s, run = self.scenario, self.run
-        model = run.model
-        q = run.s[:, 6:11]
-        writer.add("scenario.yaml", lambda p: DumpScenario(s, p))
-        writer.add(
-            "trajectory.npz",
-            lambda p: np.savez(
-                p,
-                t=run.t,
-                s=run.s,
-                state_names=np.array(run.state_names),
-                contact_point_space=run.contact_point_space,
-                contact_wrench=run.contact_wrench,
-                energy=run.energy,
-            ),
-        )
-        title = f"{s.name}: {s.description}" if s.description else None
-        writer.add(
-            "trajectory.png",
-            lambda p: SaveDynamicTrajectoryFigure(
-                p,
-                model.pair,
-                run.t,
-                q,
-                run.contact_point_space,
-                run.contact_wrench,
-                title=title,
-            ),
-        )
-
-        def export(path):
-            ExportDynamicMeshcatAnimation(
-                path,
-                model.pair,
-                run.t,
-                q,
+        run, model = self.run, self.run.model
+        return write_dynamic_run(
+            writer,
+            self.scenario,
+            model.pair,
+            run,
+            arrays={"s": run.s, "state_names": np.array(run.state_names)},
+            q=run.s[:, 6:11],
+            poses=lambda: (
                 [model.object_pose(si) for si in run.s],
                 [model.hand_pose(si) for si in run.s],
-                contact_point_space=run.contact_point_space,
-            )
-
-        return {"animation": ExportAnimation(writer, animation and run.t.size >= 2, export)}
+            ),
+            animation=animation,
+        )
 
     def summary(self) -> str:
         run = self.run
@@ -249,6 +215,55 @@ class DynamicSimulationResult(WorkflowResult):
             f"max constraint residual {run.max_constraint_residual:.2g}, "
             f"{run.wall_time:.2f} s ({run.real_time_factor:.3g}x real time)"
         )
+
+
+def write_dynamic_run(
+    writer, scenario, pair, run, *, arrays: dict, q, poses, modes=None, animation: bool
+) -> dict:
+    """The files of a dynamic or hybrid run: scenario.yaml, trajectory.npz (t, `arrays`, the
+    contact point, wrench and energy), trajectory.png (shaded by `modes` when given) and the
+    Meshcat animation from `poses()` -> (object poses, hand poses)."""
+    from rolling_drake.scenarios import DumpScenario
+    from rolling_drake.visualization import (
+        ExportDynamicMeshcatAnimation,
+        SaveDynamicTrajectoryFigure,
+    )
+
+    writer.add("scenario.yaml", lambda p: DumpScenario(scenario, p))
+    writer.add(
+        "trajectory.npz",
+        lambda p: np.savez(
+            p,
+            t=run.t,
+            **arrays,
+            contact_point_space=run.contact_point_space,
+            contact_wrench=run.contact_wrench,
+            energy=run.energy,
+        ),
+    )
+    title = f"{scenario.name}: {scenario.description}" if scenario.description else None
+    writer.add(
+        "trajectory.png",
+        lambda p: SaveDynamicTrajectoryFigure(
+            p,
+            pair,
+            run.t,
+            q,
+            run.contact_point_space,
+            run.contact_wrench,
+            modes=modes,
+            title=title,
+        ),  # fmt: skip
+    )
+
+    def export(path):
+        object_poses, hand_poses = poses()
+        ExportDynamicMeshcatAnimation(
+            path, pair, run.t, q, object_poses, hand_poses,
+            contact_point_space=run.contact_point_space,
+        )  # fmt: skip
+
+    return {"animation": ExportAnimation(writer, animation and run.t.size >= 2, export)}
 
 
 def mode_history_json(model, history) -> list[dict]:
@@ -326,61 +341,30 @@ class HybridSimulationResult(WorkflowResult):
         }
 
     def _write_files(self, writer, animation: bool) -> dict:
-        from rolling_drake.scenarios import DumpScenario
-        from rolling_drake.visualization import (
-            ExportDynamicMeshcatAnimation,
-            SaveDynamicTrajectoryFigure,
-        )
+        run, model = self.run, self.run.model
 
-        s, run, model = self.scenario, self.run, self.run.model
-        q = run.x[:, 6:11]
-        writer.add("scenario.yaml", lambda p: DumpScenario(s, p))
-        writer.add(
-            "trajectory.npz",
-            lambda p: np.savez(
-                p,
-                t=run.t,
-                x=run.x,
-                state_names=np.array(model.state_names),
-                mode=np.array(run.modes),
-                contact_point_space=run.contact_point_space,
-                contact_wrench=run.contact_wrench,
-                energy=run.energy,
-            ),
-        )
-        title = f"{s.name}: {s.description}" if s.description else None
-        writer.add(
-            "trajectory.png",
-            lambda p: SaveDynamicTrajectoryFigure(
-                p,
-                model.pair,
-                run.t,
-                q,
-                run.contact_point_space,
-                run.contact_wrench,
-                modes=run.modes,
-                title=title,
-            ),
-        )
-
-        def export(path):
+        def poses():
             from pydrake.math import RigidTransform, RotationMatrix
 
-            hand_poses = []
-            for xi in run.x:
-                R_sh, p_sh = model.hand_pose(xi)
-                hand_poses.append(RigidTransform(RotationMatrix(R_sh), p_sh))
-            ExportDynamicMeshcatAnimation(
-                path,
-                model.pair,
-                run.t,
-                q,
-                [model.object_pose(mode, xi) for mode, xi in zip(run.modes, run.x, strict=True)],
-                hand_poses,
-                contact_point_space=run.contact_point_space,
-            )
+            hand = [RigidTransform(RotationMatrix(R), p) for R, p in map(model.hand_pose, run.x)]
+            obj = [model.object_pose(m, xi) for m, xi in zip(run.modes, run.x, strict=True)]
+            return obj, hand
 
-        return {"animation": ExportAnimation(writer, animation and run.t.size >= 2, export)}
+        return write_dynamic_run(
+            writer,
+            self.scenario,
+            model.pair,
+            run,
+            arrays={
+                "x": run.x,
+                "state_names": np.array(model.state_names),
+                "mode": np.array(run.modes),
+            },
+            q=run.x[:, 6:11],
+            poses=poses,
+            modes=run.modes,
+            animation=animation,
+        )
 
     def summary(self) -> str:
         run = self.run

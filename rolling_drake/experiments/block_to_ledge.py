@@ -576,12 +576,25 @@ class BlockExperimentResult(WorkflowResult):
         if arrays:
             writer.add("trials.npz", lambda p: np.savez(p, **arrays))
         writer.add("primitives.png", lambda p: SaveBlockStrip(p, self.model, self.plan))
-        if self.logs["closed_loop"]:
-            log = self.logs["closed_loop"][0]
-            writer.add("trial_strip.png",
-                       lambda p: SaveBlockStrip(p, self.model, self.plan, log=log))  # fmt: skip
-        why = "not built for the block yet" if animation else "disabled (no_animation)"
-        return {"animation": {"written": False, "reason": why}}
+        if not self.logs["closed_loop"]:
+            return {"animation": {"written": False, "reason": "no trial ran"}}
+        from rolling_drake.visualization.block_animation import ExportBlockAnimation
+        from rolling_drake.workflows.common import ExportAnimation
+
+        # The first closed-loop trial, with its drawn block (size) and the log's joint angles
+        # if it has them (else the IK of its hand poses).
+        log, truth = self.logs["closed_loop"][0], truth_model(self.model, self.draws[0])
+        writer.add("trial_strip.png",
+                   lambda p: SaveBlockStrip(p, truth, self.plan, log=log))  # fmt: skip
+        status = ExportAnimation(
+            writer,
+            animation,
+            lambda p: ExportBlockAnimation(
+                p, self.scenario, truth, log.t, log.x, log.modes, q=getattr(log, "q", None),
+                title=f"{EXPERIMENT} ({self.sequence}), closed-loop trial 0",
+            ),
+        )  # fmt: skip
+        return {"animation": status}
 
     def summary(self) -> str:
         c, o = self.rate("closed_loop"), self.rate("open_loop")

@@ -181,6 +181,9 @@ def test_the_recording_replays_the_log_frame_by_frame(tmp_path):
     )
     for mode in (PLATE, FLIGHT, ON_LEDGE):
         assert mode in html[html.index("rolling-drake-legend") :]
+    # The camera looks down z_T at the scene (Meshcat's target is in three.js's y-up frame).
+    (target,) = [c["value"] for c in commands if c["type"] == "set_target"]
+    assert target[1] == 0.0 and 0.4 < target[0] < 1.0
     # Joint angles from the log (a torque-coupled truth's) are drawn as given.
     q = np.tile([1.0, -1.0, 1.5], (log.t.size, 1))
     path = ExportBlockAnimation(tmp_path / "q.html", SCENARIO, truth, log.t, log.x, q=q,

@@ -4,6 +4,8 @@ coloured by its contact mode, the ledge and the table frame T, through
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.geometry import Box, Rgba
 from pydrake.math import RigidTransform
@@ -13,6 +15,17 @@ from rolling_drake.errors import OptionsError, RollingDrakeError
 BLOCK_DEPTH = 0.04  # [m] the block's drawn depth along z_T (the model is planar)
 LEDGE_DEPTH = 0.08  # [m]
 LEDGE_RGBA = Rgba(0.55, 0.45, 0.35, 1.0)
+VIEW_FOV = math.radians(75.0)  # Meshcat's default vertical field of view
+
+
+def _camera_pose(points) -> tuple[np.ndarray, np.ndarray]:
+    """(eye, target) in T: looking down z_T at the middle of the points from far enough to
+    frame them (a 4:3 window), tilted slightly so that y_T is up on the screen."""
+    lo, hi = np.min(points, axis=0), np.max(points, axis=0)
+    centre, size = 0.5 * (lo + hi), hi - lo
+    distance = 0.55 * max(size[1], size[0] / (4 / 3)) / math.tan(0.5 * VIEW_FOV)
+    target = np.array([centre[0], centre[1], 0.0])
+    return target + [0.0, -0.05 * distance, distance], target
 
 
 def block_arm_angles(arm, x, elbow_sign: float = -1.0) -> tuple[np.ndarray, np.ndarray]:
@@ -127,6 +140,8 @@ def ExportBlockAnimation(
     X_TL = RigidTransform(
         [0.5 * (ledge.x_min + ledge.x_max), 0.5 * (ledge.top + ledge.bottom), 0.0]
     )
+    points = np.vstack([x[:, 0:2], x[:, 3:5], [[0.0, 0.0]],
+                        [[ledge.x_min, ledge.bottom], [ledge.x_max, ledge.top]]])  # fmt: skip
     legend = None if modes is None else _mode_text(list(modes), np.asarray(t, dtype=float))
     if title is not None:
         title = (f"{title}\nblock {1000 * block.width:.1f} x {1000 * block.height:.1f} mm; "
@@ -149,6 +164,7 @@ def ExportBlockAnimation(
         label_text=legend,
         scenery=[("ledge", ledge_box, X_TL, LEDGE_RGBA)],
         title=title,
+        camera_pose=_camera_pose(points),
         fps=fps,
         meshcat=meshcat,
     )

@@ -12,6 +12,7 @@ import numpy as np
 BLOCK_RGB = (0.1, 0.3, 0.8)
 LEDGE_COLOR = (0.55, 0.45, 0.35)
 MARGIN = 0.05  # [m] around everything drawn
+ZOOM = 0.06  # [m] the ledge insets' half width
 
 
 def _block_polygon(model, x):
@@ -62,6 +63,33 @@ def _arm_points(model, arm, states) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate([np.zeros((len(q), 1, 2)), np.cumsum(steps, axis=1)], axis=1), out
 
 
+def _ledge_zoom(ax, model, states) -> None:
+    """An inset over the upper left of a panel: the block on the ledge, ZOOM m around it."""
+    from matplotlib.patches import Rectangle
+
+    ledge = model.params.ledge
+    inset = ax.inset_axes([0.05, 0.46, 0.48, 0.44])
+    inset.add_patch(
+        Rectangle(
+            (ledge.x_min, ledge.bottom),
+            ledge.x_max - ledge.x_min,
+            ledge.top - ledge.bottom,
+            color=LEDGE_COLOR,
+        )
+    )
+    for j, x in enumerate(states):
+        poly = _block_polygon(model, x)
+        shade = 0.25 + 0.75 * (j + 1) / len(states)
+        inset.fill(poly[:, 0], poly[:, 1], color=(*BLOCK_RGB, shade), ec="k", lw=0.3)
+    centre = np.mean(states[:, 3:5], axis=0)
+    inset.set_xlim(centre[0] - ZOOM, centre[0] + ZOOM)
+    inset.set_ylim(centre[1] - ZOOM, centre[1] + ZOOM)
+    inset.set_aspect("equal")
+    inset.tick_params(labelsize=5)
+    inset.set_title(f"zoom ({100 * ZOOM:.0f} cm each side)", fontsize=6, pad=2)
+    ax.indicate_inset_zoom(inset, edgecolor="0.3")
+
+
 def SaveBlockStrip(path, model, plan, log=None, frames: int = 5) -> None:
     """Writes the strip (PNG) of `plan`'s primitives, or of a trial's modes if `log` is given.
 
@@ -107,6 +135,8 @@ def SaveBlockStrip(path, model, plan, log=None, frames: int = 5) -> None:
             ax.plot(plate[:, 0], plate[:, 1], color=(0.84, 0.15, 0.16, shade), lw=2.5)
             poly = _block_polygon(model, x)
             ax.fill(poly[:, 0], poly[:, 1], color=(*BLOCK_RGB, shade), lw=0.5)
+        if (mode or name).startswith("ledge."):
+            _ledge_zoom(ax, model, states)
         what = _mode_description(mode if mode is not None else name)
         head = name if mode in (None, name) else f"{name} ({mode})"
         ax.set_title(f"{head}\n{textwrap.fill(what, 34)}\n{span}", fontsize=7)

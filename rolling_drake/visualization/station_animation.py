@@ -118,6 +118,7 @@ def ExportStationAnimation(
     label_text=None,
     scenery=(),
     title: str | None = None,
+    camera_pose=None,
     fps: float | None = 30.0,
     meshcat=None,
 ) -> Path:
@@ -142,6 +143,7 @@ def ExportStationAnimation(
         scenery: (name, shape, X_TS, Rgba) fixed bodies drawn in T (e.g. the ledge); the table
             is drawn large enough to hold them.
         title: the legend's first lines (newlines separate them).
+        camera_pose: (eye, target) points in T for the viewer's camera (default Meshcat's).
         fps: frames per second, or None for the log's own rate (one frame per sample of a
             uniformly sampled log); each frame shows the last sample at or before its time.
             Very long runs are shown faster (at most MAX_FRAMES frames).
@@ -181,6 +183,9 @@ def ExportStationAnimation(
 
     meshcat = StartMeshcat() if meshcat is None else meshcat
     meshcat.Delete(ROOT)
+    if camera_pose is not None:
+        eye, target = (np.asarray(p, dtype=float) for p in camera_pose)
+        meshcat.SetCameraPose(eye, target)
     _draw_table(meshcat, scenery)
     for i, length in enumerate(lengths):
         meshcat.SetObject(f"{ROOT}/link{i + 1}", Box(length, LINK_WIDTH, DEPTH), LINK_RGBA)

@@ -240,3 +240,26 @@ def test_the_experiment_writes_the_animation_unless_disabled(tmp_path):
     assert skipped["animation"] == {"written": False, "reason": "disabled (no_animation)"}
     assert not (tmp_path / "off" / "animation.html").exists()
     assert "animation.html" not in skipped["artifacts"]
+
+
+@pytest.mark.slow  # the plan (8-25 s on the shared host) and one trial open and closed loop
+@pytest.mark.meshcat
+def test_the_cli_writes_an_animation_of_the_first_closed_loop_trial(tmp_path):
+    import os
+
+    from rolling_drake.cli import main
+
+    allowed = os.environ.get("DRAKE_ALLOW_NETWORK")
+    if allowed is not None and "meshcat" not in allowed.split(":"):
+        pytest.skip("DRAKE_ALLOW_NETWORK does not allow meshcat")
+    out = tmp_path / "run"
+    code = main(["experiment", "block_to_ledge", "--trials", "1", "--output-dir", str(out)])
+    data = json.loads((out / "result.json").read_text())
+    assert code == (0 if data["target_met"] else 1)
+    assert data["animation"] == {"written": True, "file": "animation.html"}
+    tracks, fps = _tracks(_recording((out / "animation.html").read_text()))
+    logged = np.load(out / "trials.npz")
+    t, x = logged["closed_loop_0_t"], logged["closed_loop_0_x"]
+    frames, positions = tracks["/station/object", ".position"]
+    assert fps == pytest.approx(1.0 / np.median(np.diff(t))) and len(frames) == t.size
+    assert positions[-1][:2] == pytest.approx(x[-1, 3:5], abs=1e-12)

@@ -57,25 +57,30 @@ def block_arm_angles(arm, x, elbow_sign: float = -1.0) -> tuple[np.ndarray, np.n
             out[k] = True
         y_h = np.array([-np.sin(theta_m), np.cos(theta_m)])
         wrist = np.array([x_m, y_m]) - L3 * y_h
-        r = np.linalg.norm(wrist)
-        hand = wrist * np.clip(r, inner, outer) / r + L3 * y_h
+        r = float(np.linalg.norm(wrist))
+        direction = wrist / r if r > 0.0 else np.array([1.0, 0.0])  # at the shoulder: any
+        hand = direction * np.clip(r, inner, outer) + L3 * y_h
         q[k] = joint_positions_from_hand_pose(arm, (theta_m, *hand), elbow_sign)
     return q, out
 
 
-def _mode_text(modes, t) -> dict:
-    """mode -> 'name: what it is, t = first-last s' for the legend."""
+def mode_description(mode: str) -> str:
+    """What a block mode's name means ('face 0 flat on the plate, fixed', 'free flight')."""
     from rolling_drake.hybrid.block import BlockModel, parse_mode
 
+    contact = parse_mode(mode)
+    return "free flight" if contact.surface is None else BlockModel.describe(contact)
+
+
+def _mode_text(modes, t) -> dict:
+    """mode -> 'name: what it is, t = first-last s' for the legend."""
     spans: dict = {}
     for mode, time in zip(modes, t, strict=True):
         first, _ = spans.get(mode, (time, time))
         spans[mode] = (first, time)
     out = {}
     for mode, (first, last) in spans.items():
-        contact = parse_mode(mode)
-        what = "free flight" if contact.surface is None else BlockModel.describe(contact)
-        out[mode] = f"{mode}: {what}, t = {first:.2f}-{last:.2f} s"
+        out[mode] = f"{mode}: {mode_description(mode)}, t = {first:.2f}-{last:.2f} s"
     return out
 
 
@@ -170,4 +175,4 @@ def ExportBlockAnimation(
     )
 
 
-__all__ = ["BLOCK_DEPTH", "ExportBlockAnimation", "block_arm_angles"]
+__all__ = ["BLOCK_DEPTH", "ExportBlockAnimation", "block_arm_angles", "mode_description"]

@@ -9,6 +9,8 @@ import textwrap
 
 import numpy as np
 
+from rolling_drake.visualization.block_animation import block_arm_angles, mode_description
+
 BLOCK_RGB = (0.1, 0.3, 0.8)
 LEDGE_COLOR = (0.55, 0.45, 0.35)
 MARGIN = 0.05  # [m] around everything drawn
@@ -23,13 +25,6 @@ def _block_polygon(model, x):
 def _plate_segment(model, x):
     d = model.half_plate * np.array([math.cos(x[2]), math.sin(x[2])])
     return np.array([x[0:2] - d, x[0:2] + d])
-
-
-def _mode_description(mode: str) -> str:
-    from rolling_drake.hybrid.block import BlockModel, parse_mode
-
-    contact = parse_mode(mode)
-    return "free flight" if contact.surface is None else BlockModel.describe(contact)
 
 
 def _panels_of_plan(plan):
@@ -54,8 +49,6 @@ def _panels_of_log(log):
 def _arm_points(model, arm, states) -> tuple[np.ndarray, np.ndarray]:
     """(N, 4, 2) shoulder, elbow, wrist and link 3's end at the states (IK of the hand), and
     the mask of the states whose hand is out of reach (the arm stretched toward it)."""
-    from rolling_drake.visualization.block_animation import block_arm_angles
-
     q, out = block_arm_angles(arm, states)
     lengths = np.asarray(model.params.arm.link_lengths, dtype=float)
     angles = np.cumsum(q, axis=1)
@@ -137,7 +130,7 @@ def SaveBlockStrip(path, model, plan, log=None, frames: int = 5) -> None:
             ax.fill(poly[:, 0], poly[:, 1], color=(*BLOCK_RGB, shade), lw=0.5)
         if (mode or name).startswith("ledge."):
             _ledge_zoom(ax, model, states)
-        what = _mode_description(mode if mode is not None else name)
+        what = mode_description(mode if mode is not None else name)
         head = name if mode in (None, name) else f"{name} ({mode})"
         ax.set_title(f"{head}\n{textwrap.fill(what, 34)}\n{span}", fontsize=7)
         ax.set_aspect("equal")

@@ -15,6 +15,7 @@ BLOCK_RGB = (0.1, 0.3, 0.8)
 LEDGE_COLOR = (0.55, 0.45, 0.35)
 MARGIN = 0.05  # [m] around everything drawn
 ZOOM = 0.06  # [m] the ledge insets' half width
+HEIGHT = 3.9  # [in] the figure's
 
 
 def _block_polygon(model, x):
@@ -111,7 +112,7 @@ def SaveBlockStrip(path, model, plan, log=None, frames: int = 5) -> None:
     hi = np.max(np.vstack(points), axis=0) + MARGIN
 
     width = 2.9 * len(panels)
-    fig, axes = plt.subplots(1, len(panels), figsize=(width, 3.9), squeeze=False,
+    fig, axes = plt.subplots(1, len(panels), figsize=(width, HEIGHT), squeeze=False,
                              sharex=True, sharey=True)  # fmt: skip
     for n, (ax, (name, mode, span, _), (states, arms, outs)) in enumerate(
         zip(axes[0], panels, picks, strict=True)
@@ -154,6 +155,10 @@ def SaveBlockStrip(path, model, plan, log=None, frames: int = 5) -> None:
         int(18 * width),
     )
     fig.text(0.5, 0.01, caption, ha="center", va="bottom", fontsize=7)
-    fig.tight_layout(rect=(0, 0.04 * (1 + caption.count("\n")), 1, 1))
+    # Fixed margins [in] (tight_layout measures every tick label: seconds per strip): the
+    # title's lines above, the x label and the caption below, the y label on the left.
+    bottom = 0.55 + 0.13 * (1 + caption.count("\n"))
+    fig.subplots_adjust(left=0.55 / width, right=1 - 0.15 / width, top=1 - 0.95 / HEIGHT,
+                        bottom=bottom / HEIGHT, wspace=0.12)  # fmt: skip
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -1,0 +1,355 @@
+"""The block on the plate of RD-6's planar 3R arm, torque coupled (RD-8's experiment truth):
+the arm's joints and the block through the block's contact modes, solved together exactly.
+
+State z (12, `BLOCK_ARM_STATE_NAMES`): the joint angles q and rates v (shoulder, elbow, wrist;
+`dynamics.planar_arm` conventions) and the block's pose q_o = (x_o, y_o, theta_o) in T and its
+rates. Input: the joint torques tau [N m] (clipped at the arm's limits). The hand's pose and
+rates follow from the joints (`block_state`: the block model's 12-state x, with
+q_m = (x_m, y_m, theta_m) = (x, y, phi) of H and q_m' = J_m v).
+
+Continuous modes. With the arm's closed-form terms (`closed_form_arm_terms`: M, bias = C v -
+tau_g, J, Jdot v in the rows (w_z, v_x, v_y)) and J_m = P J, P the row order (x, y, theta), the
+hand's acceleration is u = q_m'' = J_m v' + P Jdot v. The block's mode rows (`BlockModel.
+constraint_terms`: C q_o'' + C_m u + b = 0, its forces on the block W lambda) put the force
+W_m lambda on the hand's coordinates q_m, W_m's columns A_m^T (1 row) for a fixed row and
+A_m^T (s mu, 1) for a sliding one: the plate's material point under the corner moves at
+-A_m q_m' in the surface frame and feels the reaction -f, so its generalized force is
+A_m^T f. The arm feels J^T w with w = P^T W_m lambda (tau_z about H, f_x, f_y in T). Together,
+one linear solve (6 + rows unknowns):
+  [[M_o, 0,          -W       ]   [q_o'']   [(0, -m g, 0)            ]
+   [0,   M,          -J_m^T W_m] . [v'   ] = [tau - bias              ]
+   [C,   C_m J_m,    0        ]]  [lambda]   [-(b + C_m P Jdot v)     ]
+(symmetric when no row slides: the Lagrange multipliers of the joint system). Given the hand's
+acceleration u of the solution, the block's own KKT (`BlockModel.solve(mode, x, u)`) returns
+the same q_o'' and lambda (its system is the third block row with u known), so every domain
+condition and guard of the block's map is evaluated at the realized u; a guard's target is
+taken when its forces fit at the target's own coupled u. On the fixed ledge C_m = 0 and
+W_m = 0: the arm moves alone (M v' + bias = tau), as in flight.
+
+Impacts (a corner landing on the plate): the same system at the velocity level, plastic,
+  [[M_o, 0, -W], [0, M, -J_m^T W_m], [C, C_m J_m, 0]] [q_o'^+; v^+; P] = [M_o q_o'^-; M v^-; 0],
+so the hand's velocity jumps by J_m M^-1 J_m^T W_m P (the arm's inverse effective mass at the
+contact); as the links grow heavy v^+ -> v^- and it is the block model's fixed-hand impact.
+Its consistency rules are the block model's (`impact_fits`): the impulses in the target's cone
+(F) or on its edge with the slip kept (L, R), other touching corners separate, a face landing
+at most `capture_speed` fast is a catch.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from rolling_drake.config.station import PlanarArmParams
+from rolling_drake.dynamics.planar_arm import (
+    PlanarArm,
+    closed_form_arm_terms,
+    joint_positions_from_hand_pose,
+)
+from rolling_drake.hybrid.block import (
+    BlockError,
+    BlockModel,
+    ContactMode,
+    ContactSolution,
+    parse_mode,
+)
+from rolling_drake.hybrid.framework import Guard, Mode, TransitionMap
+
+BLOCK_ARM_STATE_NAMES = (
+    "q_shoulder", "q_elbow", "q_wrist", "v_shoulder", "v_elbow", "v_wrist",
+    "x_o", "y_o", "theta_o", "xdot_o", "ydot_o", "thetadot_o",
+)  # fmt: skip
+TO_HAND = [1, 2, 0]  # P: rows (w_z, v_x, v_y) of the arm's task space -> (x, y, theta) of q_m
+SINGULAR_SIZE = 1e9  # a solution component this large: a (near-)singular KKT system
+
+
+@dc.dataclass(frozen=True)
+class CoupledSolution(ContactSolution):
+    """A mode's coupled solution (a ContactSolution: the block's q_o'' and its row forces).
+
+    Attributes:
+        vdot: the joint accelerations [rad/s^2] (the joint velocities after an impact).
+        hand_acceleration: u = (x_m'', y_m'', theta_m'') in T realized by the arm (the hand's
+            velocity after an impact).
+        torque: the joint torques applied (clipped at the limits) [N m].
+        plate_wrench: (tau_z about H [N m], f_x, f_y [N]) in T that the block applies to the
+            plate (an impulse [N m s, N s] after an impact).
+    """
+
+    vdot: np.ndarray = None
+    hand_acceleration: np.ndarray = None
+    torque: np.ndarray = None
+    plate_wrench: np.ndarray = None
+
+
+def mode_rows(block: BlockModel, mode: ContactMode, x):
+    """C, C_m, b, W of the mode's rows at the block model's state x (as
+    `BlockModel.constraint_terms`, each corner's terms evaluated once) and W_m (3 x rows), the
+    generalized force on the hand's (x_m, y_m, theta_m) per unit row multiplier (module doc;
+    zero on the ledge)."""
+    k = len(mode.rows)
+    C, Cm, bb = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(k)
+    W, Wm = np.zeros((3, k)), np.zeros((3, k))
+    mu = block.mu(mode.surface) if mode.surface else 0.0
+    sliding = np.array([mode.slide_sign * mu, 1.0])
+    terms = {c: block.corner_terms(mode.surface, c, x) for c in mode.corners}
+    for i, (corner, axis) in enumerate(mode.rows):
+        _, _, A_o, A_m, b = terms[corner]
+        j = 0 if axis == "t" else 1
+        C[i], Cm[i], bb[i] = A_o[j], A_m[j], b[j]
+        if mode.state == "F":
+            W[:, i], Wm[:, i] = A_o[j], A_m[j]
+        else:
+            W[:, i], Wm[:, i] = A_o.T @ sliding, A_m.T @ sliding
+    return C, Cm, bb, W, Wm
+
+
+def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
+    """The wrench (tau_z about H, f_x, f_y) in T the block applies to the plate in `mode` at
+    the block model's state x with hand acceleration u (zero off the plate): the prediction
+    a joint-level controller feeds forward."""
+    mode = parse_mode(mode) if isinstance(mode, str) else mode
+    if mode.surface != "plate":
+        return np.zeros(3)
+    sol = block.solve(mode, x, u)
+    F = mode_rows(block, mode, x)[4] @ sol.multipliers
+    return F[[2, 0, 1]]
+
+
+def wrench_in_hand_frame(phi: float, wrench_T) -> np.ndarray:
+    """(tau_z, f_x, f_y) in T -> (tau_y, f_x, f_z) in {h} (the inverse of
+    `planar_arm.table_wrench_from_body`: tau_y = -tau_z, f_h = R(phi)^T f_T)."""
+    tau_z, fx, fy = wrench_T
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([-tau_z, c * fx + s * fy, -s * fx + c * fy])
+
+
+class BlockArmModel:
+    """The block (its `BlockModel`: modes, guards, domains) on the torque-driven arm.
+
+    Args:
+        block: the block's model (the trial's truth).
+        arm: the PlanarArm (its params give the closed-form terms and the limits).
+    """
+
+    def __init__(self, block: BlockModel, arm: PlanarArm):
+        if not isinstance(block, BlockModel):
+            raise BlockError(f"block: expected a BlockModel, got {type(block).__name__}")
+        if not isinstance(arm, PlanarArm):
+            raise BlockError(f"arm: expected a PlanarArm, got {type(arm).__name__}")
+        self.block = block
+        self.arm = arm
+        self.params: PlanarArmParams = arm.params
+        self.torque_limits = np.asarray(self.params.torque_limits, dtype=float)
+        self.velocity_limits = np.asarray(self.params.velocity_limits, dtype=float)
+        self._memo = (None, None)
+
+    # ---- states ------------------------------------------------------------------------------
+    def check_state(self, z, name: str = "z") -> np.ndarray:
+        z = np.asarray(z, dtype=float)
+        if z.shape != (12,):
+            raise BlockError(f"{name}: expected 12 numbers {BLOCK_ARM_STATE_NAMES}, got {z.shape}")
+        if not np.all(np.isfinite(z)):
+            raise BlockError(f"{name}: must be finite, got {list(z)}")
+        return z
+
+    def arm_terms(self, z):
+        return closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
+
+    def block_state(self, z, terms=None) -> np.ndarray:
+        """The block model's 12-state: the hand (x, y, phi) of H and its rates from the joints,
+        then the block's pose and rates."""
+        z = self.check_state(z)
+        terms = self.arm_terms(z) if terms is None else terms
+        return np.concatenate([terms.pose[TO_HAND], z[6:9], terms.velocity[TO_HAND], z[9:12]])
+
+    def state_from_block(self, x, elbow_sign: float = -1.0) -> np.ndarray:
+        """z from the block model's 12-state x: the joints by inverse kinematics (elbow
+        `elbow_sign`, -1 at home), their rates from J_m v = q_m'."""
+        x = self.block.check_state(x)
+        q = joint_positions_from_hand_pose(self.arm, x[[2, 0, 1]], elbow_sign)
+        J = closed_form_arm_terms(self.params, q.tolist(), [0.0, 0.0, 0.0]).J
+        v = np.linalg.solve(J, x[[8, 6, 7]])
+        return np.concatenate([q, v, x[3:6], x[9:12]])
+
+    def saturate(self, tau) -> np.ndarray:
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+            raise BlockError(f"tau: expected 3 finite joint torques [N m], got {tau!r}")
+        return np.clip(tau, -self.torque_limits, self.torque_limits)
+
+    # ---- the coupled solve ---------------------------------------------------------------------
+    def _system(self, mode: ContactMode, z, terms):
+        """The coupled matrix (module doc) and its parts at z."""
+        x = self.block_state(z, terms)
+        k = len(mode.rows)
+        Jm = terms.J[TO_HAND]
+        C, Cm, bb, W, Wm = mode_rows(self.block, mode, x)
+        K = np.zeros((6 + k, 6 + k))
+        K[0:3, 0:3] = self.block.M
+        K[3:6, 3:6] = terms.M
+        K[0:3, 6:] = -W
+        K[3:6, 6:] = -Jm.T @ Wm
+        K[6:, 0:3] = C
+        K[6:, 3:6] = Cm @ Jm
+        return x, K, Jm, Cm, bb, Wm
+
+    @staticmethod
+    def _linear_solve(mode: ContactMode, K, rhs) -> np.ndarray:
+        try:
+            y = np.linalg.solve(K, rhs)
+        except np.linalg.LinAlgError:
+            y = None
+        if y is None or not np.all(np.isfinite(y)) or np.max(np.abs(y)) > SINGULAR_SIZE:
+            raise BlockError(
+                f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
+                "dependent rows)"
+            )
+        return y
+
+    def solve(self, mode, z, tau) -> CoupledSolution:
+        """The coupled accelerations and forces in `mode` at z under the torques tau."""
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        z = self.check_state(z)
+        tau = self.saturate(tau)
+        key = (mode.name, z.tobytes(), tau.tobytes())
+        if key == self._memo[0]:
+            return self._memo[1]
+        terms = self.arm_terms(z)
+        x, K, Jm, Cm, bb, Wm = self._system(mode, z, terms)
+        Jdot_v = terms.Jdot_v[TO_HAND]
+        rhs = np.concatenate([
+            [0.0, -self.block.mass * self.block.g, 0.0],
+            tau - terms.bias,
+            -(bb + Cm @ Jdot_v),
+        ])  # fmt: skip
+        y = self._linear_solve(mode, K, rhs)
+        lam = y[6:]
+        u = Jm @ y[3:6] + Jdot_v
+        F = Wm @ lam
+        sol = CoupledSolution(y[0:3], mode.rows, lam, y[3:6], u, tau, F[[2, 0, 1]])
+        self._memo = (key, sol)
+        return sol
+
+    def derivative(self, mode, z, tau) -> np.ndarray:
+        """z' = (v, v', q_o', q_o'') in the mode (z on the mode's constraints)."""
+        sol = self.solve(mode, z, tau)
+        return np.concatenate([z[3:6], sol.vdot, z[9:12], sol.qdd_o])
+
+    def hand_acceleration(self, mode, z, tau) -> np.ndarray:
+        return self.solve(mode, z, tau).hand_acceleration
+
+    # ---- domains (the block model's, at the realized hand acceleration) ------------------------
+    def force_witnesses(self, mode, sol) -> dict:
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        return self.block.force_witnesses(mode, sol)
+
+    def witnesses(self, mode, z, tau) -> dict:
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        out = self.block.state_witnesses(mode, self.block_state(z))
+        if mode.surface is not None:
+            out.update(self.force_witnesses(mode, self.solve(mode, z, tau)))
+        return out
+
+    def fits(self, mode, z, tau, tol: float = 1e-9) -> bool:
+        """The block model's `fits` at the hand acceleration the arm realizes in `mode`."""
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        if mode.surface is None:
+            return True
+        try:
+            u = self.hand_acceleration(mode, z, tau)
+        except BlockError:
+            return False
+        return self.block.fits(mode, self.block_state(z), u, tol)
+
+    # ---- impacts ------------------------------------------------------------------------------
+    def impact(self, mode, z) -> CoupledSolution:
+        """The plastic impact into `mode` through the arm (module doc): qdd_o holds the block's
+        velocity after, vdot the joints', multipliers the impulses on the block."""
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        z = self.check_state(z)
+        terms = self.arm_terms(z)
+        if mode.surface is None:
+            return CoupledSolution(z[9:12].copy(), (), np.zeros(0), z[3:6].copy(),
+                                   terms.velocity[TO_HAND], np.zeros(3), np.zeros(3))  # fmt: skip
+        _, K, Jm, _, _, Wm = self._system(mode, z, terms)
+        rhs = np.concatenate([self.block.M @ z[9:12], terms.M @ z[3:6], np.zeros(len(mode.rows))])
+        y = self._linear_solve(mode, K, rhs)
+        P = y[6:]
+        F = Wm @ P
+        return CoupledSolution(y[0:3], mode.rows, P, y[3:6], Jm @ y[3:6], np.zeros(3), F[[2, 0, 1]])
+
+    def impact_reset(self, mode, z) -> np.ndarray:
+        sol = self.impact(mode, z)
+        z_plus = np.array(z, dtype=float)
+        z_plus[3:6], z_plus[9:12] = sol.vdot, sol.qdd_o
+        return z_plus
+
+    def impact_fits(self, mode, z, tol: float = 1e-9) -> bool:
+        """`BlockModel.impact_fits`'s rules with the arm-coupled impact (module doc)."""
+        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        block = self.block
+        x = self.block_state(z)
+        touching = set(block.touching(mode.surface, x))
+        if not set(mode.corners) <= touching:
+            return False
+        if (
+            mode.feature == "face"
+            and mode.state == "F"
+            and block.approach_speed(mode, x) <= block.params.capture_speed
+        ):
+            return True
+        try:
+            sol = self.impact(mode, z)
+        except BlockError:
+            return False
+        if not all(v >= -tol for v in block.force_witnesses(mode, sol).values()):
+            return False
+        x_plus = self.block_state(self.impact_reset(mode, z))
+        for c in touching - set(mode.corners):
+            if block.corner_terms(mode.surface, c, x_plus)[1][1] < -tol:
+                return False
+        if mode.state == "F":
+            return True
+        slip = float(block.corner_terms(mode.surface, mode.corners[0], x_plus)[1][0])
+        return -mode.slide_sign * slip > tol
+
+    # ---- the transition map -------------------------------------------------------------------
+    def transition_map(self) -> TransitionMap:
+        """The block's TransitionMap on the coupled state and the torque input: the same modes
+        and guards, witnesses at the realized hand acceleration, a target's force condition at
+        its own coupled solution, impacts through the arm."""
+        nodes = []
+        for node in self.block.transition_map().modes.values():
+            if node.terminal:
+                nodes.append(node)
+                continue
+            guards = [self._guard(g, node) for g in node.guards]
+            dynamics = None
+            if not node.instantaneous:
+                dynamics = self._dynamics(parse_mode(node.name))
+            nodes.append(Mode(node.name, dynamics, guards, node.instantaneous, node.description))
+        return TransitionMap(nodes, initial=[m.name for m in self.block.modes()])
+
+    def _dynamics(self, mode):
+        return lambda z, tau: self.derivative(mode, z, tau)
+
+    def _guard(self, g: Guard, node: Mode) -> Guard:
+        if node.instantaneous:
+            if g.name == "released":
+                return g
+            target = parse_mode(g.target)
+            return dc.replace(
+                g,
+                reset=lambda z, tau, m=target: self.impact_reset(m, z),
+                condition=lambda z, tau, m=target: self.impact_fits(m, z),
+            )
+        source = parse_mode(node.name)
+        condition = None
+        if g.condition is not None:
+            target = parse_mode(g.target)
+            condition = lambda z, tau, m=target: self.fits(m, z, tau)  # noqa: E731
+        witness = lambda z, tau, n=g.name: self.witnesses(source, z, tau)[n]  # noqa: E731
+        return dc.replace(g, witness=witness, condition=condition)

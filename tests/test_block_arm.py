@@ -221,3 +221,32 @@ def test_bad_input_is_named():
         MODEL.solve("plate.face0.F", np.zeros(11), np.zeros(3))
     with pytest.raises(BlockError, match="arm"):
         BlockArmModel(BLOCK, PlanarArmParams())
+
+
+def test_scalar_corner_terms_equal_the_block_models():
+    from rolling_drake.hybrid.block_arm import corner_terms
+
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        x = rng.uniform(-1, 1, 12)
+        for surface in ("plate", "ledge"):
+            for c in range(4):
+                for a, b in zip(corner_terms(BLOCK, surface, c, x),
+                                BLOCK.corner_terms(surface, c, x), strict=True):  # fmt: skip
+                    np.testing.assert_allclose(a, b, atol=1e-14)
+
+
+def test_compiled_arm_terms_give_the_same_solution():
+    from rolling_drake.compiled.build import fast_path_available
+    from rolling_drake.compiled.station import CompiledArmTerms
+
+    if not fast_path_available():
+        pytest.skip("no C compiler")
+    fast = BlockArmModel(BLOCK, ARM, arm_terms=CompiledArmTerms(ARM.params).terms)
+    rng = np.random.default_rng(7)
+    for mode in ("plate.face0.F", "plate.corner1.F", FLIGHT):
+        _, z = _state(rng, mode)
+        tau = rng.uniform(-5, 5, 3)
+        a, b = fast.solve(mode, z, tau), MODEL.solve(mode, z, tau)
+        np.testing.assert_allclose(a.vdot, b.vdot, atol=1e-10)
+        np.testing.assert_allclose(a.qdd_o, b.qdd_o, atol=1e-10)

@@ -122,6 +122,59 @@ def test_hybrid_step_takes_a_release_into_flight_and_free_flight_exactly():
     np.testing.assert_allclose(x3, x, atol=1e-12)
 
 
+def _servo_run(commanded, duration, mode="plate.face0.F"):
+    """The grasped block on the torque-driven arm under RD-6's hand controller following
+    `commanded(t) -> (pose, velocity, acceleration)` of the hand in T from rest at home.
+    Returns (worst pose error [m or rad], final mode, events, saturated ticks, the model, z)."""
+    from rolling_drake.experiments.block_to_ledge import ArmServo, arm_controller
+    from rolling_drake.hybrid.block_arm import BlockArmModel, plate_wrench
+
+    controller = arm_controller(MODEL.params.arm)
+    truth = BlockArmModel(MODEL, controller.arm)
+    tm = truth.transition_map()
+    z = truth.state_from_block(MODEL.place(mode, MODEL.params.home_hand_pose(), s=-0.03))
+    servo = ArmServo(controller)
+    h, worst, events, saturated = servo.period, 0.0, [], 0
+    for k in range(int(round(duration / h))):
+        t = k * h
+        x = truth.block_state(z)
+        u = commanded(t + 0.5 * h)[2]
+        tau, sat = servo.update(t, z, x, u, plate_wrench(MODEL, mode, x, u))
+        saturated += int(sat.any())
+        mode, z, ev = hybrid_step(truth, tm, mode, z, tau, h, entered=True)
+        events += ev
+        worst = max(worst, float(np.max(np.abs(truth.block_state(z)[0:3] - commanded(t + h)[0]))))
+    return worst, mode, events, saturated, truth, z
+
+
+def test_the_arm_under_the_hand_controller_tracks_a_feasible_grasp_motion():
+    home = MODEL.params.home_hand_pose()
+    A, w = np.array([0.02, 0.02, 0.03]), 2 * math.pi
+
+    def commanded(t):  # A (1 - cos w t): from rest, peak 0.8 m/s^2 and 1.2 rad/s^2
+        c, s = math.cos(w * t), math.sin(w * t)
+        return home + A * (1 - c), A * w * s, A * w * w * c
+
+    worst, mode, events, saturated, truth, z = _servo_run(commanded, 0.5)
+    # No model mismatch: the hand follows the command (the reference's one-tick hold only).
+    assert worst < 5e-5 and saturated == 0
+    # The block stays grasped and on its constraints.
+    assert mode == "plate.face0.F" and not events
+    np.testing.assert_allclose(MODEL.constraint_residual(mode, truth.block_state(z)), 0.0,
+                               atol=1e-10)  # fmt: skip
+
+
+def test_a_command_beyond_the_arms_torques_saturates_and_the_hand_lags():
+    home = MODEL.params.home_hand_pose()
+    a = np.array([0.0, 40.0, 0.0])  # [m/s^2] up: ~140 N m at the shoulder, the limit is 20
+
+    def commanded(t):
+        return home + 0.5 * a * t * t, a * t, a
+
+    worst, _, _, saturated, _, _ = _servo_run(commanded, 0.03)
+    assert saturated > 0 and worst > 1e-3
+
+
 def test_draws_stay_in_the_scenarios_ranges_and_the_truth_follows_them():
     from rolling_drake.scenarios import LoadScenario
 

@@ -43,9 +43,12 @@ from rolling_drake.control.block_plan import (
     roll_coordinates,
     rolling_hand_input,
 )
+from rolling_drake.dynamics.planar_arm import build_planar_arm
 from rolling_drake.errors import ScenarioError
-from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
+from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode, station_hand_input
+from rolling_drake.hybrid.block_arm import BlockArmModel, plate_wrench, wrench_in_hand_frame
 from rolling_drake.hybrid.block_params import BlockParams, BlockTaskParams
+from rolling_drake.systems.hand_acceleration_controller import HandAccelerationController
 from rolling_drake.workflows.common import Progress, WorkflowResult
 
 EXPERIMENT = "block_to_ledge"
@@ -58,9 +61,9 @@ REST_SPEED = 1e-3  # [m/s, rad/s]
 ANGLE_TOLERANCE = 0.1  # [rad]
 AWAY_ACCEL, AWAY_TIME = 8.0, 0.06  # [m/s^2] along the plate's -normal, [s]
 BRAKE_TIME = 0.08  # [s] the hand's braking time constant after the release
-ARM_CHECK_PERIOD = 0.01  # [s]
 INITIAL_OFFSET = 0.001  # [m] the block's initial offset along the plate, +- (drawn)
-FAILURE_REASONS = ("not_on_ledge", "not_turned", "not_at_rest", "off_edge", "fell_off_plate")
+FAILURE_REASONS = ("not_on_ledge", "not_turned", "not_at_rest", "off_edge", "fell_off_plate",
+                   "torque_saturated", "joint_velocity_limit")  # fmt: skip
 THESIS = {
     "section": "2.6",
     "closed_loop": "hand-tuned fifth-order polynomials per primitive, gains by hand; the "
@@ -229,41 +232,63 @@ class Camera:
         return out[-n:]
 
 
-class ArmCheck:
-    """The arm's joint velocities and torques along the hand's motion (IK, then M v' + bias)."""
+class ArmServo:
+    """The station's joint-level controller: RD-6's `HandAccelerationController` (unchanged:
+    task-space inverse dynamics of the commanded hand acceleration with the predicted block
+    wrench fed forward, a PD on its own integrated command, damped least squares, torques
+    clipped at the limits) stepped at its period by its own periodic update.
 
-    def __init__(self, params):
-        from rolling_drake.dynamics.planar_arm import build_planar_arm
+    Args:
+        controller: the HandAccelerationController (its own arm model: no mismatch in the arm).
+    """
 
-        self.arm = build_planar_arm(params)
-        self.params = params
-        self.max_torque = np.zeros(3)
-        self.max_speed = np.zeros(3)
-        self.failure = ""
+    def __init__(self, controller: HandAccelerationController):
+        self.system = controller
+        self.context = controller.CreateDefaultContext()
+        self.period = controller.params.period
 
-    def check(self, x, u) -> None:
-        from rolling_drake.dynamics.planar_arm import (
-            closed_form_arm_terms,
-            joint_positions_from_hand_pose,
-        )
-        from rolling_drake.errors import RollingDrakeError
+    def update(self, t: float, z, x, u, wrench_T):
+        """One tick at time t: the measured joints (z's q, v; the encoders taken exact), the
+        command u = (x_m'', y_m'', theta_m'') in T at the block model's state x, the predicted
+        plate wrench (tau_z, f_x, f_y) in T. Returns (torque [N m], saturated joints)."""
+        system, context = self.system, self.context
+        context.SetTime(t)
+        system.GetInputPort("arm_state").FixValue(context, np.asarray(z[0:6], dtype=float))
+        system.GetInputPort("hand_acceleration").FixValue(context, station_hand_input(x, u))
+        wrench_h = wrench_in_hand_frame(x[2], wrench_T)
+        system.GetInputPort("contact_wrench").FixValue(context, wrench_h)
+        context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
+        torque = system.GetOutputPort("torque").Eval(context)
+        return torque, system.GetOutputPort("saturation").Eval(context)
 
-        try:
-            q = joint_positions_from_hand_pose(self.arm, (x[2], x[0], x[1]))
-        except RollingDrakeError:
-            self.failure = "out of reach"
-            return
-        terms = closed_form_arm_terms(self.params, q, np.zeros(3))
-        v = np.linalg.solve(terms.J, [x[8], x[6], x[7]])
-        terms = closed_form_arm_terms(self.params, q, v)
-        vdot = np.linalg.solve(terms.J, np.array([u[2], u[0], u[1]]) - terms.Jdot_v)
-        tau = terms.M @ vdot + terms.bias
-        self.max_torque = np.maximum(self.max_torque, np.abs(tau))
-        self.max_speed = np.maximum(self.max_speed, np.abs(v))
-        if np.any(np.abs(tau) > np.asarray(self.params.torque_limits)):
-            self.failure = self.failure or "torque"
-        if np.any(np.abs(v) > np.asarray(self.params.velocity_limits)):
-            self.failure = self.failure or "velocity"
+
+_CONTROLLERS: dict = {}
+
+
+def arm_controller(arm_params) -> HandAccelerationController:
+    """The arm (`build_planar_arm`) and its HandAccelerationController for `arm_params`, built
+    once per parameter set (the compiled arm terms are built once too)."""
+    key = repr(arm_params)
+    if key not in _CONTROLLERS:
+        _CONTROLLERS[key] = HandAccelerationController(build_planar_arm(arm_params))
+    return _CONTROLLERS[key]
+
+
+def predicted_wrench(model: BlockModel, plan: BlockPlan, t: float, x, u) -> np.ndarray:
+    """The block's wrench on the plate (T) the controller predicts: the planned mode's KKT at
+    the command u, the block where the plan has it (a grasp: on the measured hand at the
+    planned contact location); zero from the release on."""
+    if t >= plan.release_time - RELEASE_LEAD:
+        return np.zeros(3)
+    seg = plan.segment_at(t)
+    mode = seg.modes[0]
+    if parse_mode(mode).surface != "plate":
+        return np.zeros(3)
+    state = _grasp_state(model, seg, x) if seg.primitive == "grasp" else seg.state_at(t)
+    try:
+        return plate_wrench(model, mode, state, u)
+    except BlockError:
+        return np.zeros(3)
 
 
 # ---- the controller ------------------------------------------------------------------------
@@ -357,7 +382,9 @@ def estimated_mode(model: BlockModel, camera, t: float, x_hand) -> str:
 # ---- a trial -------------------------------------------------------------------------------
 @dc.dataclass
 class BlockTrialLog:
-    """A trial's record: times, 12-states, inputs, the truth's and the estimator's modes."""
+    """A trial's record: times, the block model's 12-states (the hand from the arm's joints),
+    hand commands, the truth's and the estimator's modes, the arm's joint states (N x 6) and
+    applied torques (N x 3)."""
 
     t: np.ndarray
     x: np.ndarray
@@ -367,69 +394,96 @@ class BlockTrialLog:
     transitions: list
     wall_time: float
     arm: dict
+    joints: np.ndarray | None = None
+    torques: np.ndarray | None = None
 
 
 def run_block_trial(model: BlockModel, plan: BlockPlan, draw: BlockDraw, camera_params, *,
                     closed_loop: bool, arm_params=None,
                     controller_model: BlockModel | None = None) -> BlockTrialLog:  # fmt: skip
     """One trial (module doc) from the plan's start with the block offset by draw.offset: the
-    truth is `truth_model(model, draw)`, the controller's projection uses controller_model
-    (default model)."""
+    truth is `BlockArmModel(truth_model(model, draw), arm)` driven by the arm's joint torques
+    from `ArmServo` (arm_params: the arm, default the model's), the block controller's
+    projection uses controller_model (default model)."""
     ctrl = controller_model or model
     start = time.perf_counter()
-    truth = truth_model(model, draw)
+    controller = arm_controller(model.params.arm if arm_params is None else arm_params)
+    fast = controller.compiled_terms.terms if controller.compiled_terms is not None else None
+    truth = BlockArmModel(truth_model(model, draw), controller.arm, arm_terms=fast)
     tm = truth.transition_map()
     x0 = plan.x_start
     s0 = float(model.corner_terms("plate", 0, x0)[0][0]) + draw.offset
     mode = plan.sequence.modes[0]
-    x = truth.place(mode, x0[0:3], x0[6:9], s=s0)
+    z = truth.state_from_block(truth.block.place(mode, x0[0:3], x0[6:9], s=s0))
     camera = Camera(camera_params, np.random.default_rng(draw.seed))
-    arm = ArmCheck(arm_params) if arm_params is not None else None
+    servo = ArmServo(controller)
     period = 1.0 / camera_params.rate
+    n_sub = max(1, int(round(period / servo.period)))
+    h = period / n_sub
     t_end = plan.segments[-1].start_time + SETTLE_TIME
-    ts, xs, us, modes, est, transitions = [], [], [], [], [], []
-    t, next_arm = 0.0, 0.0
-    u = np.zeros(3)
-    while t < t_end:
+    ts, xs, us, modes, est, transitions, joints, torques = [], [], [], [], [], [], [], []
+    t = 0.0
+    u, tau = np.zeros(3), np.zeros(3)
+    max_torque, max_speed = np.zeros(3), np.zeros(3)
+    saturated_ticks, ticks, first_saturation, failure = 0, 0, None, ""
+    while t < t_end and not failure:
+        x = truth.block_state(z)
         camera.capture(t, x)
         u = command(ctrl, plan, t, x, camera, closed_loop)
         est.append(estimated_mode(ctrl, camera, t, x))
         ts.append(t)
-        xs.append(x.copy())
+        xs.append(x)
         us.append(u.copy())
         modes.append(mode)
-        if arm is not None and t >= next_arm and t <= plan.release_time:
-            arm.check(x, u)
-            next_arm = t + ARM_CHECK_PERIOD
-        n_sub = max(1, int(round(period / STEP)))
-        h = period / n_sub
-        # The feedback is held over the period; the plan's feedforward (linear between its
-        # knots) is taken at each step's midpoint (a first-order hold of the plan).
+        joints.append(z[0:6].copy())
+        torques.append(tau.copy())
+        # The block controller's feedback is held over its period; the plan's feedforward
+        # (linear between its knots) is taken at each servo tick's midpoint.
         delta = u - feedforward(plan, t, x)
         for j in range(n_sub):
-            u_step = feedforward(plan, t + (j + 0.5) * h, x) + delta
-            mode, x, events = hybrid_step(truth, tm, mode, x, u_step, h, entered=j == 0)
-            transitions += [(t + dt, g, m) for dt, g, m in events]
-            if tm[mode].terminal:
+            tj = t + j * h
+            xj = truth.block_state(z)
+            u_j = feedforward(plan, tj + 0.5 * h, xj) + delta
+            tau, saturated = servo.update(tj, z, xj, u_j, predicted_wrench(ctrl, plan, tj, xj, u_j))
+            ticks += 1
+            if saturated.any():
+                saturated_ticks += 1
+                first_saturation = tj if first_saturation is None else first_saturation
+            max_torque = np.maximum(max_torque, np.abs(tau))
+            # The torque jumps every tick: a force condition already violated fires at once.
+            mode, z, events = hybrid_step(truth, tm, mode, z, tau, h, entered=True)
+            transitions += [(tj + dt, g, m) for dt, g, m in events]
+            max_speed = np.maximum(max_speed, np.abs(z[3:6]))
+            if np.any(np.abs(z[3:6]) > truth.velocity_limits):
+                failure = "joint_velocity_limit"
+            if tm[mode].terminal or failure:
                 break
         t += period
         if tm[mode].terminal:
             break
         cm = parse_mode(mode)
         if cm.surface == "ledge" and cm.feature == "face" and cm.state == "F":
-            if np.max(np.abs(x[9:12])) <= REST_SPEED:
+            if np.max(np.abs(z[9:12])) <= REST_SPEED:
                 break
     ts.append(t)
-    xs.append(x.copy())
+    xs.append(truth.block_state(z))
     us.append(u.copy())
     modes.append(mode)
     est.append(est[-1] if est else "")
-    arm_info = {}
-    if arm is not None:
-        arm_info = {"max_joint_torque": arm.max_torque.tolist(),
-                    "max_joint_speed": arm.max_speed.tolist(), "failure": arm.failure}  # fmt: skip
+    joints.append(z[0:6].copy())
+    torques.append(np.asarray(tau, dtype=float).copy())
+    if not failure and saturated_ticks:
+        failure = "torque_saturated"
+    arm_info = {
+        "max_joint_torque": max_torque.tolist(),
+        "max_joint_speed": max_speed.tolist(),
+        "saturated_fraction": saturated_ticks / max(ticks, 1),
+        "first_saturation_time": first_saturation,
+        "failure": failure,
+    }
     return BlockTrialLog(np.array(ts), np.array(xs), np.array(us), modes, est, transitions,
-                         time.perf_counter() - start, arm_info)  # fmt: skip
+                         time.perf_counter() - start, arm_info, np.array(joints),
+                         np.array(torques))  # fmt: skip
 
 
 def judge(model: BlockModel, log: BlockTrialLog, draw: BlockDraw | None = None):
@@ -467,6 +521,12 @@ def judge(model: BlockModel, log: BlockTrialLog, draw: BlockDraw | None = None):
         failure = "not_turned"
     elif speed > REST_SPEED:
         failure = "not_at_rest"
+    # The arm's limits: a joint at its speed limit ends the run; a miss after the torques
+    # saturated is the saturation's (the block's own outcome is kept as block_failure).
+    arm_failure = log.arm.get("failure", "")
+    if arm_failure == "joint_velocity_limit" or (failure and arm_failure == "torque_saturated"):
+        metrics["block_failure"] = failure
+        failure = arm_failure
     return failure is None, failure, metrics
 
 
@@ -557,9 +617,11 @@ class BlockExperimentResult(WorkflowResult):
             },
             "mode_sequence": list(self.plan.sequence.modes),
             "design": self.plan.to_json_dict(),
-            "truth": "the block's hybrid model (RK4 4 ms, guards located by bisection); the hand "
-            "acceleration driven (follows the commands exactly, not torque coupled); the arm's "
-            "joint torque and speed limits checked by inverse dynamics",
+            "truth": "the block's hybrid model on the torque-driven 3R arm, coupled exactly "
+            "(hybrid.block_arm: one KKT solve per evaluation, plate impacts through the arm's "
+            "inverse effective mass; RK4 at the 1 kHz servo tick, guards located by "
+            "bisection); torques from RD-6's HandAccelerationController, clipped at the "
+            "limits; a joint at its speed limit ends the run",
             "wall_time_s": dict(self.wall_time_s),
             "thesis": THESIS,
         }
@@ -573,6 +635,9 @@ class BlockExperimentResult(WorkflowResult):
                 arrays[f"{loop}_{i}_t"] = log.t
                 arrays[f"{loop}_{i}_x"] = log.x
                 arrays[f"{loop}_{i}_u"] = log.u
+                if log.joints is not None:
+                    arrays[f"{loop}_{i}_joints"] = log.joints
+                    arrays[f"{loop}_{i}_torques"] = log.torques
         if arrays:
             writer.add("trials.npz", lambda p: np.savez(p, **arrays))
         writer.add("primitives.png", lambda p: SaveBlockStrip(p, self.model, self.plan))
@@ -638,15 +703,8 @@ def run_block_to_ledge(scenario=None, *, trials: int = DEFAULT_TRIALS, seed: int
     try:
         for i, draw in enumerate(result.draws):
             for loop, closed in (("closed_loop", True), ("open_loop", False)):
-                log = run_block_trial(
-                    model,
-                    plan,
-                    draw,
-                    cam,
-                    closed_loop=closed,
-                    arm_params=arm,
-                    controller_model=planner,
-                )
+                log = run_block_trial(model, plan, draw, cam, closed_loop=closed, arm_params=arm,
+                                      controller_model=planner)  # fmt: skip
                 ok, failure, metrics = judge(model, log, draw)
                 result.outcomes[loop].append({"success": bool(ok), "failure_reason": failure,
                                               **metrics, "simulated_s": float(log.t[-1]),
@@ -671,6 +729,8 @@ __all__ = [
     "BlockDraw",
     "BlockExperimentResult",
     "BlockTrialLog",
+    "ArmServo",
+    "arm_controller",
     "block_draws",
     "command",
     "estimated_mode",
@@ -678,6 +738,7 @@ __all__ = [
     "hybrid_step",
     "judge",
     "planning_model",
+    "predicted_wrench",
     "run_block_to_ledge",
     "run_block_trial",
     "truth_model",

@@ -62,6 +62,7 @@ BLOCK_ARM_STATE_NAMES = (
     "x_o", "y_o", "theta_o", "xdot_o", "ydot_o", "thetadot_o",
 )  # fmt: skip
 TO_HAND = [1, 2, 0]  # P: rows (w_z, v_x, v_y) of the arm's task space -> (x, y, theta) of q_m
+MEMO_SIZE = 16  # coupled solutions remembered (a step's witnesses and stages repeat states)
 SINGULAR_SIZE = 1e9  # a solution component this large: a (near-)singular KKT system
 
 
@@ -84,6 +85,39 @@ class CoupledSolution(ContactSolution):
     plate_wrench: np.ndarray = None
 
 
+def corner_terms(block: BlockModel, surface: str, corner: int, x):
+    """`BlockModel.corner_terms` (rho, rho', A_o, A_m, b) in scalar arithmetic: the same
+    numbers (tested), several times faster on 2-vectors, for the coupled solve's inner loop."""
+    if surface == "plate":
+        px, py, th, vx, vy, w = x[0], x[1], x[2], x[6], x[7], x[8]
+    else:
+        ledge = block.params.ledge
+        px, py, th, vx, vy, w = ledge.x_min, ledge.top, 0.0, 0.0, 0.0, 0.0
+    cs, ss = math.cos(th), math.sin(th)
+    co, so = math.cos(x[5]), math.sin(x[5])
+    r0, r1 = block.corner_offsets[corner]
+    rx, ry = co * r0 - so * r1, so * r0 + co * r1
+    dx, dy = x[3] + rx - px, x[4] + ry - py
+    rho_t, rho_n = cs * dx + ss * dy, -ss * dx + cs * dy
+    # A_o = R_s^T [I, S r_T] with S r_T = (-r_y, r_x); A_m = [-R_s^T, -S rho].
+    a02, a12 = -cs * ry + ss * rx, ss * ry + cs * rx
+    A_o = np.array([[cs, ss, a02], [-ss, cs, a12]])
+    if surface == "plate":
+        A_m = np.array([[-cs, -ss, rho_n], [ss, -cs, -rho_t]])
+    else:
+        A_m = np.zeros((2, 3))
+    wo = x[11]
+    vt = cs * x[9] + ss * x[10] + a02 * wo - cs * vx - ss * vy + rho_n * w
+    vn = -ss * x[9] + cs * x[10] + a12 * wo + ss * vx - cs * vy - rho_t * w
+    # b = -theta_o'^2 R_s^T r_T - 2 theta_s' S rho' + theta_s'^2 rho, S rho' = (-v_n, v_t).
+    rs_t, rs_n = cs * rx + ss * ry, -ss * rx + cs * ry
+    b = np.array([
+        -wo * wo * rs_t + 2 * w * vn + w * w * rho_t,
+        -wo * wo * rs_n - 2 * w * vt + w * w * rho_n,
+    ])  # fmt: skip
+    return np.array([rho_t, rho_n]), np.array([vt, vn]), A_o, A_m, b
+
+
 def mode_rows(block: BlockModel, mode: ContactMode, x):
     """C, C_m, b, W of the mode's rows at the block model's state x (as
     `BlockModel.constraint_terms`, each corner's terms evaluated once) and W_m (3 x rows), the
@@ -94,7 +128,7 @@ def mode_rows(block: BlockModel, mode: ContactMode, x):
     W, Wm = np.zeros((3, k)), np.zeros((3, k))
     mu = block.mu(mode.surface) if mode.surface else 0.0
     sliding = np.array([mode.slide_sign * mu, 1.0])
-    terms = {c: block.corner_terms(mode.surface, c, x) for c in mode.corners}
+    terms = {c: corner_terms(block, mode.surface, c, x) for c in mode.corners}
     for i, (corner, axis) in enumerate(mode.rows):
         _, _, A_o, A_m, b = terms[corner]
         j = 0 if axis == "t" else 1
@@ -132,9 +166,12 @@ class BlockArmModel:
     Args:
         block: the block's model (the trial's truth).
         arm: the PlanarArm (its params give the closed-form terms and the limits).
+        arm_terms: (q, v) -> ArmTerms or None, a faster evaluation of the same closed-form
+            terms (e.g. `compiled.station.CompiledArmTerms(arm.params).terms`); None, or a
+            None result: `closed_form_arm_terms`.
     """
 
-    def __init__(self, block: BlockModel, arm: PlanarArm):
+    def __init__(self, block: BlockModel, arm: PlanarArm, arm_terms=None):
         if not isinstance(block, BlockModel):
             raise BlockError(f"block: expected a BlockModel, got {type(block).__name__}")
         if not isinstance(arm, PlanarArm):
@@ -144,7 +181,9 @@ class BlockArmModel:
         self.params: PlanarArmParams = arm.params
         self.torque_limits = np.asarray(self.params.torque_limits, dtype=float)
         self.velocity_limits = np.asarray(self.params.velocity_limits, dtype=float)
-        self._memo = (None, None)
+        self._fast_terms = arm_terms
+        self._memo: dict = {}
+        self._terms_memo = (None, None)
 
     # ---- states ------------------------------------------------------------------------------
     def check_state(self, z, name: str = "z") -> np.ndarray:
@@ -156,7 +195,15 @@ class BlockArmModel:
         return z
 
     def arm_terms(self, z):
-        return closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
+        """The arm's ArmTerms at z's joints (the last one remembered)."""
+        key = z[0:6].tobytes()
+        if key == self._terms_memo[0]:
+            return self._terms_memo[1]
+        terms = self._fast_terms(z[0:3], z[3:6]) if self._fast_terms is not None else None
+        if terms is None:
+            terms = closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
+        self._terms_memo = (key, terms)
+        return terms
 
     def block_state(self, z, terms=None) -> np.ndarray:
         """The block model's 12-state: the hand (x, y, phi) of H and its rates from the joints,
@@ -215,8 +262,9 @@ class BlockArmModel:
         z = self.check_state(z)
         tau = self.saturate(tau)
         key = (mode.name, z.tobytes(), tau.tobytes())
-        if key == self._memo[0]:
-            return self._memo[1]
+        memo = self._memo.get(key)
+        if memo is not None:
+            return memo
         terms = self.arm_terms(z)
         x, K, Jm, Cm, bb, Wm = self._system(mode, z, terms)
         Jdot_v = terms.Jdot_v[TO_HAND]
@@ -230,7 +278,9 @@ class BlockArmModel:
         u = Jm @ y[3:6] + Jdot_v
         F = Wm @ lam
         sol = CoupledSolution(y[0:3], mode.rows, lam, y[3:6], u, tau, F[[2, 0, 1]])
-        self._memo = (key, sol)
+        if len(self._memo) >= MEMO_SIZE:
+            self._memo.clear()
+        self._memo[key] = sol
         return sol
 
     def derivative(self, mode, z, tau) -> np.ndarray:

@@ -250,3 +250,37 @@ def test_compiled_arm_terms_give_the_same_solution():
         a, b = fast.solve(mode, z, tau), MODEL.solve(mode, z, tau)
         np.testing.assert_allclose(a.vdot, b.vdot, atol=1e-10)
         np.testing.assert_allclose(a.qdd_o, b.qdd_o, atol=1e-10)
+
+
+def test_a_block_dropped_on_the_arms_plate_lands_through_the_arm():
+    from rolling_drake.experiments.block_to_ledge import hybrid_step
+
+    tm = MODEL.transition_map()
+    x = BLOCK.place("plate.corner0.F", HOME, tilt=0.3)
+    x[4] += 0.02  # 2 cm above the plate, at rest
+    z = MODEL.state_from_block(x)
+    terms, _ = _plant_terms(z)
+    tau = terms.bias  # holds the arm alone at rest: constant, so E - tau.q is invariant
+    invariant = lambda z: _energy(z) - tau @ z[0:3]  # noqa: E731
+    mode, i0, history = FLIGHT, invariant(z), []
+    for _ in range(160):
+        before = z
+        mode, z, events = hybrid_step(MODEL, tm, mode, z, tau, 1e-3, entered=True)
+        history.append((events, before, z))
+    landed = [(ev, a, b) for ev, a, b in history if any("plate_touchdown" in g for _, g, _ in ev)]
+    assert len(landed) >= 1 and parse_mode(mode).surface == "plate"
+    first_step = history.index(landed[0])
+    # At the free fall's time to the plate, 2 cm at g sin 24 deg (bisection to ~1e-12 s).
+    touchdown = first_step * 1e-3 + landed[0][0][0][0]
+    assert touchdown == pytest.approx(math.sqrt(2 * 0.02 / BLOCK.g), abs=1e-7)
+    # Free fall until the first touch-down: the arm at rest, the invariant kept.
+    for _, _, b in history[:first_step]:
+        assert invariant(b) == pytest.approx(i0, abs=1e-9)
+        np.testing.assert_allclose(b[3:6], 0.0, atol=1e-12)
+    # The impact moves the joints (the hand's velocity jumps) and dissipates.
+    _, a, b = landed[0]
+    assert np.linalg.norm(b[3:6]) > 1e-3
+    assert invariant(b) < i0 - 1e-5
+    # Never gained afterwards (fixed contacts conserve it, slips and impacts dissipate).
+    values = [invariant(b) for _, _, b in history[first_step:]]
+    assert all(v2 <= v1 + 1e-8 for v1, v2 in zip(values[:-1], values[1:], strict=True))

@@ -2,17 +2,21 @@
 contract: the plan once (`control.block_plan`), then every trial open and closed loop with the
 same random draws, judged and reported in result.json.
 
-The truth: the block's hybrid model (`BlockModel` with the trial's block: inertia, size and
-friction drawn) run through its modes by `hybrid_step` (RK4 at `STEP` with every guard witness
-checked, crossings located by bisection, resets and impact modes from the TransitionMap as
-`block_transitions.run_modes` takes them). The hand is acceleration driven: it follows the
-commanded (x_m'', y_m'', theta_m'') exactly and is not torque coupled to the block; the arm's
-joint velocity and torque limits are checked along the run by inverse kinematics and
-`dynamics.planar_arm.closed_form_arm_terms` (M v' + bias, the block's reaction, < 0.4 N, not
-included). The camera: the scenario's station camera (pose noise, latency, drops) at its rate;
-the hand's state is the encoders' (taken exact).
+The truth: the trial's block (`truth_model`: inertia, size and friction drawn) on RD-6's planar
+3R arm, torque coupled exactly (`hybrid.block_arm.BlockArmModel`: joints and block in one KKT
+solve per evaluation in the block's contact mode, plate impacts through the arm's inverse
+effective mass, so the hand's velocity jumps too), run through its modes by `hybrid_step`
+(RK4 over each 1 ms servo tick with every guard witness checked, crossings located by
+bisection, resets and impact modes from the coupled TransitionMap). The joint torques come from
+`ArmServo`: RD-6's HandAccelerationController (inverse dynamics of the commanded hand
+acceleration with the block's predicted wrench, `predicted_wrench`, fed forward; a PD on its
+integrated command; torques clipped at the limits) at 1 kHz on the exact joint state. The arm
+is the scenario's (RD-6's randomization draws no arm parameters), so the mismatch is the
+block's. A joint past its speed limit ends the run (`joint_velocity_limit`). The camera: the
+scenario's station camera (pose noise, latency, drops) at its rate.
 
-Controller (at the camera's rate, zero-order hold): per primitive, open loop the plan's inputs;
+Block controller (at the camera's rate, zero-order hold; the plan's feedforward at each servo
+tick's midpoint): per primitive, open loop the plan's inputs (no feedback on the block or hand);
 closed loop TVLQR with the projection P_i on every command (rolling: `block_balance.project` in
 the rolling coordinates, the state from the camera's tilt and the hand; grasp:
 `block_plan.project_grasp`, the hand's TVLQR). After the plan's release the hand moves away from
@@ -22,8 +26,11 @@ its velocity fitted to the last frames, and the hand state) runs beside it; its 
 the truth's mode is reported.
 
 Success: the block at rest (|q_o'| <= REST_SPEED) on the ledge, turned by pi within
-ANGLE_TOLERANCE, every corner on the ledge's top and extent. The arm's limits are reported
-(`arm_max_joint_torque`, `arm_max_joint_speed`, `arm_failure`), not judged.
+ANGLE_TOLERANCE, every corner on the ledge's top and extent. The arm's limits are physics
+(clipped torques, the speed limit ends the run) and reported (`arm_max_joint_torque` applied,
+`arm_max_joint_speed`, `arm_saturated_fraction` of ticks, `arm_first_saturation_time`,
+`arm_failure`); a miss after saturated torques is `torque_saturated` (the block's own reason
+in `block_failure`).
 """
 
 from __future__ import annotations
@@ -54,7 +61,6 @@ from rolling_drake.workflows.common import Progress, WorkflowResult
 EXPERIMENT = "block_to_ledge"
 DEFAULT_SCENARIO = "planar_station"
 DEFAULT_TRIALS = 20
-STEP = 0.004  # [s] RK4 step of the truth (the camera's period)
 RELEASE_LEAD = 0.0  # [s] the hand moves away this long before the plan's release
 SETTLE_TIME = 1.5  # [s] simulated after the plan's nominal landing
 REST_SPEED = 1e-3  # [m/s, rad/s]

@@ -176,6 +176,21 @@ def test_the_arm_under_the_hand_controller_tracks_a_feasible_grasp_motion():
                                atol=1e-10)  # fmt: skip
 
 
+def test_the_arm_dropping_faster_than_gravity_releases_the_block():
+    home = MODEL.params.home_hand_pose()
+    a = np.array([0.0, -10.0, 0.0])  # [m/s^2]: faster than g sin 24 deg = 3.99 m/s^2
+
+    def commanded(t):
+        return home + 0.5 * a * t * t, a * t, a
+
+    worst, mode, events, saturated, truth, z = _servo_run(commanded, 0.05)
+    # The plate leaves the block at once (every normal force negative), then the arm moves
+    # alone and still tracks; the block is ballistic.
+    assert mode == FLIGHT and events[0][1].startswith("corner_lifts")
+    assert saturated == 0 and worst < 1e-4
+    np.testing.assert_allclose(z[10], -MODEL.g * 0.05, rtol=1e-6)
+
+
 def test_a_command_beyond_the_arms_torques_saturates_and_the_hand_lags():
     home = MODEL.params.home_hand_pose()
     a = np.array([0.0, 40.0, 0.0])  # [m/s^2] up: ~140 N m at the shoulder, the limit is 20

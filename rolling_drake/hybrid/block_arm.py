@@ -140,16 +140,36 @@ def mode_rows(block: BlockModel, mode: ContactMode, x):
     return C, Cm, bb, W, Wm
 
 
+def kkt_solve(mode: ContactMode, K, rhs) -> np.ndarray:
+    """K^-1 rhs, or a BlockError naming the mode when K is (near-)singular."""
+    try:
+        y = np.linalg.solve(K, rhs)
+    except np.linalg.LinAlgError:
+        y = None
+    if y is None or not np.all(np.isfinite(y)) or np.max(np.abs(y)) > SINGULAR_SIZE:
+        raise BlockError(
+            f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
+            "dependent rows)"
+        )
+    return y
+
+
 def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
     """The wrench (tau_z about H, f_x, f_y) in T the block applies to the plate in `mode` at
     the block model's state x with hand acceleration u (zero off the plate): the prediction
-    a joint-level controller feeds forward."""
+    a joint-level controller feeds forward. The block's mode KKT (`BlockModel.solve`, tested
+    equal), solved here on `mode_rows`."""
     mode = parse_mode(mode) if isinstance(mode, str) else mode
     if mode.surface != "plate":
         return np.zeros(3)
-    sol = block.solve(mode, x, u)
-    F = mode_rows(block, mode, x)[4] @ sol.multipliers
-    return F[[2, 0, 1]]
+    x, u = block.check_state(x), block.check_input(u)
+    C, Cm, bb, W, Wm = mode_rows(block, mode, x)
+    k = len(mode.rows)
+    K = np.zeros((3 + k, 3 + k))
+    K[0:3, 0:3], K[0:3, 3:], K[3:, 0:3] = block.M, -W, C
+    rhs = np.concatenate([[0.0, -block.mass * block.g, 0.0], -(Cm @ u + bb)])
+    lam = kkt_solve(mode, K, rhs)[3:]
+    return (Wm @ lam)[[2, 0, 1]]
 
 
 def wrench_in_hand_frame(phi: float, wrench_T) -> np.ndarray:
@@ -243,19 +263,6 @@ class BlockArmModel:
         K[6:, 3:6] = Cm @ Jm
         return x, K, Jm, Cm, bb, Wm
 
-    @staticmethod
-    def _linear_solve(mode: ContactMode, K, rhs) -> np.ndarray:
-        try:
-            y = np.linalg.solve(K, rhs)
-        except np.linalg.LinAlgError:
-            y = None
-        if y is None or not np.all(np.isfinite(y)) or np.max(np.abs(y)) > SINGULAR_SIZE:
-            raise BlockError(
-                f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
-                "dependent rows)"
-            )
-        return y
-
     def solve(self, mode, z, tau) -> CoupledSolution:
         """The coupled accelerations and forces in `mode` at z under the torques tau."""
         mode = parse_mode(mode) if isinstance(mode, str) else mode
@@ -273,7 +280,7 @@ class BlockArmModel:
             tau - terms.bias,
             -(bb + Cm @ Jdot_v),
         ])  # fmt: skip
-        y = self._linear_solve(mode, K, rhs)
+        y = kkt_solve(mode, K, rhs)
         lam = y[6:]
         u = Jm @ y[3:6] + Jdot_v
         F = Wm @ lam
@@ -326,7 +333,7 @@ class BlockArmModel:
                                    terms.velocity[TO_HAND], np.zeros(3), np.zeros(3))  # fmt: skip
         _, K, Jm, _, _, Wm = self._system(mode, z, terms)
         rhs = np.concatenate([self.block.M @ z[9:12], terms.M @ z[3:6], np.zeros(len(mode.rows))])
-        y = self._linear_solve(mode, K, rhs)
+        y = kkt_solve(mode, K, rhs)
         P = y[6:]
         F = Wm @ P
         return CoupledSolution(y[0:3], mode.rows, P, y[3:6], Jm @ y[3:6], np.zeros(3), F[[2, 0, 1]])

@@ -162,12 +162,14 @@ def _negative(model, cm, x, u, tol=-ENTRY_TOLERANCE, before=None):
     return {n: v for n, v in w.items() if v < -1e-10 <= before.get(n, 0.0)}
 
 
-def hybrid_step(model: BlockModel, tm, mode: str, x, u, h: float, *, entered: bool = True):
+def hybrid_step(model, tm, mode: str, x, u, h: float, *, entered: bool = True):
     """One RK4 step of `mode` with input u; a guard crossed inside the step is located by
     bisection, taken (its reset, an impact mode's choice) and the rest of the step integrated
-    in the new mode. `entered`: the mode was just entered or its input jumped (a force
-    condition already violated then fires at once). Returns (mode, x, [(time in the step,
-    guard, new mode)])."""
+    in the new mode. `model` and `tm`: a BlockModel and its map (x the 12-state, u the hand's
+    acceleration) or a BlockArmModel and its map (x its joint-and-block state, u the joint
+    torques). `entered`: the mode was just entered or its input jumped (a force condition
+    already violated then fires at once). Returns (mode, x, [(time in the step, guard, new
+    mode)])."""
     events, left = [], h
     for _ in range(10):
         node = tm[mode]

@@ -204,6 +204,7 @@ class BlockArmModel:
         self._fast_terms = arm_terms
         self._memo: dict = {}
         self._terms_memo = (None, None)
+        self._state_memo = (None, None)
 
     # ---- states ------------------------------------------------------------------------------
     def check_state(self, z, name: str = "z") -> np.ndarray:
@@ -304,8 +305,14 @@ class BlockArmModel:
         return self.block.force_witnesses(mode, sol)
 
     def witnesses(self, mode, z, tau) -> dict:
+        """The block's domain conditions (> 0 inside) at z under tau, by guard name (its state
+        conditions remembered for the last (mode, z): a step's end is the next one's start)."""
         mode = parse_mode(mode) if isinstance(mode, str) else mode
-        out = self.block.state_witnesses(mode, self.block_state(z))
+        z = self.check_state(z)
+        key = (mode.name, z.tobytes())
+        if key != self._state_memo[0]:
+            self._state_memo = (key, self.block.state_witnesses(mode, self.block_state(z)))
+        out = dict(self._state_memo[1])
         if mode.surface is not None:
             out.update(self.force_witnesses(mode, self.solve(mode, z, tau)))
         return out

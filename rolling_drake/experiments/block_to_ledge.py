@@ -663,7 +663,7 @@ class BlockExperimentResult(WorkflowResult):
             writer,
             animation,
             lambda p: ExportBlockAnimation(
-                p, self.scenario, truth, log.t, log.x, log.modes, q=getattr(log, "q", None),
+                p, self.scenario, truth, log.t, log.x, log.modes, q=log.joints,
                 title=f"{EXPERIMENT} ({self.sequence}), closed-loop trial 0",
             ),
         )  # fmt: skip

@@ -711,3 +711,46 @@ duration: 0.1
     assert main(["simulate", str(path), "--no-animation", "--output-dir", str(tmp_path / "o")]) != 0
     err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(err) == 1 and "pair.hand" in err[0] and "Traceback" not in err[0]
+
+
+ROLLING_TO_EDGE = """\
+name: roll_to_plate_edge
+pair: {object: {shape: sphere, radius: 0.05}, hand: {shape: plane}, friction_model: rolling}
+object_inertia: {mass: 1.0, inertia: [0.001, 0.001, 0.001]}
+initial: {q: [1.5707963267948966, 0, 0, 0, 0], omega_rel: [0.0, 10.0, 0.0]}
+hybrid: {enabled: true, plate_size: [0.1, 0.3]}
+duration: 1.0
+"""
+
+
+def test_simulate_stops_at_the_scenarios_plate_edge(tmp_path):
+    """hybrid.plate_size bounds a plane hand: rolling at omega r = 0.5 m/s from the centre of
+    a 0.1 m long plate reaches its edge at 0.1 s (before the chart's pole at pi/20 s), where
+    the run ends in `edge` (the final mode)."""
+    from rolling_drake.scenarios import LoadScenario
+    from rolling_drake.workflows.simulate import simulate
+
+    path = tmp_path / "edge.yaml"
+    path.write_text(ROLLING_TO_EDGE)
+    result = simulate(LoadScenario(str(path)))
+    data = result.to_json_dict()
+    assert data["final_mode"] == EDGE
+    assert data["mode_history"][-1]["time"] == pytest.approx(0.1, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("replace", "field"),
+    [
+        ("plate_size: [0.1, 0.3]", "plate_size: [0.1]"),
+        ("plate_size: [0.1, 0.3]", "plate_size: [0.1, -0.3]"),
+        ("hand: {shape: plane}", "hand: {shape: sphere, radius: 1.0}"),
+    ],
+)
+def test_a_bad_plate_size_is_a_one_line_error(tmp_path, capsys, replace, field):
+    from rolling_drake.cli import main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(ROLLING_TO_EDGE.replace(replace, field))
+    assert main(["simulate", str(path), "--no-animation", "--output-dir", str(tmp_path / "o")]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(err) == 1 and "hybrid.plate_size" in err[0], err

@@ -78,7 +78,9 @@ def MakeHybridModel(scenario):
             f"spin torque is zero), got {scenario.pair.friction_model!r}"
         )
     try:
-        body, hand = shapes_from_spec(scenario.pair.object, scenario.pair.hand)
+        body, hand = shapes_from_spec(
+            scenario.pair.object, scenario.pair.hand, plate_size=options.plate_size
+        )
         return SpatialHybridModel(
             scenario.make_dynamics(),
             body,

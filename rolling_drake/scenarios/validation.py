@@ -499,6 +499,12 @@ def check_hybrid(s: Scenario, ctx: FieldContext) -> None:
             "hybrid.enabled",
             "hybrid.enabled: contact modes need a dynamic scenario (object_inertia) or a station",
         )
+    if s.hybrid.plate_size is not None and (s.station is not None or s.pair.hand.shape != "plane"):
+        raise ctx.error(
+            "hybrid.plate_size",
+            "hybrid.plate_size: only for a plane hand outside the station (the station's plate "
+            "is station.arm's)",
+        )
 
 
 def check_station(s: Scenario, ctx: FieldContext) -> None:

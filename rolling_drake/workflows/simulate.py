@@ -327,7 +327,7 @@ class HybridSimulationResult(WorkflowResult):
             "simulator_status": run.status,
             "num_samples": int(run.t.size),
             "mode_history": mode_history_json(model, run.mode_history),
-            "final_mode": run.modes[-1],
+            "final_mode": run.mode_history[-1].mode if run.mode_history else run.modes[-1],
             "state_names": names,
             "initial_state": dict(zip(names, floats(run.x[0]), strict=True)),
             "final_state": dict(zip(names, floats(run.x[-1]), strict=True)),

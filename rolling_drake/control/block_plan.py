@@ -10,8 +10,10 @@ this planner can build):
   roll_over  balanced -> the neighbouring face lands (touchdown impact): the same collocation to
              the face flat, turning at `CATCH_RATE` so the plastic landing is a catch (approach
              speed below the model's capture speed).
-  slide      FF -> face sliding (L/R) -> FF (the sliding regrasp): not planned; the plan stops
-             there, incomplete (`slide_note`: on face 3 this block tips while sliding).
+  slide      FF -> face sliding (L/R) -> FF (the sliding regrasp): collocation in the sliding
+             mode (`control.block_slide.plan_regrasp`: both normal forces >= a margin for the
+             whole drawn mu range, the slip's sign kept, ending stuck), the plate turning so
+             the block does not tip (`slide_note`: it would on face 3 with a level plate).
   grasp      FF (dynamic grasp) to the throw's release: `planning.block_grasp.plan_grasp`
              (collocation on the hand's double integrator, the block rigid on it, both normal
              forces and the cone's two edges >= a margin at every knot), ending at the release
@@ -40,6 +42,7 @@ from rolling_drake.control.block_balance import (
     rolling_hand_acceleration,
     tvlqr_gains,
 )
+from rolling_drake.control.block_slide import plan_regrasp, slide_state, slide_tvlqr
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
 from rolling_drake.planning.block_grasp import grasp_forces, plan_grasp
 from rolling_drake.planning.block_transitions import ballistic, plan_throw, run_modes
@@ -93,7 +96,8 @@ class Segment:
         states: the 12-states at the knots (N x 12).
         inputs: the hand inputs at the knots (N x 3); for the flight the release's free-fall
             input (the hand falling with the block, every contact force zero).
-        gains: the TVLQR gains at the knots (rolling N x 3 x 8, grasp/slide N x 3 x 6) or None.
+        gains: the TVLQR gains at the knots (rolling and slide N x 3 x 8, grasp N x 3 x 6) or
+            None.
         roll: for a roll primitive (corner, w_c, the RollingPlan), else None.
         success: the collocation's (or the throw's) solver success and checks.
         info: numbers for the report (defects, margins, solver).
@@ -438,12 +442,24 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
             modes = modes[2:]
             i += 2
         elif p == "slide":
-            # The sliding regrasp on a fixed face (module doc: not planned; see SLIDE_NOTE).
-            seg = Segment("slide", (modes[1], face), t, np.zeros(1), x[None], np.zeros((1, 3)),
-                          success=False, info={"why": slide_note(model, face)})  # fmt: skip
+            # The sliding regrasp (`control.block_slide`): collocation in the sliding mode,
+            # ending stuck (FF) `SLIDE_DISTANCE` on; TVLQR in its coordinates.
+            sp = plan_regrasp(model, x, modes[1])
+            st = parse_mode(modes[1]).state
+            states = np.array([slide_state(model, sp.face, st, z) for z in sp.states])
+            seg = Segment("slide", (modes[1], face), t, sp.times, states, sp.inputs,
+                          slide_tvlqr(model, sp), success=sp.success and sp.defect < 1e-6,
+                          info={"defect": sp.defect, "force_margin": sp.force_margin,
+                                "mu_low": sp.mu_range[0], "mu_high": sp.mu_range[1],
+                                "solver": sp.solver})  # fmt: skip
             segments.append(seg)
-            say(f"plan: slide not planned: {seg.info['why']}")
-            break
+            t += seg.duration
+            say(f"plan: slide {'ok' if seg.success else 'FAILED'} ({seg.duration:.3f} s)")
+            if not seg.success:
+                break
+            x = slide_state(model, sp.face, "F", sp.states[-1])
+            modes = modes[2:]
+            i += 1
         elif p == "grasp":
             landing = modes[2]
             k = parse_mode(face).index
@@ -536,17 +552,18 @@ def _roll_direction(modes) -> float:
 
 
 def slide_note(model: BlockModel, face: str) -> str:
-    """Why a sliding regrasp on `face` is not planned: sliding, the friction mu N acts at the
-    plate, h_c below the centre; the normal forces, w_f/2 either side, balance its moment only
-    while mu h_c < w_f / 2 (less any j theta_m'' the plate's rotation supplies)."""
+    """The sliding regrasp's tipping limit on `face` for a plate that does not turn: the
+    friction mu N acts at the plate, h_c below the centre; the normal forces, w_f/2 either side,
+    balance its moment only while mu h_c < w_f / 2. The slide primitive (`control.block_slide`)
+    turns the plate so that j theta_m'' supplies the rest (`admissible_thetaddot`)."""
     k = parse_mode(face).index
     b = model.params.block
     w_f = b.width if k % 2 == 0 else b.height
     h_c = b.height / 2 if k % 2 == 0 else b.width / 2
     limit = w_f / (2 * h_c)
     return (
-        f"sliding regrasps are not planned yet (on face {k} the block tips while sliding "
-        f"for mu >= w_f/(2 h_c) = {limit:.3g}; mu = {b.mu:g})"
+        f"on face {k} with the plate not turning the block tips while sliding for "
+        f"mu >= w_f/(2 h_c) = {limit:.3g} (mu = {b.mu:g}); the slide turns the plate"
     )
 
 

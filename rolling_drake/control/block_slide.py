@@ -58,8 +58,8 @@ ACCEL_FRACTION = 0.3  # the fraction of the slide's knots over which the slip ac
 SLIDE_DISTANCE = 0.02  # [m] the regrasp's slide (the transition state's slip stopping 2 cm on)
 SLIDE_DURATIONS = (0.2, 0.15, 0.25, 0.3)  # [s] tried in turn
 SLIDE_KNOT_STEP = 0.005  # [s]
-SLIDE_Q = np.diag([400.0, 400.0, 40.0, 400.0, 4.0, 4.0, 0.4, 4.0])
-SLIDE_R = np.diag([1e-2, 1e-2, 1e-3])
+SLIDE_Q = np.diag([400.0, 400.0, 40.0, 40.0, 4.0, 4.0, 0.4, 0.4])
+SLIDE_R = np.diag([1e-2, 1e-2, 1e-2])
 
 
 def slide_geometry(model: BlockModel, face: int):
@@ -333,27 +333,15 @@ def slide_estimate(model: BlockModel, face: int, x_hand, frames, t: float):
     return slide_coordinates(model, face, x)
 
 
-def slide_command(
-    times,
-    states,
-    inputs,
-    gains,
-    s: float,
-    z_est,
-    *,
-    accel_limit: float = 30.0,
-    thetaddot_limit: float = 100.0,
-):
-    """(u_des, u_ref): TVLQR at plan time s (from the slide's start) for the estimated z, the
-    knot's gain on the error from the plan's z (both linear between knots), the hand's
-    accelerations saturated; u_ref the plan's input (the projection's feasible nominal)."""
-    k = int(np.clip(np.searchsorted(times, s), 0, len(times) - 1))
-    z_ref = np.array([np.interp(s, times, states[:, i]) for i in range(8)])
-    u_ref = np.array([np.interp(s, times, inputs[:, i]) for i in range(3)])
-    u = u_ref - gains[k] @ (np.asarray(z_est, float) - z_ref)
+def slide_command(z_ref, u_ref, gain, z_est, *, accel_limit: float = 30.0,
+                  thetaddot_limit: float = 100.0) -> np.ndarray:  # fmt: skip
+    """TVLQR in the slide's coordinates: u_ref - K (z_est - z_ref), the hand's accelerations
+    saturated (the projection's contact part, a command tipping the block pulled back towards
+    u_ref, is `block_plan.project_grasp` in the sliding mode)."""
+    u = np.asarray(u_ref, float) - np.asarray(gain) @ (np.asarray(z_est, float) - z_ref)
     u[:2] = np.clip(u[:2], -accel_limit, accel_limit)
     u[2] = float(np.clip(u[2], -thetaddot_limit, thetaddot_limit))
-    return u, u_ref
+    return u
 
 
 __all__ = [

@@ -43,6 +43,12 @@ from rolling_drake.control.block_plan import (
     roll_coordinates,
     rolling_hand_input,
 )
+from rolling_drake.control.block_slide import (
+    slide_command,
+    slide_coordinates,
+    slide_estimate,
+    slide_state,
+)
 from rolling_drake.errors import ScenarioError
 from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
 from rolling_drake.hybrid.block_params import BlockParams, BlockTaskParams
@@ -306,6 +312,16 @@ def command(model: BlockModel, plan: BlockPlan, t: float, x_hand, camera, closed
         e = np.concatenate([x_hand[0:3] - ref[0:3], x_hand[6:9] - ref[6:9]])
         u = u_ff - seg.gain_at(t) @ e
         return project_grasp(model, seg.modes[0], _grasp_state(model, seg, x_hand), u, u_ff)
+    if seg.primitive == "slide":
+        # TVLQR in the slide's coordinates (the slip from the camera's fitted pose), then P_i.
+        face = parse_mode(seg.modes[0])
+        z = slide_estimate(model, face.index, x_hand, camera.latest(t, ESTIMATOR_FRAMES), t)
+        if z is None:
+            return u_ff
+        z_ref = slide_coordinates(model, face.index, ref)
+        u = slide_command(z_ref, u_ff, seg.gain_at(t), z)
+        x_est = slide_state(model, face.index, face.state, z)
+        return project_grasp(model, face.name, x_est, u, u_ff)
     if seg.primitive in ("roll_up", "roll_over"):
         corner, w_c, rp = seg.roll
         est = _tilt_estimate(model, corner, camera, t, x_hand)

@@ -174,3 +174,26 @@ def test_slide_bad_arguments_are_named():
         plan_slide(PLANNER, x, face=3, sign=1.0, mu_range=(0.6, 0.4))
     with pytest.raises(BlockError, match="mode"):
         plan_regrasp(PLANNER, x, "plate.corner0.L")
+
+
+@pytest.mark.parametrize("mu", [0.4, 0.5, 0.6])
+def test_the_truth_with_any_drawn_mu_slides_then_sticks_without_tipping(slide, mu):
+    from rolling_drake.experiments.block_to_ledge import hybrid_step
+
+    x0, p = slide
+    truth = BlockModel(
+        dc.replace(MODEL.params, block=dc.replace(MODEL.params.block, mu=mu, mu_ledge=mu))
+    )
+    tm = truth.transition_map()
+    x, mode, events, h = x0.copy(), "plate.face3.F", [], 0.004
+    # The plan's inputs, then its last one held 0.02 s (at mu_lo the slip stops at the end).
+    for t in np.arange(0.0, p.times[-1] + 0.02, h):
+        u = np.array([np.interp(t + h / 2, p.times, p.inputs[:, i]) for i in range(3)])
+        mode, x, ev = hybrid_step(truth, tm, mode, x, u, h)
+        events += [e[2] for e in ev]
+    # It slides left at once, the slip stops (into FF) and no corner ever lifts.
+    assert events[0] == "plate.face3.L" and events[-1] == "plate.face3.F"
+    assert set(events) == {"plate.face3.L", "plate.face3.F"} and mode == "plate.face3.F"
+    slid = slide_coordinates(truth, 3, x)[3] - slide_coordinates(truth, 3, x0)[3]
+    # More friction stops it sooner: 2 cm at the planner's mu, less above it.
+    assert -0.0201 < slid < (-0.019 if mu == 0.4 else -0.012)

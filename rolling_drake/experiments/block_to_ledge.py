@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 
+from rolling_drake.control import block_slide
 from rolling_drake.control.block_balance import project
 from rolling_drake.control.block_plan import (
     SEQUENCES,
@@ -42,12 +43,6 @@ from rolling_drake.control.block_plan import (
     project_grasp,
     roll_coordinates,
     rolling_hand_input,
-)
-from rolling_drake.control.block_slide import (
-    slide_command,
-    slide_coordinates,
-    slide_estimate,
-    slide_state,
 )
 from rolling_drake.errors import ScenarioError
 from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
@@ -315,12 +310,13 @@ def command(model: BlockModel, plan: BlockPlan, t: float, x_hand, camera, closed
     if seg.primitive == "slide":
         # TVLQR in the slide's coordinates (the slip from the camera's fitted pose), then P_i.
         face = parse_mode(seg.modes[0])
-        z = slide_estimate(model, face.index, x_hand, camera.latest(t, ESTIMATOR_FRAMES), t)
+        frames = camera.latest(t, ESTIMATOR_FRAMES)
+        z = block_slide.slide_estimate(model, face.index, x_hand, frames, t)
         if z is None:
             return u_ff
-        z_ref = slide_coordinates(model, face.index, ref)
-        u = slide_command(z_ref, u_ff, seg.gain_at(t), z)
-        x_est = slide_state(model, face.index, face.state, z)
+        z_ref = block_slide.slide_coordinates(model, face.index, ref)
+        u = block_slide.slide_command(z_ref, u_ff, seg.gain_at(t), z)
+        x_est = block_slide.slide_state(model, face.index, face.state, z)
         return project_grasp(model, face.name, x_est, u, u_ff)
     if seg.primitive in ("roll_up", "roll_over"):
         corner, w_c, rp = seg.roll

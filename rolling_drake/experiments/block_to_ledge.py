@@ -153,12 +153,12 @@ def _negative(model, cm, x, u, tol=-ENTRY_TOLERANCE, before=None):
     """The force witnesses below tol (with `before`: every witness that crossed from >= 0 to
     below -1e-10 since then; one already negative, e.g. the plate's line far beside the
     flying block, is no crossing)."""
-    w = model.witnesses(cm, x, u)
     if before is None:
         # At a mode's entry only a force condition already violated fires (a state condition,
         # e.g. a corner below the ledge's line beside the box, fires when it is crossed).
         forces = model.force_witnesses(cm, model.solve(cm, x, u)) if cm.surface else {}
         return {n: v for n, v in forces.items() if v < tol}
+    w = model.witnesses(cm, x, u)
     return {n: v for n, v in w.items() if v < -1e-10 <= before.get(n, 0.0)}
 
 
@@ -254,20 +254,23 @@ class ArmServo:
         self.system = controller
         self.context = controller.CreateDefaultContext()
         self.period = controller.params.period
+        self._ports = [controller.GetInputPort(name) for name in
+                       ("arm_state", "hand_acceleration", "contact_wrench")]  # fmt: skip
+        self._torque = controller.GetOutputPort("torque")
+        self._saturation = controller.GetOutputPort("saturation")
 
     def update(self, t: float, z, x, u, wrench_T):
         """One tick at time t: the measured joints (z's q, v; the encoders taken exact), the
         command u = (x_m'', y_m'', theta_m'') in T at the block model's state x, the predicted
         plate wrench (tau_z, f_x, f_y) in T. Returns (torque [N m], saturated joints)."""
         system, context = self.system, self.context
+        arm_state, command, wrench = self._ports
         context.SetTime(t)
-        system.GetInputPort("arm_state").FixValue(context, np.asarray(z[0:6], dtype=float))
-        system.GetInputPort("hand_acceleration").FixValue(context, station_hand_input(x, u))
-        wrench_h = wrench_in_hand_frame(x[2], wrench_T)
-        system.GetInputPort("contact_wrench").FixValue(context, wrench_h)
+        arm_state.FixValue(context, np.asarray(z[0:6], dtype=float))
+        command.FixValue(context, station_hand_input(x, u))
+        wrench.FixValue(context, wrench_in_hand_frame(x[2], wrench_T))
         context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
-        torque = system.GetOutputPort("torque").Eval(context)
-        return torque, system.GetOutputPort("saturation").Eval(context)
+        return self._torque.Eval(context), self._saturation.Eval(context)
 
 
 _CONTROLLERS: dict = {}

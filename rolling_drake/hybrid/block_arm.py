@@ -49,6 +49,7 @@ from rolling_drake.dynamics.planar_arm import (
     joint_positions_from_hand_pose,
 )
 from rolling_drake.hybrid.block import (
+    SURFACES,
     BlockError,
     BlockModel,
     ContactMode,
@@ -85,9 +86,11 @@ class CoupledSolution(ContactSolution):
     plate_wrench: np.ndarray = None
 
 
-def corner_terms(block: BlockModel, surface: str, corner: int, x):
-    """`BlockModel.corner_terms` (rho, rho', A_o, A_m, b) in scalar arithmetic: the same
-    numbers (tested), several times faster on 2-vectors, for the coupled solve's inner loop."""
+def corner_rows(block: BlockModel, surface: str, corner: int, x) -> tuple:
+    """`BlockModel.corner_terms` (rho, rho', A_o, A_m, b) in scalar arithmetic, as 16 floats:
+    rho_t, rho_n, rho_t', rho_n', A_o's rows (t then n, 3 each), A_m's rows, b_t, b_n (the same
+    numbers, tested; several times faster than 2-vectors, for the coupled solve's inner loop).
+    x: the block model's 12-state (a list or an array)."""
     if surface == "plate":
         px, py, th, vx, vy, w = x[0], x[1], x[2], x[6], x[7], x[8]
     else:
@@ -95,49 +98,84 @@ def corner_terms(block: BlockModel, surface: str, corner: int, x):
         px, py, th, vx, vy, w = ledge.x_min, ledge.top, 0.0, 0.0, 0.0, 0.0
     cs, ss = math.cos(th), math.sin(th)
     co, so = math.cos(x[5]), math.sin(x[5])
-    r0, r1 = block.corner_offsets[corner]
+    r0, r1 = block.corner_offsets[corner].tolist()
     rx, ry = co * r0 - so * r1, so * r0 + co * r1
     dx, dy = x[3] + rx - px, x[4] + ry - py
     rho_t, rho_n = cs * dx + ss * dy, -ss * dx + cs * dy
     # A_o = R_s^T [I, S r_T] with S r_T = (-r_y, r_x); A_m = [-R_s^T, -S rho].
     a02, a12 = -cs * ry + ss * rx, ss * ry + cs * rx
-    A_o = np.array([[cs, ss, a02], [-ss, cs, a12]])
     if surface == "plate":
-        A_m = np.array([[-cs, -ss, rho_n], [ss, -cs, -rho_t]])
+        A_m = (-cs, -ss, rho_n, ss, -cs, -rho_t)
     else:
-        A_m = np.zeros((2, 3))
+        A_m = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     wo = x[11]
     vt = cs * x[9] + ss * x[10] + a02 * wo - cs * vx - ss * vy + rho_n * w
     vn = -ss * x[9] + cs * x[10] + a12 * wo + ss * vx - cs * vy - rho_t * w
     # b = -theta_o'^2 R_s^T r_T - 2 theta_s' S rho' + theta_s'^2 rho, S rho' = (-v_n, v_t).
     rs_t, rs_n = cs * rx + ss * ry, -ss * rx + cs * ry
-    b = np.array([
-        -wo * wo * rs_t + 2 * w * vn + w * w * rho_t,
-        -wo * wo * rs_n - 2 * w * vt + w * w * rho_n,
-    ])  # fmt: skip
-    return np.array([rho_t, rho_n]), np.array([vt, vn]), A_o, A_m, b
+    b_t = -wo * wo * rs_t + 2 * w * vn + w * w * rho_t
+    b_n = -wo * wo * rs_n - 2 * w * vt + w * w * rho_n
+    return (rho_t, rho_n, vt, vn, cs, ss, a02, -ss, cs, a12, *A_m, b_t, b_n)
+
+
+def corner_terms(block: BlockModel, surface: str, corner: int, x):
+    """`BlockModel.corner_terms` (rho, rho', A_o, A_m, b) from `corner_rows` (the same
+    numbers, tested)."""
+    r = corner_rows(block, surface, corner, x)
+    return (np.array(r[0:2]), np.array(r[2:4]), np.array(r[4:10]).reshape(2, 3),
+            np.array(r[10:16]).reshape(2, 3), np.array(r[16:18]))  # fmt: skip
+
+
+def row_layout(mode: ContactMode) -> tuple:
+    """The mode's rows as (corner, axis index: 0 for t, 1 for n), remembered per mode name."""
+    layout = _LAYOUTS.get(mode.name)
+    if layout is None:
+        layout = _LAYOUTS[mode.name] = tuple((c, 0 if a == "t" else 1) for c, a in mode.rows)
+    return layout
+
+
+_LAYOUTS: dict = {}
+_MODES: dict = {}
+
+
+def as_mode(mode) -> ContactMode:
+    """`parse_mode` remembered per name (a ContactMode passes through)."""
+    if isinstance(mode, ContactMode):
+        return mode
+    if not isinstance(mode, str):
+        raise BlockError(f"mode: expected a mode name or a ContactMode, got {mode!r}")
+    parsed = _MODES.get(mode)
+    if parsed is None:
+        parsed = _MODES[mode] = parse_mode(mode)
+    return parsed
 
 
 def mode_rows(block: BlockModel, mode: ContactMode, x):
     """C, C_m, b, W of the mode's rows at the block model's state x (as
-    `BlockModel.constraint_terms`, each corner's terms evaluated once) and W_m (3 x rows), the
-    generalized force on the hand's (x_m, y_m, theta_m) per unit row multiplier (module doc;
-    zero on the ledge)."""
-    k = len(mode.rows)
-    C, Cm, bb = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(k)
-    W, Wm = np.zeros((3, k)), np.zeros((3, k))
-    mu = block.mu(mode.surface) if mode.surface else 0.0
-    sliding = np.array([mode.slide_sign * mu, 1.0])
-    terms = {c: corner_terms(block, mode.surface, c, x) for c in mode.corners}
-    for i, (corner, axis) in enumerate(mode.rows):
-        _, _, A_o, A_m, b = terms[corner]
-        j = 0 if axis == "t" else 1
-        C[i], Cm[i], bb[i] = A_o[j], A_m[j], b[j]
-        if mode.state == "F":
-            W[:, i], Wm[:, i] = A_o[j], A_m[j]
-        else:
-            W[:, i], Wm[:, i] = A_o.T @ sliding, A_m.T @ sliding
-    return C, Cm, bb, W, Wm
+    `BlockModel.constraint_terms`, each corner's terms evaluated once, in scalar arithmetic)
+    and W_m (3 x rows), the generalized force on the hand's (x_m, y_m, theta_m) per unit row
+    multiplier (module doc; zero on the ledge)."""
+    xl = x.tolist() if isinstance(x, np.ndarray) else x
+    terms = {c: corner_rows(block, mode.surface, c, xl) for c in mode.corners}
+    C, Cm, bb, W, Wm = [], [], [], [], []
+    fixed = mode.state == "F"
+    smu = mode.slide_sign * block.mu(mode.surface) if mode.surface else 0.0
+    for corner, j in row_layout(mode):
+        r = terms[corner]
+        a_o, a_m = r[4 + 3 * j : 7 + 3 * j], r[10 + 3 * j : 13 + 3 * j]
+        C.append(a_o)
+        Cm.append(a_m)
+        bb.append(r[16 + j])
+        if fixed:
+            W.append(a_o)
+            Wm.append(a_m)
+        else:  # A^T (s mu, 1)
+            W.append([r[4 + i] * smu + r[7 + i] for i in range(3)])
+            Wm.append([r[10 + i] * smu + r[13 + i] for i in range(3)])
+    k = len(bb)
+    if k == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((3, 0)), np.zeros((3, 0))
+    return np.array(C), np.array(Cm), np.array(bb), np.array(W).T, np.array(Wm).T
 
 
 def kkt_solve(mode: ContactMode, K, rhs) -> np.ndarray:
@@ -146,7 +184,8 @@ def kkt_solve(mode: ContactMode, K, rhs) -> np.ndarray:
         y = np.linalg.solve(K, rhs)
     except np.linalg.LinAlgError:
         y = None
-    if y is None or not np.all(np.isfinite(y)) or np.max(np.abs(y)) > SINGULAR_SIZE:
+    # A NaN fails the comparison too.
+    if y is None or not np.abs(y).max() <= SINGULAR_SIZE:
         raise BlockError(
             f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
             "dependent rows)"
@@ -159,7 +198,7 @@ def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
     the block model's state x with hand acceleration u (zero off the plate): the prediction
     a joint-level controller feeds forward. The block's mode KKT (`BlockModel.solve`, tested
     equal), solved here on `mode_rows`."""
-    mode = parse_mode(mode) if isinstance(mode, str) else mode
+    mode = as_mode(mode)
     if mode.surface != "plate":
         return np.zeros(3)
     x, u = block.check_state(x), block.check_input(u)
@@ -178,6 +217,37 @@ def wrench_in_hand_frame(phi: float, wrench_T) -> np.ndarray:
     tau_z, fx, fy = wrench_T
     c, s = math.cos(phi), math.sin(phi)
     return np.array([-tau_z, c * fx + s * fy, -s * fx + c * fy])
+
+
+def state_witnesses(block: BlockModel, mode: ContactMode, x) -> dict:
+    """`BlockModel.state_witnesses` (the same conditions, names and order; tested equal) on
+    `corner_rows`: scalar arithmetic for the coupled step's inner loop."""
+    xl = x.tolist() if isinstance(x, np.ndarray) else x
+    half, length = block.half_plate, block.ledge_length
+
+    def margin(surface, t):  # BlockModel.edge_margin
+        return half - abs(t) if surface == "plate" else min(t, length - t)
+
+    out = {}
+    if mode.surface is None:
+        for c in range(4):
+            for surface in SURFACES:
+                r = corner_rows(block, surface, c, xl)
+                out[f"{surface}_touchdown_c{c}"] = r[1] + max(0.0, -margin(surface, r[0]))
+        return out
+    surface = mode.surface
+    rows = {c: corner_rows(block, surface, c, xl) for c in mode.corners}
+    for c in mode.corners:
+        out[f"off_edge_c{c}"] = margin(surface, rows[c][0])
+    if mode.feature == "corner":
+        for n in ((mode.index + 1) % 4, (mode.index - 1) % 4):
+            r = corner_rows(block, surface, n, xl)
+            m = margin(surface, r[0])
+            out[f"touchdown_c{n}"] = r[1] + max(0.0, -m)
+            out[f"over_edge_c{n}"] = r[1] + max(0.0, m)
+    if mode.state != "F":
+        out["slip_stopped"] = -mode.slide_sign * rows[mode.corners[0]][2]
+    return out
 
 
 class BlockArmModel:
@@ -202,35 +272,48 @@ class BlockArmModel:
         self.torque_limits = np.asarray(self.params.torque_limits, dtype=float)
         self.velocity_limits = np.asarray(self.params.velocity_limits, dtype=float)
         self._fast_terms = arm_terms
+        self._lower_torque = -self.torque_limits
+        self._gravity = np.array([0.0, -block.mass * block.g, 0.0])
         self._memo: dict = {}
-        self._terms_memo = (None, None)
+        self._points: dict = {}
+        self._systems: dict = {}
         self._state_memo = (None, None)
 
     # ---- states ------------------------------------------------------------------------------
     def check_state(self, z, name: str = "z") -> np.ndarray:
-        z = np.asarray(z, dtype=float)
+        if type(z) is not np.ndarray or z.dtype != np.float64:
+            z = np.asarray(z, dtype=float)
         if z.shape != (12,):
             raise BlockError(f"{name}: expected 12 numbers {BLOCK_ARM_STATE_NAMES}, got {z.shape}")
-        if not np.all(np.isfinite(z)):
+        if not np.isfinite(z).all():
             raise BlockError(f"{name}: must be finite, got {list(z)}")
         return z
 
+    def _point(self, z):
+        """(ArmTerms, the block model's 12-state) at a checked z (the last MEMO_SIZE
+        remembered: a step's stages and witnesses repeat states)."""
+        key = z.tobytes()
+        point = self._points.get(key)
+        if point is None:
+            terms = self._fast_terms(z[0:3], z[3:6]) if self._fast_terms is not None else None
+            if terms is None:
+                terms = closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
+            x = np.concatenate([terms.pose[TO_HAND], z[6:9], terms.velocity[TO_HAND], z[9:12]])
+            if len(self._points) >= MEMO_SIZE:
+                self._points.clear()
+            point = self._points[key] = (terms, x)
+        return point
+
     def arm_terms(self, z):
-        """The arm's ArmTerms at z's joints (the last one remembered)."""
-        key = z[0:6].tobytes()
-        if key == self._terms_memo[0]:
-            return self._terms_memo[1]
-        terms = self._fast_terms(z[0:3], z[3:6]) if self._fast_terms is not None else None
-        if terms is None:
-            terms = closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
-        self._terms_memo = (key, terms)
-        return terms
+        """The arm's ArmTerms at z's joints."""
+        return self._point(self.check_state(z))[0]
 
     def block_state(self, z, terms=None) -> np.ndarray:
         """The block model's 12-state: the hand (x, y, phi) of H and its rates from the joints,
         then the block's pose and rates."""
         z = self.check_state(z)
-        terms = self.arm_terms(z) if terms is None else terms
+        if terms is None:
+            return self._point(z)[1].copy()
         return np.concatenate([terms.pose[TO_HAND], z[6:9], terms.velocity[TO_HAND], z[9:12]])
 
     def state_from_block(self, x, elbow_sign: float = -1.0) -> np.ndarray:
@@ -244,14 +327,20 @@ class BlockArmModel:
 
     def saturate(self, tau) -> np.ndarray:
         tau = np.asarray(tau, dtype=float)
-        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+        if tau.shape != (3,) or not np.isfinite(tau).all():
             raise BlockError(f"tau: expected 3 finite joint torques [N m], got {tau!r}")
-        return np.clip(tau, -self.torque_limits, self.torque_limits)
+        return np.minimum(np.maximum(tau, self._lower_torque), self.torque_limits)
 
     # ---- the coupled solve ---------------------------------------------------------------------
-    def _system(self, mode: ContactMode, z, terms):
-        """The coupled matrix (module doc) and its parts at z."""
-        x = self.block_state(z, terms)
+    def _system(self, mode: ContactMode, z):
+        """The coupled matrix (module doc) and its parts at a checked z: (K, the right-hand
+        side without tau, J_m, P Jdot v, W_m), the last MEMO_SIZE remembered (the torque
+        changes at a step's end state; the matrix does not)."""
+        key = (mode.name, z.tobytes())
+        system = self._systems.get(key)
+        if system is not None:
+            return system
+        terms, x = self._point(z)
         k = len(mode.rows)
         Jm = terms.J[TO_HAND]
         C, Cm, bb, W, Wm = mode_rows(self.block, mode, x)
@@ -262,25 +351,29 @@ class BlockArmModel:
         K[3:6, 6:] = -Jm.T @ Wm
         K[6:, 0:3] = C
         K[6:, 3:6] = Cm @ Jm
-        return x, K, Jm, Cm, bb, Wm
+        Jdot_v = terms.Jdot_v[TO_HAND]
+        rhs = np.empty(6 + k)
+        rhs[0:3] = self._gravity
+        rhs[3:6] = -terms.bias  # tau added per solve: -bias + tau is tau - bias exactly
+        rhs[6:] = -(bb + Cm @ Jdot_v)
+        if len(self._systems) >= MEMO_SIZE:
+            self._systems.clear()
+        system = self._systems[key] = (K, rhs, Jm, Jdot_v, Wm)
+        return system
 
     def solve(self, mode, z, tau) -> CoupledSolution:
         """The coupled accelerations and forces in `mode` at z under the torques tau."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
         z = self.check_state(z)
         tau = self.saturate(tau)
-        key = (mode.name, z.tobytes(), tau.tobytes())
+        zkey = z.tobytes()
+        key = (mode.name, zkey, tau.tobytes())
         memo = self._memo.get(key)
         if memo is not None:
             return memo
-        terms = self.arm_terms(z)
-        x, K, Jm, Cm, bb, Wm = self._system(mode, z, terms)
-        Jdot_v = terms.Jdot_v[TO_HAND]
-        rhs = np.concatenate([
-            [0.0, -self.block.mass * self.block.g, 0.0],
-            tau - terms.bias,
-            -(bb + Cm @ Jdot_v),
-        ])  # fmt: skip
+        K, rhs0, Jm, Jdot_v, Wm = self._system(mode, z)
+        rhs = rhs0.copy()
+        rhs[3:6] += tau
         y = kkt_solve(mode, K, rhs)
         lam = y[6:]
         u = Jm @ y[3:6] + Jdot_v
@@ -301,17 +394,17 @@ class BlockArmModel:
 
     # ---- domains (the block model's, at the realized hand acceleration) ------------------------
     def force_witnesses(self, mode, sol) -> dict:
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
-        return self.block.force_witnesses(mode, sol)
+        return self.block.force_witnesses(as_mode(mode), sol)
 
     def witnesses(self, mode, z, tau) -> dict:
         """The block's domain conditions (> 0 inside) at z under tau, by guard name (its state
-        conditions remembered for the last (mode, z): a step's end is the next one's start)."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        conditions, `state_witnesses`, remembered for the last (mode, z): a step's end is the
+        next one's start)."""
+        mode = as_mode(mode)
         z = self.check_state(z)
         key = (mode.name, z.tobytes())
         if key != self._state_memo[0]:
-            self._state_memo = (key, self.block.state_witnesses(mode, self.block_state(z)))
+            self._state_memo = (key, state_witnesses(self.block, mode, self._point(z)[1]))
         out = dict(self._state_memo[1])
         if mode.surface is not None:
             out.update(self.force_witnesses(mode, self.solve(mode, z, tau)))
@@ -319,7 +412,7 @@ class BlockArmModel:
 
     def fits(self, mode, z, tau, tol: float = 1e-9) -> bool:
         """The block model's `fits` at the hand acceleration the arm realizes in `mode`."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
         if mode.surface is None:
             return True
         try:
@@ -332,13 +425,13 @@ class BlockArmModel:
     def impact(self, mode, z) -> CoupledSolution:
         """The plastic impact into `mode` through the arm (module doc): qdd_o holds the block's
         velocity after, vdot the joints', multipliers the impulses on the block."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
         z = self.check_state(z)
         terms = self.arm_terms(z)
         if mode.surface is None:
             return CoupledSolution(z[9:12].copy(), (), np.zeros(0), z[3:6].copy(),
                                    terms.velocity[TO_HAND], np.zeros(3), np.zeros(3))  # fmt: skip
-        _, K, Jm, _, _, Wm = self._system(mode, z, terms)
+        K, _, Jm, _, Wm = self._system(mode, z)
         rhs = np.concatenate([self.block.M @ z[9:12], terms.M @ z[3:6], np.zeros(len(mode.rows))])
         y = kkt_solve(mode, K, rhs)
         P = y[6:]
@@ -353,7 +446,7 @@ class BlockArmModel:
 
     def impact_fits(self, mode, z, tol: float = 1e-9) -> bool:
         """`BlockModel.impact_fits`'s rules with the arm-coupled impact (module doc)."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
         block = self.block
         x = self.block_state(z)
         touching = set(block.touching(mode.surface, x))

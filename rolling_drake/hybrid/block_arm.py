@@ -41,6 +41,7 @@ import dataclasses as dc
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dgetrf, dgetrs
 
 from rolling_drake.config.station import PlanarArmParams
 from rolling_drake.dynamics.planar_arm import (
@@ -126,15 +127,25 @@ def corner_terms(block: BlockModel, surface: str, corner: int, x):
             np.array(r[10:16]).reshape(2, 3), np.array(r[16:18]))  # fmt: skip
 
 
+def row_tuple(mode: ContactMode) -> tuple:
+    """`ContactMode.rows`, remembered per mode name."""
+    rows = _ROWS.get(mode.name)
+    if rows is None:
+        rows = _ROWS[mode.name] = mode.rows
+    return rows
+
+
 def row_layout(mode: ContactMode) -> tuple:
     """The mode's rows as (corner, axis index: 0 for t, 1 for n), remembered per mode name."""
     layout = _LAYOUTS.get(mode.name)
     if layout is None:
-        layout = _LAYOUTS[mode.name] = tuple((c, 0 if a == "t" else 1) for c, a in mode.rows)
+        layout = tuple((c, 0 if a == "t" else 1) for c, a in row_tuple(mode))
+        _LAYOUTS[mode.name] = layout
     return layout
 
 
 _LAYOUTS: dict = {}
+_ROWS: dict = {}
 _MODES: dict = {}
 
 
@@ -150,11 +161,8 @@ def as_mode(mode) -> ContactMode:
     return parsed
 
 
-def mode_rows(block: BlockModel, mode: ContactMode, x):
-    """C, C_m, b, W of the mode's rows at the block model's state x (as
-    `BlockModel.constraint_terms`, each corner's terms evaluated once, in scalar arithmetic)
-    and W_m (3 x rows), the generalized force on the hand's (x_m, y_m, theta_m) per unit row
-    multiplier (module doc; zero on the ledge)."""
+def row_lists(block: BlockModel, mode: ContactMode, x) -> tuple:
+    """`mode_rows` as lists of floats: C's and C_m's rows, b, W's and W_m's columns."""
     xl = x.tolist() if isinstance(x, np.ndarray) else x
     terms = {c: corner_rows(block, mode.surface, c, xl) for c in mode.corners}
     C, Cm, bb, W, Wm = [], [], [], [], []
@@ -170,10 +178,18 @@ def mode_rows(block: BlockModel, mode: ContactMode, x):
             W.append(a_o)
             Wm.append(a_m)
         else:  # A^T (s mu, 1)
-            W.append([r[4 + i] * smu + r[7 + i] for i in range(3)])
-            Wm.append([r[10 + i] * smu + r[13 + i] for i in range(3)])
-    k = len(bb)
-    if k == 0:
+            W.append(tuple(r[4 + i] * smu + r[7 + i] for i in range(3)))
+            Wm.append(tuple(r[10 + i] * smu + r[13 + i] for i in range(3)))
+    return C, Cm, bb, W, Wm
+
+
+def mode_rows(block: BlockModel, mode: ContactMode, x):
+    """C, C_m, b, W of the mode's rows at the block model's state x (as
+    `BlockModel.constraint_terms`, each corner's terms evaluated once, in scalar arithmetic)
+    and W_m (3 x rows), the generalized force on the hand's (x_m, y_m, theta_m) per unit row
+    multiplier (module doc; zero on the ledge)."""
+    C, Cm, bb, W, Wm = row_lists(block, mode, x)
+    if not bb:
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((3, 0)), np.zeros((3, 0))
     return np.array(C), np.array(Cm), np.array(bb), np.array(W).T, np.array(Wm).T
 
@@ -186,11 +202,16 @@ def kkt_solve(mode: ContactMode, K, rhs) -> np.ndarray:
         y = None
     # A NaN fails the comparison too.
     if y is None or not np.abs(y).max() <= SINGULAR_SIZE:
-        raise BlockError(
-            f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
-            "dependent rows)"
-        )
+        raise singular(mode)
     return y
+
+
+def singular(mode: ContactMode) -> BlockError:
+    """The BlockError of a (near-)singular coupled system in `mode`."""
+    return BlockError(
+        f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
+        "dependent rows)"
+    )
 
 
 def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
@@ -273,7 +294,7 @@ class BlockArmModel:
         self.velocity_limits = np.asarray(self.params.velocity_limits, dtype=float)
         self._fast_terms = arm_terms
         self._lower_torque = -self.torque_limits
-        self._gravity = np.array([0.0, -block.mass * block.g, 0.0])
+        self._weight = -block.mass * block.g
         self._memo: dict = {}
         self._points: dict = {}
         self._systems: dict = {}
@@ -290,18 +311,20 @@ class BlockArmModel:
         return z
 
     def _point(self, z):
-        """(ArmTerms, the block model's 12-state) at a checked z (the last MEMO_SIZE
-        remembered: a step's stages and witnesses repeat states)."""
+        """(ArmTerms, the block model's 12-state, the same as a list) at a checked z (the last
+        MEMO_SIZE remembered: a step's stages and witnesses repeat states)."""
         key = z.tobytes()
         point = self._points.get(key)
         if point is None:
             terms = self._fast_terms(z[0:3], z[3:6]) if self._fast_terms is not None else None
             if terms is None:
                 terms = closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
-            x = np.concatenate([terms.pose[TO_HAND], z[6:9], terms.velocity[TO_HAND], z[9:12]])
+            (phi, px, py), (w, vx, vy) = terms.pose.tolist(), terms.velocity.tolist()
+            zl = z.tolist()
+            xl = [px, py, phi, *zl[6:9], vx, vy, w, *zl[9:12]]
             if len(self._points) >= MEMO_SIZE:
                 self._points.clear()
-            point = self._points[key] = (terms, x)
+            point = self._points[key] = (terms, np.array(xl), xl)
         return point
 
     def arm_terms(self, z):
@@ -333,32 +356,40 @@ class BlockArmModel:
 
     # ---- the coupled solve ---------------------------------------------------------------------
     def _system(self, mode: ContactMode, z):
-        """The coupled matrix (module doc) and its parts at a checked z: (K, the right-hand
-        side without tau, J_m, P Jdot v, W_m), the last MEMO_SIZE remembered (the torque
-        changes at a step's end state; the matrix does not)."""
+        """The coupled matrix K (module doc) at a checked z, with its right-hand side's parts
+        without tau (a list: tau is added to entries 3..5), J_m's and W_m's rows and P Jdot v
+        (lists)."""
+        terms, _, xl = self._point(z)
+        J, jdv = terms.J.tolist(), terms.Jdot_v.tolist()
+        Jm, jdv_m = [J[1], J[2], J[0]], [jdv[1], jdv[2], jdv[0]]
+        C, Cm, bb, W, Wm = row_lists(self.block, mode, xl)
+        k, R = len(bb), range(3)
+        M, M_o, bias = terms.M.tolist(), self.block.M.tolist(), terms.bias.tolist()
+        # -J_m^T W_m's columns and C_m J_m's rows.
+        G = [[-(Jm[0][a] * wm[0] + Jm[1][a] * wm[1] + Jm[2][a] * wm[2]) for a in R] for wm in Wm]
+        H = [[cm[0] * Jm[0][a] + cm[1] * Jm[1][a] + cm[2] * Jm[2][a] for a in R] for cm in Cm]
+        K = [[*M_o[a], 0.0, 0.0, 0.0, *(-w[a] for w in W)] for a in R]
+        K += [[0.0, 0.0, 0.0, *M[a], *(g[a] for g in G)] for a in R]
+        K += [[*c, *h, *([0.0] * k)] for c, h in zip(C, H, strict=True)]
+        rhs = [0.0, self._weight, 0.0, *(-b for b in bias)]
+        rhs += [-(b + cm[0] * jdv_m[0] + cm[1] * jdv_m[1] + cm[2] * jdv_m[2])
+                for b, cm in zip(bb, Cm, strict=True)]  # fmt: skip
+        Wm_rows = [[wm[a] for wm in Wm] for a in R]
+        return np.array(K), rhs, Jm, jdv_m, Wm_rows
+
+    def _factored(self, mode: ContactMode, z):
+        """`_system` with K's LU factors (LAPACK getrf), the last MEMO_SIZE remembered (the
+        torque changes at a step's end state, the matrix does not)."""
         key = (mode.name, z.tobytes())
         system = self._systems.get(key)
-        if system is not None:
-            return system
-        terms, x = self._point(z)
-        k = len(mode.rows)
-        Jm = terms.J[TO_HAND]
-        C, Cm, bb, W, Wm = mode_rows(self.block, mode, x)
-        K = np.zeros((6 + k, 6 + k))
-        K[0:3, 0:3] = self.block.M
-        K[3:6, 3:6] = terms.M
-        K[0:3, 6:] = -W
-        K[3:6, 6:] = -Jm.T @ Wm
-        K[6:, 0:3] = C
-        K[6:, 3:6] = Cm @ Jm
-        Jdot_v = terms.Jdot_v[TO_HAND]
-        rhs = np.empty(6 + k)
-        rhs[0:3] = self._gravity
-        rhs[3:6] = -terms.bias  # tau added per solve: -bias + tau is tau - bias exactly
-        rhs[6:] = -(bb + Cm @ Jdot_v)
-        if len(self._systems) >= MEMO_SIZE:
-            self._systems.clear()
-        system = self._systems[key] = (K, rhs, Jm, Jdot_v, Wm)
+        if system is None:
+            K, rhs, Jm, jdv_m, Wm_rows = self._system(mode, z)
+            lu, piv, info = dgetrf(K)
+            if info != 0:
+                raise singular(mode)
+            if len(self._systems) >= MEMO_SIZE:
+                self._systems.clear()
+            system = self._systems[key] = (lu, piv, rhs, Jm, jdv_m, Wm_rows)
         return system
 
     def solve(self, mode, z, tau) -> CoupledSolution:
@@ -366,19 +397,25 @@ class BlockArmModel:
         mode = as_mode(mode)
         z = self.check_state(z)
         tau = self.saturate(tau)
-        zkey = z.tobytes()
-        key = (mode.name, zkey, tau.tobytes())
+        key = (mode.name, z.tobytes(), tau.tobytes())
         memo = self._memo.get(key)
         if memo is not None:
             return memo
-        K, rhs0, Jm, Jdot_v, Wm = self._system(mode, z)
-        rhs = rhs0.copy()
-        rhs[3:6] += tau
-        y = kkt_solve(mode, K, rhs)
-        lam = y[6:]
-        u = Jm @ y[3:6] + Jdot_v
-        F = Wm @ lam
-        sol = CoupledSolution(y[0:3], mode.rows, lam, y[3:6], u, tau, F[[2, 0, 1]])
+        lu, piv, rhs, Jm, jdv_m, Wm_rows = self._factored(mode, z)
+        rhs = rhs.copy()
+        t0, t1, t2 = tau.tolist()
+        rhs[3] += t0  # -bias + tau: tau - bias exactly
+        rhs[4] += t1
+        rhs[5] += t2
+        y, info = dgetrs(lu, piv, np.array(rhs))
+        yl = y.tolist()
+        if info != 0 or not max(map(abs, yl)) <= SINGULAR_SIZE:  # a NaN fails too
+            raise singular(mode)
+        vd, lam = yl[3:6], yl[6:]
+        u = [r[0] * vd[0] + r[1] * vd[1] + r[2] * vd[2] + j for r, j in zip(Jm, jdv_m, strict=True)]
+        F = [sum(w * v for w, v in zip(row, lam, strict=True)) for row in Wm_rows]
+        out = np.array([*u, F[2], F[0], F[1]])
+        sol = CoupledSolution(y[0:3], row_tuple(mode), y[6:], y[3:6], out[0:3], tau, out[3:6])
         if len(self._memo) >= MEMO_SIZE:
             self._memo.clear()
         self._memo[key] = sol
@@ -404,7 +441,7 @@ class BlockArmModel:
         z = self.check_state(z)
         key = (mode.name, z.tobytes())
         if key != self._state_memo[0]:
-            self._state_memo = (key, state_witnesses(self.block, mode, self._point(z)[1]))
+            self._state_memo = (key, state_witnesses(self.block, mode, self._point(z)[2]))
         out = dict(self._state_memo[1])
         if mode.surface is not None:
             out.update(self.force_witnesses(mode, self.solve(mode, z, tau)))
@@ -432,6 +469,7 @@ class BlockArmModel:
             return CoupledSolution(z[9:12].copy(), (), np.zeros(0), z[3:6].copy(),
                                    terms.velocity[TO_HAND], np.zeros(3), np.zeros(3))  # fmt: skip
         K, _, Jm, _, Wm = self._system(mode, z)
+        Jm, Wm = np.array(Jm), np.array(Wm)
         rhs = np.concatenate([self.block.M @ z[9:12], terms.M @ z[3:6], np.zeros(len(mode.rows))])
         y = kkt_solve(mode, K, rhs)
         P = y[6:]

@@ -41,7 +41,7 @@ import dataclasses as dc
 import math
 
 import numpy as np
-from scipy.linalg.lapack import dgetrf, dgetrs
+from scipy.linalg.lapack import dgesv, dgetrf, dgetrs
 
 from rolling_drake.config.station import PlanarArmParams
 from rolling_drake.dynamics.planar_arm import (
@@ -223,13 +223,19 @@ def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
     if mode.surface != "plate":
         return np.zeros(3)
     x, u = block.check_state(x), block.check_input(u)
-    C, Cm, bb, W, Wm = mode_rows(block, mode, x)
-    k = len(mode.rows)
-    K = np.zeros((3 + k, 3 + k))
-    K[0:3, 0:3], K[0:3, 3:], K[3:, 0:3] = block.M, -W, C
-    rhs = np.concatenate([[0.0, -block.mass * block.g, 0.0], -(Cm @ u + bb)])
-    lam = kkt_solve(mode, K, rhs)[3:]
-    return (Wm @ lam)[[2, 0, 1]]
+    C, Cm, bb, W, Wm = row_lists(block, mode, x)
+    k, R, ul = len(bb), range(3), u.tolist()
+    M_o = block.M.tolist()
+    K = [[*M_o[a], *(-w[a] for w in W)] for a in R] + [[*c, *([0.0] * k)] for c in C]
+    rhs = [0.0, -block.mass * block.g, 0.0]
+    rhs += [-(cm[0] * ul[0] + cm[1] * ul[1] + cm[2] * ul[2] + b)
+            for cm, b in zip(Cm, bb, strict=True)]  # fmt: skip
+    _, _, y, info = dgesv(np.array(K), np.array(rhs))
+    lam = y.tolist()[3:]
+    if info != 0 or not max(map(abs, y.tolist())) <= SINGULAR_SIZE:  # a NaN fails too
+        raise singular(mode)
+    F = [sum(wm[a] * v for wm, v in zip(Wm, lam, strict=True)) for a in R]
+    return np.array([F[2], F[0], F[1]])
 
 
 def wrench_in_hand_frame(phi: float, wrench_T) -> np.ndarray:

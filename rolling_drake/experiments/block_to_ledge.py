@@ -53,7 +53,12 @@ from rolling_drake.control.block_plan import (
 from rolling_drake.dynamics.planar_arm import build_planar_arm
 from rolling_drake.errors import ScenarioError
 from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode, station_hand_input
-from rolling_drake.hybrid.block_arm import BlockArmModel, plate_wrench, wrench_in_hand_frame
+from rolling_drake.hybrid.block_arm import (
+    BlockArmModel,
+    as_mode,
+    plate_wrench,
+    wrench_in_hand_frame,
+)
 from rolling_drake.hybrid.block_params import BlockParams, BlockTaskParams
 from rolling_drake.systems.hand_acceleration_controller import HandAccelerationController
 from rolling_drake.workflows.common import Progress, WorkflowResult
@@ -175,7 +180,7 @@ def hybrid_step(model, tm, mode: str, x, u, h: float, *, entered: bool = True):
         node = tm[mode]
         if node.terminal or left <= 0:
             break
-        cm = parse_mode(mode)
+        cm = as_mode(mode)
         fired = _negative(model, cm, x, u) if entered or events else {}
         if not fired:
             w0 = model.witnesses(cm, x, u)
@@ -293,7 +298,7 @@ def predicted_wrench(model: BlockModel, plan: BlockPlan, t: float, x, u) -> np.n
         return np.zeros(3)
     seg = plan.segment_at(t)
     mode = seg.modes[0]
-    if parse_mode(mode).surface != "plate":
+    if as_mode(mode).surface != "plate":
         return np.zeros(3)
     state = _grasp_state(model, seg, x) if seg.primitive == "grasp" else seg.state_at(t)
     try:

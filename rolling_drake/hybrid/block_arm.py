@@ -246,6 +246,10 @@ def wrench_in_hand_frame(phi: float, wrench_T) -> np.ndarray:
     return np.array([-tau_z, c * fx + s * fy, -s * fx + c * fy])
 
 
+def _float_array(a) -> bool:
+    return type(a) is np.ndarray and a.dtype == np.float64
+
+
 def state_witnesses(block: BlockModel, mode: ContactMode, x) -> dict:
     """`BlockModel.state_witnesses` (the same conditions, names and order; tested equal) on
     `corner_rows`: scalar arithmetic for the coupled step's inner loop."""
@@ -401,12 +405,17 @@ class BlockArmModel:
     def solve(self, mode, z, tau) -> CoupledSolution:
         """The coupled accelerations and forces in `mode` at z under the torques tau."""
         mode = as_mode(mode)
+        # Remembered by the raw inputs' bytes (float arrays only): a hit was checked before.
+        key = None
+        if _float_array(z) and _float_array(tau):
+            key = (mode.name, z.tobytes(), tau.tobytes())
+            memo = self._memo.get(key)
+            if memo is not None:
+                return memo
         z = self.check_state(z)
-        tau = self.saturate(tau)
-        key = (mode.name, z.tobytes(), tau.tobytes())
-        memo = self._memo.get(key)
-        if memo is not None:
-            return memo
+        raw, tau = tau, self.saturate(tau)
+        if key is None:
+            key = (mode.name, z.tobytes(), raw.tobytes() if _float_array(raw) else tau.tobytes())
         lu, piv, rhs, Jm, jdv_m, Wm_rows = self._factored(mode, z)
         rhs = rhs.copy()
         t0, t1, t2 = tau.tolist()

@@ -305,6 +305,7 @@ class BlockArmModel:
         self._fast_terms = arm_terms
         self._lower_torque = -self.torque_limits
         self._weight = -block.mass * block.g
+        self._mo_rows = block.M.tolist()
         self._memo: dict = {}
         self._points: dict = {}
         self._systems: dict = {}
@@ -372,19 +373,28 @@ class BlockArmModel:
         terms, _, xl = self._point(z)
         J, jdv = terms.J.tolist(), terms.Jdot_v.tolist()
         Jm, jdv_m = [J[1], J[2], J[0]], [jdv[1], jdv[2], jdv[0]]
+        j0, j1, j2 = Jm
         C, Cm, bb, W, Wm = row_lists(self.block, mode, xl)
-        k, R = len(bb), range(3)
-        M, M_o, bias = terms.M.tolist(), self.block.M.tolist(), terms.bias.tolist()
-        # -J_m^T W_m's columns and C_m J_m's rows.
-        G = [[-(Jm[0][a] * wm[0] + Jm[1][a] * wm[1] + Jm[2][a] * wm[2]) for a in R] for wm in Wm]
-        H = [[cm[0] * Jm[0][a] + cm[1] * Jm[1][a] + cm[2] * Jm[2][a] for a in R] for cm in Cm]
-        K = [[*M_o[a], 0.0, 0.0, 0.0, *(-w[a] for w in W)] for a in R]
-        K += [[0.0, 0.0, 0.0, *M[a], *(g[a] for g in G)] for a in R]
-        K += [[*c, *h, *([0.0] * k)] for c, h in zip(C, H, strict=True)]
-        rhs = [0.0, self._weight, 0.0, *(-b for b in bias)]
-        rhs += [-(b + cm[0] * jdv_m[0] + cm[1] * jdv_m[1] + cm[2] * jdv_m[2])
-                for b, cm in zip(bb, Cm, strict=True)]  # fmt: skip
-        Wm_rows = [[wm[a] for wm in Wm] for a in R]
+        k = len(bb)
+        M, bias = terms.M.tolist(), terms.bias.tolist()
+        # Columns 6.. of the top rows: -W and -J_m^T W_m; C_m J_m in the bottom rows (unrolled:
+        # list arithmetic on 3-vectors).
+        nW = [(-w0, -w1, -w2) for w0, w1, w2 in W]
+        G = [(-(j0[0] * v0 + j1[0] * v1 + j2[0] * v2), -(j0[1] * v0 + j1[1] * v1 + j2[1] * v2),
+              -(j0[2] * v0 + j1[2] * v1 + j2[2] * v2)) for v0, v1, v2 in Wm]  # fmt: skip
+        H = [[m0 * j0[0] + m1 * j1[0] + m2 * j2[0], m0 * j0[1] + m1 * j1[1] + m2 * j2[1],
+              m0 * j0[2] + m1 * j1[2] + m2 * j2[2]] for m0, m1, m2 in Cm]  # fmt: skip
+        empty = ((), (), ())
+        nW_rows, G_rows = list(zip(*nW, strict=True)) or empty, list(zip(*G, strict=True)) or empty
+        zero3, zeros = [0.0, 0.0, 0.0], [0.0] * k
+        M_o = self._mo_rows
+        K = [M_o[a] + zero3 + list(nW_rows[a]) for a in range(3)]
+        K += [zero3 + M[a] + list(G_rows[a]) for a in range(3)]
+        K += [list(c) + h + zeros for c, h in zip(C, H, strict=True)]
+        rhs = [0.0, self._weight, 0.0, -bias[0], -bias[1], -bias[2]]
+        rhs += [-(b + m0 * jdv_m[0] + m1 * jdv_m[1] + m2 * jdv_m[2])
+                for b, (m0, m1, m2) in zip(bb, Cm, strict=True)]  # fmt: skip
+        Wm_rows = list(zip(*Wm, strict=True)) or empty
         return np.array(K), rhs, Jm, jdv_m, Wm_rows
 
     def _factored(self, mode: ContactMode, z):

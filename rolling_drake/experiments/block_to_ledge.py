@@ -56,6 +56,7 @@ from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode, stati
 from rolling_drake.hybrid.block_arm import (
     BlockArmModel,
     as_mode,
+    corner_rows,
     plate_wrench,
     wrench_in_hand_frame,
 )
@@ -365,7 +366,7 @@ def command(model: BlockModel, plan: BlockPlan, t: float, x_hand, camera, closed
 
 def _grasp_state(model, seg, x_hand):
     face = seg.modes[0]
-    s = float(model.corner_terms("plate", parse_mode(face).index, seg.states[0])[0][0])
+    s = corner_rows(model, "plate", as_mode(face).index, seg.states[0])[0]  # rho_t
     return model.place(face, x_hand[0:3], x_hand[6:9], s=s)
 
 

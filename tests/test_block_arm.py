@@ -223,17 +223,17 @@ def test_bad_input_is_named():
         BlockArmModel(BLOCK, PlanarArmParams())
 
 
-def test_scalar_corner_terms_equal_the_block_models():
-    from rolling_drake.hybrid.block_arm import corner_terms
+def test_scalar_corner_rows_equal_the_block_models_corner_terms():
+    from rolling_drake.hybrid.block_arm import corner_rows
 
     rng = np.random.default_rng(6)
     for _ in range(20):
         x = rng.uniform(-1, 1, 12)
         for surface in ("plate", "ledge"):
             for c in range(4):
-                for a, b in zip(corner_terms(BLOCK, surface, c, x),
-                                BLOCK.corner_terms(surface, c, x), strict=True):  # fmt: skip
-                    np.testing.assert_allclose(a, b, atol=1e-14)
+                rho, rho_dot, A_o, A_m, b = BLOCK.corner_terms(surface, c, x)
+                flat = np.concatenate([rho, rho_dot, A_o.ravel(), A_m.ravel(), b])
+                np.testing.assert_allclose(corner_rows(BLOCK, surface, c, x), flat, atol=1e-14)
 
 
 def test_compiled_arm_terms_give_the_same_solution():

@@ -33,6 +33,13 @@ contact); as the links grow heavy v^+ -> v^- and it is the block model's fixed-h
 Its consistency rules are the block model's (`impact_fits`): the impulses in the target's cone
 (F) or on its edge with the slip kept (L, R), other touching corners separate, a face landing
 at most `capture_speed` fast is a catch.
+
+Evaluation (RD-8's trial runs ~5 coupled solves per 1 ms tick): the corners' terms in scalar
+arithmetic (`corner_rows`, `row_lists`, `state_witnesses`), the matrix assembled from float
+lists and LU-factored once per (mode, z) (LAPACK getrf; a step's end state is the next step's
+start under a new torque, so the factors are reused, getrs), the last MEMO_SIZE states,
+matrices and solutions remembered, inputs checked once per new value. The same numbers as the
+dense system above to ~1e-15 (tests/test_block_arm_fast.py).
 """
 
 from __future__ import annotations
@@ -119,14 +126,6 @@ def corner_rows(block: BlockModel, surface: str, corner: int, x) -> tuple:
     return (rho_t, rho_n, vt, vn, cs, ss, a02, -ss, cs, a12, *A_m, b_t, b_n)
 
 
-def corner_terms(block: BlockModel, surface: str, corner: int, x):
-    """`BlockModel.corner_terms` (rho, rho', A_o, A_m, b) from `corner_rows` (the same
-    numbers, tested)."""
-    r = corner_rows(block, surface, corner, x)
-    return (np.array(r[0:2]), np.array(r[2:4]), np.array(r[4:10]).reshape(2, 3),
-            np.array(r[10:16]).reshape(2, 3), np.array(r[16:18]))  # fmt: skip
-
-
 def row_tuple(mode: ContactMode) -> tuple:
     """`ContactMode.rows`, remembered per mode name."""
     rows = _ROWS.get(mode.name)
@@ -162,7 +161,10 @@ def as_mode(mode) -> ContactMode:
 
 
 def row_lists(block: BlockModel, mode: ContactMode, x) -> tuple:
-    """`mode_rows` as lists of floats: C's and C_m's rows, b, W's and W_m's columns."""
+    """The mode's rows at the block model's state x, as lists of floats (as
+    `BlockModel.constraint_terms`, each corner's terms evaluated once): C's and C_m's rows, b,
+    W's columns and W_m's, the generalized force on the hand's (x_m, y_m, theta_m) per unit row
+    multiplier (module doc; zero on the ledge)."""
     xl = x.tolist() if isinstance(x, np.ndarray) else x
     terms = {c: corner_rows(block, mode.surface, c, xl) for c in mode.corners}
     C, Cm, bb, W, Wm = [], [], [], [], []
@@ -183,17 +185,6 @@ def row_lists(block: BlockModel, mode: ContactMode, x) -> tuple:
     return C, Cm, bb, W, Wm
 
 
-def mode_rows(block: BlockModel, mode: ContactMode, x):
-    """C, C_m, b, W of the mode's rows at the block model's state x (as
-    `BlockModel.constraint_terms`, each corner's terms evaluated once, in scalar arithmetic)
-    and W_m (3 x rows), the generalized force on the hand's (x_m, y_m, theta_m) per unit row
-    multiplier (module doc; zero on the ledge)."""
-    C, Cm, bb, W, Wm = row_lists(block, mode, x)
-    if not bb:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros((3, 0)), np.zeros((3, 0))
-    return np.array(C), np.array(Cm), np.array(bb), np.array(W).T, np.array(Wm).T
-
-
 def kkt_solve(mode: ContactMode, K, rhs) -> np.ndarray:
     """K^-1 rhs, or a BlockError naming the mode when K is (near-)singular."""
     try:
@@ -202,11 +193,11 @@ def kkt_solve(mode: ContactMode, K, rhs) -> np.ndarray:
         y = None
     # A NaN fails the comparison too.
     if y is None or not np.abs(y).max() <= SINGULAR_SIZE:
-        raise singular(mode)
+        raise singular_error(mode)
     return y
 
 
-def singular(mode: ContactMode) -> BlockError:
+def singular_error(mode: ContactMode) -> BlockError:
     """The BlockError of a (near-)singular coupled system in `mode`."""
     return BlockError(
         f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
@@ -218,7 +209,7 @@ def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
     """The wrench (tau_z about H, f_x, f_y) in T the block applies to the plate in `mode` at
     the block model's state x with hand acceleration u (zero off the plate): the prediction
     a joint-level controller feeds forward. The block's mode KKT (`BlockModel.solve`, tested
-    equal), solved here on `mode_rows`."""
+    equal), solved here on `row_lists`."""
     mode = as_mode(mode)
     if mode.surface != "plate":
         return np.zeros(3)
@@ -233,7 +224,7 @@ def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
     _, _, y, info = dgesv(np.array(K), np.array(rhs))
     lam = y.tolist()[3:]
     if info != 0 or not max(map(abs, y.tolist())) <= SINGULAR_SIZE:  # a NaN fails too
-        raise singular(mode)
+        raise singular_error(mode)
     F = [sum(wm[a] * v for wm, v in zip(Wm, lam, strict=True)) for a in R]
     return np.array([F[2], F[0], F[1]])
 
@@ -406,7 +397,7 @@ class BlockArmModel:
             K, rhs, Jm, jdv_m, Wm_rows = self._system(mode, z)
             lu, piv, info = dgetrf(K)
             if info != 0:
-                raise singular(mode)
+                raise singular_error(mode)
             if len(self._systems) >= MEMO_SIZE:
                 self._systems.clear()
             system = self._systems[key] = (lu, piv, rhs, Jm, jdv_m, Wm_rows)
@@ -435,7 +426,7 @@ class BlockArmModel:
         y, info = dgetrs(lu, piv, np.array(rhs))
         yl = y.tolist()
         if info != 0 or not max(map(abs, yl)) <= SINGULAR_SIZE:  # a NaN fails too
-            raise singular(mode)
+            raise singular_error(mode)
         vd, lam = yl[3:6], yl[6:]
         u = [r[0] * vd[0] + r[1] * vd[1] + r[2] * vd[2] + j for r, j in zip(Jm, jdv_m, strict=True)]
         F = [sum(w * v for w, v in zip(row, lam, strict=True)) for row in Wm_rows]

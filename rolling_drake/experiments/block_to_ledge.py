@@ -54,7 +54,13 @@ from rolling_drake.control.block_plan import (
 from rolling_drake.dynamics.planar_arm import build_planar_arm
 from rolling_drake.errors import ScenarioError
 from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode, station_hand_input
-from rolling_drake.hybrid.block_arm import BlockArmModel, plate_wrench, wrench_in_hand_frame
+from rolling_drake.hybrid.block_arm import (
+    BlockArmModel,
+    as_mode,
+    corner_rows,
+    plate_wrench,
+    wrench_in_hand_frame,
+)
 from rolling_drake.hybrid.block_params import BlockParams, BlockTaskParams
 from rolling_drake.systems.hand_acceleration_controller import HandAccelerationController
 from rolling_drake.workflows.common import Progress, WorkflowResult
@@ -154,12 +160,12 @@ def _negative(model, cm, x, u, tol=-ENTRY_TOLERANCE, before=None):
     """The force witnesses below tol (with `before`: every witness that crossed from >= 0 to
     below -1e-10 since then; one already negative, e.g. the plate's line far beside the
     flying block, is no crossing)."""
-    w = model.witnesses(cm, x, u)
     if before is None:
         # At a mode's entry only a force condition already violated fires (a state condition,
         # e.g. a corner below the ledge's line beside the box, fires when it is crossed).
         forces = model.force_witnesses(cm, model.solve(cm, x, u)) if cm.surface else {}
         return {n: v for n, v in forces.items() if v < tol}
+    w = model.witnesses(cm, x, u)
     return {n: v for n, v in w.items() if v < -1e-10 <= before.get(n, 0.0)}
 
 
@@ -176,7 +182,7 @@ def hybrid_step(model, tm, mode: str, x, u, h: float, *, entered: bool = True):
         node = tm[mode]
         if node.terminal or left <= 0:
             break
-        cm = parse_mode(mode)
+        cm = as_mode(mode)
         fired = _negative(model, cm, x, u) if entered or events else {}
         if not fired:
             w0 = model.witnesses(cm, x, u)
@@ -255,20 +261,23 @@ class ArmServo:
         self.system = controller
         self.context = controller.CreateDefaultContext()
         self.period = controller.params.period
+        self._ports = [controller.GetInputPort(name) for name in
+                       ("arm_state", "hand_acceleration", "contact_wrench")]  # fmt: skip
+        self._torque = controller.GetOutputPort("torque")
+        self._saturation = controller.GetOutputPort("saturation")
 
     def update(self, t: float, z, x, u, wrench_T):
         """One tick at time t: the measured joints (z's q, v; the encoders taken exact), the
         command u = (x_m'', y_m'', theta_m'') in T at the block model's state x, the predicted
         plate wrench (tau_z, f_x, f_y) in T. Returns (torque [N m], saturated joints)."""
         system, context = self.system, self.context
+        arm_state, command, wrench = self._ports
         context.SetTime(t)
-        system.GetInputPort("arm_state").FixValue(context, np.asarray(z[0:6], dtype=float))
-        system.GetInputPort("hand_acceleration").FixValue(context, station_hand_input(x, u))
-        wrench_h = wrench_in_hand_frame(x[2], wrench_T)
-        system.GetInputPort("contact_wrench").FixValue(context, wrench_h)
+        arm_state.FixValue(context, np.asarray(z[0:6], dtype=float))
+        command.FixValue(context, station_hand_input(x, u))
+        wrench.FixValue(context, wrench_in_hand_frame(x[2], wrench_T))
         context.SetDiscreteState(system.EvalUniquePeriodicDiscreteUpdate(context))
-        torque = system.GetOutputPort("torque").Eval(context)
-        return torque, system.GetOutputPort("saturation").Eval(context)
+        return self._torque.Eval(context), self._saturation.Eval(context)
 
 
 _CONTROLLERS: dict = {}
@@ -291,7 +300,7 @@ def predicted_wrench(model: BlockModel, plan: BlockPlan, t: float, x, u) -> np.n
         return np.zeros(3)
     seg = plan.segment_at(t)
     mode = seg.modes[0]
-    if parse_mode(mode).surface != "plate":
+    if as_mode(mode).surface != "plate":
         return np.zeros(3)
     state = _grasp_state(model, seg, x) if seg.primitive == "grasp" else seg.state_at(t)
     try:
@@ -369,7 +378,7 @@ def command(model: BlockModel, plan: BlockPlan, t: float, x_hand, camera, closed
 
 def _grasp_state(model, seg, x_hand):
     face = seg.modes[0]
-    s = float(model.corner_terms("plate", parse_mode(face).index, seg.states[0])[0][0])
+    s = corner_rows(model, "plate", as_mode(face).index, seg.states[0])[0]  # rho_t
     return model.place(face, x_hand[0:3], x_hand[6:9], s=s)
 
 

@@ -33,6 +33,13 @@ contact); as the links grow heavy v^+ -> v^- and it is the block model's fixed-h
 Its consistency rules are the block model's (`impact_fits`): the impulses in the target's cone
 (F) or on its edge with the slip kept (L, R), other touching corners separate, a face landing
 at most `capture_speed` fast is a catch.
+
+Evaluation (RD-8's trial runs ~5 coupled solves per 1 ms tick): the corners' terms in scalar
+arithmetic (`corner_rows`, `row_lists`, `state_witnesses`), the matrix assembled from float
+lists and LU-factored once per (mode, z) (LAPACK getrf; a step's end state is the next step's
+start under a new torque, so the factors are reused, getrs), the last MEMO_SIZE states,
+matrices and solutions remembered, inputs checked once per new value. The same numbers as the
+dense system above to ~1e-15 (tests/test_block_arm_fast.py).
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ import dataclasses as dc
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dgesv, dgetrf, dgetrs
 
 from rolling_drake.config.station import PlanarArmParams
 from rolling_drake.dynamics.planar_arm import (
@@ -49,6 +57,7 @@ from rolling_drake.dynamics.planar_arm import (
     joint_positions_from_hand_pose,
 )
 from rolling_drake.hybrid.block import (
+    SURFACES,
     BlockError,
     BlockModel,
     ContactMode,
@@ -85,9 +94,11 @@ class CoupledSolution(ContactSolution):
     plate_wrench: np.ndarray = None
 
 
-def corner_terms(block: BlockModel, surface: str, corner: int, x):
-    """`BlockModel.corner_terms` (rho, rho', A_o, A_m, b) in scalar arithmetic: the same
-    numbers (tested), several times faster on 2-vectors, for the coupled solve's inner loop."""
+def corner_rows(block: BlockModel, surface: str, corner: int, x) -> tuple:
+    """`BlockModel.corner_terms` (rho, rho', A_o, A_m, b) in scalar arithmetic, as 16 floats:
+    rho_t, rho_n, rho_t', rho_n', A_o's rows (t then n, 3 each), A_m's rows, b_t, b_n (the same
+    numbers, tested; several times faster than 2-vectors, for the coupled solve's inner loop).
+    x: the block model's 12-state (a list or an array)."""
     if surface == "plate":
         px, py, th, vx, vy, w = x[0], x[1], x[2], x[6], x[7], x[8]
     else:
@@ -95,48 +106,82 @@ def corner_terms(block: BlockModel, surface: str, corner: int, x):
         px, py, th, vx, vy, w = ledge.x_min, ledge.top, 0.0, 0.0, 0.0, 0.0
     cs, ss = math.cos(th), math.sin(th)
     co, so = math.cos(x[5]), math.sin(x[5])
-    r0, r1 = block.corner_offsets[corner]
+    r0, r1 = block.corner_offsets[corner].tolist()
     rx, ry = co * r0 - so * r1, so * r0 + co * r1
     dx, dy = x[3] + rx - px, x[4] + ry - py
     rho_t, rho_n = cs * dx + ss * dy, -ss * dx + cs * dy
     # A_o = R_s^T [I, S r_T] with S r_T = (-r_y, r_x); A_m = [-R_s^T, -S rho].
     a02, a12 = -cs * ry + ss * rx, ss * ry + cs * rx
-    A_o = np.array([[cs, ss, a02], [-ss, cs, a12]])
     if surface == "plate":
-        A_m = np.array([[-cs, -ss, rho_n], [ss, -cs, -rho_t]])
+        A_m = (-cs, -ss, rho_n, ss, -cs, -rho_t)
     else:
-        A_m = np.zeros((2, 3))
+        A_m = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     wo = x[11]
     vt = cs * x[9] + ss * x[10] + a02 * wo - cs * vx - ss * vy + rho_n * w
     vn = -ss * x[9] + cs * x[10] + a12 * wo + ss * vx - cs * vy - rho_t * w
     # b = -theta_o'^2 R_s^T r_T - 2 theta_s' S rho' + theta_s'^2 rho, S rho' = (-v_n, v_t).
     rs_t, rs_n = cs * rx + ss * ry, -ss * rx + cs * ry
-    b = np.array([
-        -wo * wo * rs_t + 2 * w * vn + w * w * rho_t,
-        -wo * wo * rs_n - 2 * w * vt + w * w * rho_n,
-    ])  # fmt: skip
-    return np.array([rho_t, rho_n]), np.array([vt, vn]), A_o, A_m, b
+    b_t = -wo * wo * rs_t + 2 * w * vn + w * w * rho_t
+    b_n = -wo * wo * rs_n - 2 * w * vt + w * w * rho_n
+    return (rho_t, rho_n, vt, vn, cs, ss, a02, -ss, cs, a12, *A_m, b_t, b_n)
 
 
-def mode_rows(block: BlockModel, mode: ContactMode, x):
-    """C, C_m, b, W of the mode's rows at the block model's state x (as
-    `BlockModel.constraint_terms`, each corner's terms evaluated once) and W_m (3 x rows), the
-    generalized force on the hand's (x_m, y_m, theta_m) per unit row multiplier (module doc;
-    zero on the ledge)."""
-    k = len(mode.rows)
-    C, Cm, bb = np.zeros((k, 3)), np.zeros((k, 3)), np.zeros(k)
-    W, Wm = np.zeros((3, k)), np.zeros((3, k))
-    mu = block.mu(mode.surface) if mode.surface else 0.0
-    sliding = np.array([mode.slide_sign * mu, 1.0])
-    terms = {c: corner_terms(block, mode.surface, c, x) for c in mode.corners}
-    for i, (corner, axis) in enumerate(mode.rows):
-        _, _, A_o, A_m, b = terms[corner]
-        j = 0 if axis == "t" else 1
-        C[i], Cm[i], bb[i] = A_o[j], A_m[j], b[j]
-        if mode.state == "F":
-            W[:, i], Wm[:, i] = A_o[j], A_m[j]
-        else:
-            W[:, i], Wm[:, i] = A_o.T @ sliding, A_m.T @ sliding
+def row_tuple(mode: ContactMode) -> tuple:
+    """`ContactMode.rows`, remembered per mode name."""
+    rows = _ROWS.get(mode.name)
+    if rows is None:
+        rows = _ROWS[mode.name] = mode.rows
+    return rows
+
+
+def row_layout(mode: ContactMode) -> tuple:
+    """The mode's rows as (corner, axis index: 0 for t, 1 for n), remembered per mode name."""
+    layout = _LAYOUTS.get(mode.name)
+    if layout is None:
+        layout = tuple((c, 0 if a == "t" else 1) for c, a in row_tuple(mode))
+        _LAYOUTS[mode.name] = layout
+    return layout
+
+
+_LAYOUTS: dict = {}
+_ROWS: dict = {}
+_MODES: dict = {}
+
+
+def as_mode(mode) -> ContactMode:
+    """`parse_mode` remembered per name (a ContactMode passes through)."""
+    if isinstance(mode, ContactMode):
+        return mode
+    if not isinstance(mode, str):
+        raise BlockError(f"mode: expected a mode name or a ContactMode, got {mode!r}")
+    parsed = _MODES.get(mode)
+    if parsed is None:
+        parsed = _MODES[mode] = parse_mode(mode)
+    return parsed
+
+
+def row_lists(block: BlockModel, mode: ContactMode, x) -> tuple:
+    """The mode's rows at the block model's state x, as lists of floats (as
+    `BlockModel.constraint_terms`, each corner's terms evaluated once): C's and C_m's rows, b,
+    W's columns and W_m's, the generalized force on the hand's (x_m, y_m, theta_m) per unit row
+    multiplier (module doc; zero on the ledge)."""
+    xl = x.tolist() if isinstance(x, np.ndarray) else x
+    terms = {c: corner_rows(block, mode.surface, c, xl) for c in mode.corners}
+    C, Cm, bb, W, Wm = [], [], [], [], []
+    fixed = mode.state == "F"
+    smu = mode.slide_sign * block.mu(mode.surface) if mode.surface else 0.0
+    for corner, j in row_layout(mode):
+        r = terms[corner]
+        a_o, a_m = r[4 + 3 * j : 7 + 3 * j], r[10 + 3 * j : 13 + 3 * j]
+        C.append(a_o)
+        Cm.append(a_m)
+        bb.append(r[16 + j])
+        if fixed:
+            W.append(a_o)
+            Wm.append(a_m)
+        else:  # A^T (s mu, 1)
+            W.append(tuple(r[4 + i] * smu + r[7 + i] for i in range(3)))
+            Wm.append(tuple(r[10 + i] * smu + r[13 + i] for i in range(3)))
     return C, Cm, bb, W, Wm
 
 
@@ -146,30 +191,42 @@ def kkt_solve(mode: ContactMode, K, rhs) -> np.ndarray:
         y = np.linalg.solve(K, rhs)
     except np.linalg.LinAlgError:
         y = None
-    if y is None or not np.all(np.isfinite(y)) or np.max(np.abs(y)) > SINGULAR_SIZE:
-        raise BlockError(
-            f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
-            "dependent rows)"
-        )
+    # A NaN fails the comparison too.
+    if y is None or not np.abs(y).max() <= SINGULAR_SIZE:
+        raise singular_error(mode)
     return y
+
+
+def singular_error(mode: ContactMode) -> BlockError:
+    """The BlockError of a (near-)singular coupled system in `mode`."""
+    return BlockError(
+        f"mode {mode.name}: the coupled KKT system is singular (Painleve's paradox or "
+        "dependent rows)"
+    )
 
 
 def plate_wrench(block: BlockModel, mode, x, u) -> np.ndarray:
     """The wrench (tau_z about H, f_x, f_y) in T the block applies to the plate in `mode` at
     the block model's state x with hand acceleration u (zero off the plate): the prediction
     a joint-level controller feeds forward. The block's mode KKT (`BlockModel.solve`, tested
-    equal), solved here on `mode_rows`."""
-    mode = parse_mode(mode) if isinstance(mode, str) else mode
+    equal), solved here on `row_lists`."""
+    mode = as_mode(mode)
     if mode.surface != "plate":
         return np.zeros(3)
     x, u = block.check_state(x), block.check_input(u)
-    C, Cm, bb, W, Wm = mode_rows(block, mode, x)
-    k = len(mode.rows)
-    K = np.zeros((3 + k, 3 + k))
-    K[0:3, 0:3], K[0:3, 3:], K[3:, 0:3] = block.M, -W, C
-    rhs = np.concatenate([[0.0, -block.mass * block.g, 0.0], -(Cm @ u + bb)])
-    lam = kkt_solve(mode, K, rhs)[3:]
-    return (Wm @ lam)[[2, 0, 1]]
+    C, Cm, bb, W, Wm = row_lists(block, mode, x)
+    k, R, ul = len(bb), range(3), u.tolist()
+    M_o = block.M.tolist()
+    K = [[*M_o[a], *(-w[a] for w in W)] for a in R] + [[*c, *([0.0] * k)] for c in C]
+    rhs = [0.0, -block.mass * block.g, 0.0]
+    rhs += [-(cm[0] * ul[0] + cm[1] * ul[1] + cm[2] * ul[2] + b)
+            for cm, b in zip(Cm, bb, strict=True)]  # fmt: skip
+    _, _, y, info = dgesv(np.array(K), np.array(rhs))
+    lam = y.tolist()[3:]
+    if info != 0 or not max(map(abs, y.tolist())) <= SINGULAR_SIZE:  # a NaN fails too
+        raise singular_error(mode)
+    F = [sum(wm[a] * v for wm, v in zip(Wm, lam, strict=True)) for a in R]
+    return np.array([F[2], F[0], F[1]])
 
 
 def wrench_in_hand_frame(phi: float, wrench_T) -> np.ndarray:
@@ -178,6 +235,41 @@ def wrench_in_hand_frame(phi: float, wrench_T) -> np.ndarray:
     tau_z, fx, fy = wrench_T
     c, s = math.cos(phi), math.sin(phi)
     return np.array([-tau_z, c * fx + s * fy, -s * fx + c * fy])
+
+
+def _float_array(a) -> bool:
+    return type(a) is np.ndarray and a.dtype == np.float64
+
+
+def state_witnesses(block: BlockModel, mode: ContactMode, x) -> dict:
+    """`BlockModel.state_witnesses` (the same conditions, names and order; tested equal) on
+    `corner_rows`: scalar arithmetic for the coupled step's inner loop."""
+    xl = x.tolist() if isinstance(x, np.ndarray) else x
+    half, length = block.half_plate, block.ledge_length
+
+    def margin(surface, t):  # BlockModel.edge_margin
+        return half - abs(t) if surface == "plate" else min(t, length - t)
+
+    out = {}
+    if mode.surface is None:
+        for c in range(4):
+            for surface in SURFACES:
+                r = corner_rows(block, surface, c, xl)
+                out[f"{surface}_touchdown_c{c}"] = r[1] + max(0.0, -margin(surface, r[0]))
+        return out
+    surface = mode.surface
+    rows = {c: corner_rows(block, surface, c, xl) for c in mode.corners}
+    for c in mode.corners:
+        out[f"off_edge_c{c}"] = margin(surface, rows[c][0])
+    if mode.feature == "corner":
+        for n in ((mode.index + 1) % 4, (mode.index - 1) % 4):
+            r = corner_rows(block, surface, n, xl)
+            m = margin(surface, r[0])
+            out[f"touchdown_c{n}"] = r[1] + max(0.0, -m)
+            out[f"over_edge_c{n}"] = r[1] + max(0.0, m)
+    if mode.state != "F":
+        out["slip_stopped"] = -mode.slide_sign * rows[mode.corners[0]][2]
+    return out
 
 
 class BlockArmModel:
@@ -202,35 +294,51 @@ class BlockArmModel:
         self.torque_limits = np.asarray(self.params.torque_limits, dtype=float)
         self.velocity_limits = np.asarray(self.params.velocity_limits, dtype=float)
         self._fast_terms = arm_terms
+        self._lower_torque = -self.torque_limits
+        self._weight = -block.mass * block.g
+        self._mo_rows = block.M.tolist()
         self._memo: dict = {}
-        self._terms_memo = (None, None)
+        self._points: dict = {}
+        self._systems: dict = {}
         self._state_memo = (None, None)
 
     # ---- states ------------------------------------------------------------------------------
     def check_state(self, z, name: str = "z") -> np.ndarray:
-        z = np.asarray(z, dtype=float)
+        if type(z) is not np.ndarray or z.dtype != np.float64:
+            z = np.asarray(z, dtype=float)
         if z.shape != (12,):
             raise BlockError(f"{name}: expected 12 numbers {BLOCK_ARM_STATE_NAMES}, got {z.shape}")
-        if not np.all(np.isfinite(z)):
+        if not np.isfinite(z).all():
             raise BlockError(f"{name}: must be finite, got {list(z)}")
         return z
 
+    def _point(self, z):
+        """(ArmTerms, the block model's 12-state, the same as a list) at a checked z (the last
+        MEMO_SIZE remembered: a step's stages and witnesses repeat states)."""
+        key = z.tobytes()
+        point = self._points.get(key)
+        if point is None:
+            terms = self._fast_terms(z[0:3], z[3:6]) if self._fast_terms is not None else None
+            if terms is None:
+                terms = closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
+            (phi, px, py), (w, vx, vy) = terms.pose.tolist(), terms.velocity.tolist()
+            zl = z.tolist()
+            xl = [px, py, phi, *zl[6:9], vx, vy, w, *zl[9:12]]
+            if len(self._points) >= MEMO_SIZE:
+                self._points.clear()
+            point = self._points[key] = (terms, np.array(xl), xl)
+        return point
+
     def arm_terms(self, z):
-        """The arm's ArmTerms at z's joints (the last one remembered)."""
-        key = z[0:6].tobytes()
-        if key == self._terms_memo[0]:
-            return self._terms_memo[1]
-        terms = self._fast_terms(z[0:3], z[3:6]) if self._fast_terms is not None else None
-        if terms is None:
-            terms = closed_form_arm_terms(self.params, z[0:3].tolist(), z[3:6].tolist())
-        self._terms_memo = (key, terms)
-        return terms
+        """The arm's ArmTerms at z's joints."""
+        return self._point(self.check_state(z))[0]
 
     def block_state(self, z, terms=None) -> np.ndarray:
         """The block model's 12-state: the hand (x, y, phi) of H and its rates from the joints,
         then the block's pose and rates."""
         z = self.check_state(z)
-        terms = self.arm_terms(z) if terms is None else terms
+        if terms is None:
+            return self._point(z)[1].copy()
         return np.concatenate([terms.pose[TO_HAND], z[6:9], terms.velocity[TO_HAND], z[9:12]])
 
     def state_from_block(self, x, elbow_sign: float = -1.0) -> np.ndarray:
@@ -244,48 +352,86 @@ class BlockArmModel:
 
     def saturate(self, tau) -> np.ndarray:
         tau = np.asarray(tau, dtype=float)
-        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+        if tau.shape != (3,) or not np.isfinite(tau).all():
             raise BlockError(f"tau: expected 3 finite joint torques [N m], got {tau!r}")
-        return np.clip(tau, -self.torque_limits, self.torque_limits)
+        return np.minimum(np.maximum(tau, self._lower_torque), self.torque_limits)
 
     # ---- the coupled solve ---------------------------------------------------------------------
-    def _system(self, mode: ContactMode, z, terms):
-        """The coupled matrix (module doc) and its parts at z."""
-        x = self.block_state(z, terms)
-        k = len(mode.rows)
-        Jm = terms.J[TO_HAND]
-        C, Cm, bb, W, Wm = mode_rows(self.block, mode, x)
-        K = np.zeros((6 + k, 6 + k))
-        K[0:3, 0:3] = self.block.M
-        K[3:6, 3:6] = terms.M
-        K[0:3, 6:] = -W
-        K[3:6, 6:] = -Jm.T @ Wm
-        K[6:, 0:3] = C
-        K[6:, 3:6] = Cm @ Jm
-        return x, K, Jm, Cm, bb, Wm
+    def _system(self, mode: ContactMode, z):
+        """The coupled matrix K (module doc) at a checked z, with its right-hand side's parts
+        without tau (a list: tau is added to entries 3..5), J_m's and W_m's rows and P Jdot v
+        (lists)."""
+        terms, _, xl = self._point(z)
+        J, jdv = terms.J.tolist(), terms.Jdot_v.tolist()
+        Jm, jdv_m = [J[1], J[2], J[0]], [jdv[1], jdv[2], jdv[0]]
+        j0, j1, j2 = Jm
+        C, Cm, bb, W, Wm = row_lists(self.block, mode, xl)
+        k = len(bb)
+        M, bias = terms.M.tolist(), terms.bias.tolist()
+        # Columns 6.. of the top rows: -W and -J_m^T W_m; C_m J_m in the bottom rows (unrolled:
+        # list arithmetic on 3-vectors).
+        nW = [(-w0, -w1, -w2) for w0, w1, w2 in W]
+        G = [(-(j0[0] * v0 + j1[0] * v1 + j2[0] * v2), -(j0[1] * v0 + j1[1] * v1 + j2[1] * v2),
+              -(j0[2] * v0 + j1[2] * v1 + j2[2] * v2)) for v0, v1, v2 in Wm]  # fmt: skip
+        H = [[m0 * j0[0] + m1 * j1[0] + m2 * j2[0], m0 * j0[1] + m1 * j1[1] + m2 * j2[1],
+              m0 * j0[2] + m1 * j1[2] + m2 * j2[2]] for m0, m1, m2 in Cm]  # fmt: skip
+        empty = ((), (), ())
+        nW_rows, G_rows = list(zip(*nW, strict=True)) or empty, list(zip(*G, strict=True)) or empty
+        zero3, zeros = [0.0, 0.0, 0.0], [0.0] * k
+        M_o = self._mo_rows
+        K = [M_o[a] + zero3 + list(nW_rows[a]) for a in range(3)]
+        K += [zero3 + M[a] + list(G_rows[a]) for a in range(3)]
+        K += [list(c) + h + zeros for c, h in zip(C, H, strict=True)]
+        rhs = [0.0, self._weight, 0.0, -bias[0], -bias[1], -bias[2]]
+        rhs += [-(b + m0 * jdv_m[0] + m1 * jdv_m[1] + m2 * jdv_m[2])
+                for b, (m0, m1, m2) in zip(bb, Cm, strict=True)]  # fmt: skip
+        Wm_rows = list(zip(*Wm, strict=True)) or empty
+        return np.array(K), rhs, Jm, jdv_m, Wm_rows
+
+    def _factored(self, mode: ContactMode, z):
+        """`_system` with K's LU factors (LAPACK getrf), the last MEMO_SIZE remembered (the
+        torque changes at a step's end state, the matrix does not)."""
+        key = (mode.name, z.tobytes())
+        system = self._systems.get(key)
+        if system is None:
+            K, rhs, Jm, jdv_m, Wm_rows = self._system(mode, z)
+            lu, piv, info = dgetrf(K)
+            if info != 0:
+                raise singular_error(mode)
+            if len(self._systems) >= MEMO_SIZE:
+                self._systems.clear()
+            system = self._systems[key] = (lu, piv, rhs, Jm, jdv_m, Wm_rows)
+        return system
 
     def solve(self, mode, z, tau) -> CoupledSolution:
         """The coupled accelerations and forces in `mode` at z under the torques tau."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
+        # Remembered by the raw inputs' bytes (float arrays only): a hit was checked before.
+        key = None
+        if _float_array(z) and _float_array(tau):
+            key = (mode.name, z.tobytes(), tau.tobytes())
+            memo = self._memo.get(key)
+            if memo is not None:
+                return memo
         z = self.check_state(z)
-        tau = self.saturate(tau)
-        key = (mode.name, z.tobytes(), tau.tobytes())
-        memo = self._memo.get(key)
-        if memo is not None:
-            return memo
-        terms = self.arm_terms(z)
-        x, K, Jm, Cm, bb, Wm = self._system(mode, z, terms)
-        Jdot_v = terms.Jdot_v[TO_HAND]
-        rhs = np.concatenate([
-            [0.0, -self.block.mass * self.block.g, 0.0],
-            tau - terms.bias,
-            -(bb + Cm @ Jdot_v),
-        ])  # fmt: skip
-        y = kkt_solve(mode, K, rhs)
-        lam = y[6:]
-        u = Jm @ y[3:6] + Jdot_v
-        F = Wm @ lam
-        sol = CoupledSolution(y[0:3], mode.rows, lam, y[3:6], u, tau, F[[2, 0, 1]])
+        raw, tau = tau, self.saturate(tau)
+        if key is None:
+            key = (mode.name, z.tobytes(), raw.tobytes() if _float_array(raw) else tau.tobytes())
+        lu, piv, rhs, Jm, jdv_m, Wm_rows = self._factored(mode, z)
+        rhs = rhs.copy()
+        t0, t1, t2 = tau.tolist()
+        rhs[3] += t0  # -bias + tau: tau - bias exactly
+        rhs[4] += t1
+        rhs[5] += t2
+        y, info = dgetrs(lu, piv, np.array(rhs))
+        yl = y.tolist()
+        if info != 0 or not max(map(abs, yl)) <= SINGULAR_SIZE:  # a NaN fails too
+            raise singular_error(mode)
+        vd, lam = yl[3:6], yl[6:]
+        u = [r[0] * vd[0] + r[1] * vd[1] + r[2] * vd[2] + j for r, j in zip(Jm, jdv_m, strict=True)]
+        F = [sum(w * v for w, v in zip(row, lam, strict=True)) for row in Wm_rows]
+        out = np.array([*u, F[2], F[0], F[1]])
+        sol = CoupledSolution(y[0:3], row_tuple(mode), y[6:], y[3:6], out[0:3], tau, out[3:6])
         if len(self._memo) >= MEMO_SIZE:
             self._memo.clear()
         self._memo[key] = sol
@@ -301,17 +447,17 @@ class BlockArmModel:
 
     # ---- domains (the block model's, at the realized hand acceleration) ------------------------
     def force_witnesses(self, mode, sol) -> dict:
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
-        return self.block.force_witnesses(mode, sol)
+        return self.block.force_witnesses(as_mode(mode), sol)
 
     def witnesses(self, mode, z, tau) -> dict:
         """The block's domain conditions (> 0 inside) at z under tau, by guard name (its state
-        conditions remembered for the last (mode, z): a step's end is the next one's start)."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        conditions, `state_witnesses`, remembered for the last (mode, z): a step's end is the
+        next one's start)."""
+        mode = as_mode(mode)
         z = self.check_state(z)
         key = (mode.name, z.tobytes())
         if key != self._state_memo[0]:
-            self._state_memo = (key, self.block.state_witnesses(mode, self.block_state(z)))
+            self._state_memo = (key, state_witnesses(self.block, mode, self._point(z)[2]))
         out = dict(self._state_memo[1])
         if mode.surface is not None:
             out.update(self.force_witnesses(mode, self.solve(mode, z, tau)))
@@ -319,7 +465,7 @@ class BlockArmModel:
 
     def fits(self, mode, z, tau, tol: float = 1e-9) -> bool:
         """The block model's `fits` at the hand acceleration the arm realizes in `mode`."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
         if mode.surface is None:
             return True
         try:
@@ -332,13 +478,14 @@ class BlockArmModel:
     def impact(self, mode, z) -> CoupledSolution:
         """The plastic impact into `mode` through the arm (module doc): qdd_o holds the block's
         velocity after, vdot the joints', multipliers the impulses on the block."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
         z = self.check_state(z)
         terms = self.arm_terms(z)
         if mode.surface is None:
             return CoupledSolution(z[9:12].copy(), (), np.zeros(0), z[3:6].copy(),
                                    terms.velocity[TO_HAND], np.zeros(3), np.zeros(3))  # fmt: skip
-        _, K, Jm, _, _, Wm = self._system(mode, z, terms)
+        K, _, Jm, _, Wm = self._system(mode, z)
+        Jm, Wm = np.array(Jm), np.array(Wm)
         rhs = np.concatenate([self.block.M @ z[9:12], terms.M @ z[3:6], np.zeros(len(mode.rows))])
         y = kkt_solve(mode, K, rhs)
         P = y[6:]
@@ -353,7 +500,7 @@ class BlockArmModel:
 
     def impact_fits(self, mode, z, tol: float = 1e-9) -> bool:
         """`BlockModel.impact_fits`'s rules with the arm-coupled impact (module doc)."""
-        mode = parse_mode(mode) if isinstance(mode, str) else mode
+        mode = as_mode(mode)
         block = self.block
         x = self.block_state(z)
         touching = set(block.touching(mode.surface, x))

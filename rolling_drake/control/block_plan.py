@@ -41,6 +41,7 @@ from rolling_drake.control.block_balance import (
     tvlqr_gains,
 )
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
+from rolling_drake.planning.block_arm import ArmBudget, arm_motion, arm_trajectory_constraints
 from rolling_drake.planning.block_grasp import grasp_forces, plan_grasp
 from rolling_drake.planning.block_transitions import ballistic, plan_throw, run_modes
 from rolling_drake.planning.mode_sequence import (
@@ -54,17 +55,20 @@ from rolling_drake.planning.mode_sequence import (
 SEQUENCES = ("cheapest", "thesis")
 CATCH_RATE = 0.8  # [rad/s] the tilt rate at which the rolled-over face lands (a catch)
 ROLL_UP_TIME, ROLL_OVER_TIME = 1.0, 0.8  # [s]
-GRASP_KNOT_STEP = 0.02  # [s] the grasp's knot interval (5 camera periods: held inputs align)
+GRASP_KNOT_STEP = 0.04  # [s] the grasp's knot interval (10 camera periods: held inputs align)
 ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
 ACCEL_LIMIT, THETADDOT_LIMIT = 30.0, 100.0  # [m/s^2], [rad/s^2]: the hand's accelerations
 # The throw's nominal releases tried in turn: hand pose, velocity (T), flight time [s].
 THROW_GUESSES = (
-    ((0.7, 0.4, 0.2), (0.8, 1.6, 1.0), 0.8),
-    ((0.75, 0.45, 0.3), (1.0, 1.6, 2.0), 0.7),
-    ((0.7, 0.5, 0.2), (1.6, 1.0, 2.0), 0.4),
+    ((0.65, 0.45, 0.3), (1.0, 1.5, 3.0), 0.7),
+    ((0.65, 0.2, -0.4), (0.8, 1.8, 2.5), 0.9),
+    ((0.7, 0.35, -0.5), (1.5, 1.0, -4.0), 0.5),
 )
+# The share of RD-6's joint limits the grasp and the release may use (`planning.block_arm`).
+ARM_BUDGET = ArmBudget()
 RELEASE_PUSH = 4.0  # [m/s^2] the grasp's final input presses this much harder than free fall
-GRASP_DURATIONS = (0.6, 0.8, 1.0, 1.2, 1.5)  # [s] tried for the dynamic grasp
+GRASP_DURATIONS = (1.2, 1.6)  # [s] tried in turn for the dynamic grasp
+GRASP_OPTIMALITY = 1e-3  # SNOPT's optimality tolerance for the grasp (feasibility stays 1e-6)
 HAND_Q = np.diag([400.0, 400.0, 40.0, 4.0, 4.0, 0.4])
 HAND_R = np.diag([1e-2, 1e-2, 1e-3])
 
@@ -447,54 +451,42 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
         elif p == "grasp":
             landing = modes[2]
             k = parse_mode(face).index
-            s = float(model.corner_terms("plate", k, x)[0][0])
-            throw = None
+            # Where the block sits, to 1 nm: the throw's SLSQP is local and its path sensitive
+            # to the last bits of the start, so the plan is made reproducible.
+            s = round(float(model.corner_terms("plate", k, x)[0][0]), 9)
+            # The throws from THROW_GUESSES in turn (SLSQP is local), each with the grasp to
+            # its release, until the arm can execute one (`_grasp_to_release`).
+            throw, found = None, None
             for pose, vel, T in THROW_GUESSES:
                 x0 = model.place(face, pose, vel, s=s)
                 throw = plan_throw(model, face, landing, x0, flight_time=T,
                                    roll_direction=_roll_direction(modes),
-                                   contact_location=s)  # fmt: skip
-                if throw.success:
+                                   contact_location=s, arm_budget=ARM_BUDGET)  # fmt: skip
+                if not throw.success:
+                    continue
+                found = (throw, *_grasp_to_release(model, k, s, x, throw, say))
+                if found[-1]:
                     break
-            if not throw.success:
+            if found is None:
                 say("plan: throw FAILED")
                 segments.append(Segment("flight", (FLIGHT,), t, np.zeros(1), x[None],
                                         np.zeros((1, 3)), success=False,
                                         info={"why": "no throw found"}))  # fmt: skip
                 break
+            throw, gp, held, margin, arm, ok = found
             x_rel, u_rel = throw.release.x, throw.release.u
-            # The grasp ends pressing the plate into the block (RELEASE_PUSH along the normal),
-            # so every force keeps a margin up to the release; there the hand's input jumps
-            # to the free fall u_rel less a drop (the experiment's AWAY_ACCEL): the forces go
-            # negative at once and the block leaves at the planned release state.
-            th = x_rel[2]
-            u_push = u_rel + RELEASE_PUSH * np.array([-math.sin(th), math.cos(th), 0.0])
-            # Of the durations tried, the grasp whose held inputs keep the largest margin.
-            best = None
-            for duration in GRASP_DURATIONS:
-                gp = plan_grasp(
-                    model,
-                    x,
-                    x_rel,
-                    u_push,
-                    face=k,
-                    duration=duration,
-                    knots=int(round(duration / GRASP_KNOT_STEP)) + 1,
-                )
-                held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
-                margin = min(min(grasp_forces_margin(model, k, s, h, u)
-                                 for h, u in zip(gp.hand[:-1], held[:-1], strict=True)),
-                             gp.min_force_margin)  # fmt: skip
-                if gp.success and (best is None or margin > best[2]):
-                    best = (gp, held, margin)
-            if best is None:
-                best = (gp, held, margin)
-            gp, held, margin = best
             states = np.array([model.place(face, h[:3], h[3:], s=s) for h in gp.hand])
             grasp = Segment("grasp", (face,), t, gp.times, states, held,
-                            hand_tvlqr(gp.times), success=gp.success,
+                            hand_tvlqr(gp.times), success=ok,
                             info={"force_margin": margin,
-                                  "max_abs_thetaddot": float(np.max(np.abs(held[:, 2])))},
+                                  "max_abs_thetaddot": float(np.max(np.abs(held[:, 2]))),
+                                  "arm_torque_use": arm.torque_use,
+                                  "arm_velocity_use": arm.velocity_use,
+                                  "ledge_clearance": arm.min_clearance,
+                                  **{f"arm_max_torque_{j}": v for j, v in
+                                     enumerate(arm.summary()["arm_max_torque"])},
+                                  **{f"arm_max_speed_{j}": v for j, v in
+                                     enumerate(arm.summary()["arm_max_speed"])}},
                             hold=True)  # fmt: skip
             t += grasp.duration
             segments.append(grasp)
@@ -522,6 +514,37 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
             i += 1
     return BlockPlan(seq, which, segments, x_start, time.perf_counter() - start, [],
                      list(segments[-1].modes), rank)  # fmt: skip
+
+
+def _grasp_to_release(model, k, s, x, throw, say):
+    """(GraspPlan, held inputs, force margin, ArmMotion, ok): the dynamic grasp on face k (the
+    block at s) from x to the throw's release. The grasp ends pressing the plate into the
+    block (RELEASE_PUSH along the normal), so every force keeps a margin up to the release;
+    there the hand's input jumps to the free fall u_rel less a drop (the experiment's
+    AWAY_ACCEL): the forces go negative at once and the block leaves at the planned release
+    state. The first of GRASP_DURATIONS whose held inputs keep the face fixed and RD-6's arm
+    (IK, joint speeds, torques with the block's reaction) inside ARM_BUDGET at every knot,
+    clear of the ledge, is taken (else the last tried, ok False)."""
+    x_rel, u_rel = throw.release.x, throw.release.u
+    th = x_rel[2]
+    u_push = u_rel + RELEASE_PUSH * np.array([-math.sin(th), math.cos(th), 0.0])
+    limits = arm_trajectory_constraints(model, ARM_BUDGET, face=k, s=s)
+    for duration in GRASP_DURATIONS:
+        gp = plan_grasp(model, x, x_rel, u_push, face=k, duration=duration,
+                        knots=int(round(duration / GRASP_KNOT_STEP)) + 1,
+                        trajectory_constraints=limits,
+                        optimality_tolerance=GRASP_OPTIMALITY)  # fmt: skip
+        held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
+        margin = min(min(grasp_forces_margin(model, k, s, h, u)
+                         for h, u in zip(gp.hand[:-1], held[:-1], strict=True)),
+                     gp.min_force_margin)  # fmt: skip
+        arm = arm_motion(model, gp.hand, held, face=k, s=s)
+        ok = gp.success and margin >= 0.0 and arm.within(ARM_BUDGET)
+        say(f"plan: grasp {duration:.2f} s {'ok' if ok else 'FAILED'} (torque use "
+            f"{arm.torque_use:.2f}, speed use {arm.velocity_use:.2f})")  # fmt: skip
+        if ok:
+            break
+    return gp, held, margin, arm, ok
 
 
 def _roll_direction(modes) -> float:

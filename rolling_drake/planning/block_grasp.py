@@ -10,18 +10,25 @@ on the block in the plate frame is F_p = m (R_m^T p_m'' + theta_m'' S d - theta_
 corners at (xi_a, 0), (xi_b, 0), xi_a < xi_b, the torques (xi - d_x) n + d_y t balance it:
   n_a = (j theta_m'' - d_y F_t - (xi_b - d_x) F_n) / (xi_a - xi_b),  n_b = F_n - n_a,
 and the domain is n_a, n_b >= 0, mu F_n -+ F_t >= 0 (the same as the KKT's, tested).
+
+`plan_grasp(..., trajectory_constraints=f)` lets a caller add constraints on the hand's knots
+(e.g. RD-6's arm through its inverse dynamics: `planning.block_arm.arm_trajectory_constraints`),
+given the input held over each knot interval (`control.block_plan.hand_hold_inputs`):
+u_k = (v_{k+1} - v_k) / h, the input the plan is executed with.
 """
 
 from __future__ import annotations
 
 import dataclasses as dc
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pydrake.math as pm
-from pydrake.solvers import MathematicalProgram, Solve
+from pydrake.solvers import MathematicalProgram, SnoptSolver, Solve, SolverOptions
 
 from rolling_drake.hybrid.block import BlockError, BlockModel, parse_mode
+from rolling_drake.planning.trapezoid import knot_constraints
 
 
 def face_geometry(model: BlockModel, face: int, s: float):
@@ -52,6 +59,27 @@ def grasp_forces(model: BlockModel, face: int, s: float, hand, u, m=pm):
     return n_a, F_n - n_a, F_t, F_n
 
 
+def domain_conditions(model: BlockModel, face: int, s: float, X, U, gradient: bool = False):
+    """(n_a, n_b, mu F_n - F_t, mu F_n + F_t) (K x 4) at hand states X (K x 6) and inputs U
+    (K x 3), vectorized; with `gradient` also their derivatives (K x 4 x 9, w.r.t. (X_k, U_k)),
+    exact: the conditions are linear in u and, at fixed u, in (sin, cos) theta_m and
+    theta_m', theta_m'^2 (computed by central differences of step 1e-6, exact to rounding for
+    the quadratic terms)."""
+    mu = model.params.block.mu
+
+    def values(Z):
+        n_a, n_b, F_t, F_n = grasp_forces(model, face, s, Z[:, :6].T, Z[:, 6:9].T, np)
+        return np.column_stack([n_a, n_b, mu * F_n - F_t, mu * F_n + F_t])
+
+    Z = np.concatenate([np.asarray(X, dtype=float), np.asarray(U, dtype=float)], axis=1)
+    if not gradient:
+        return values(Z)
+    K, eps = Z.shape[0], 1e-6
+    offsets = np.vstack([np.zeros(9), eps * np.eye(9), -eps * np.eye(9)])
+    F = values((Z[None, :, :] + offsets[:, None, :]).reshape(-1, 9)).reshape(19, K, 4)
+    return F[0], (F[1:10] - F[10:19]).transpose(1, 2, 0) / (2 * eps)
+
+
 @dc.dataclass(frozen=True)
 class GraspPlan:
     """A dynamic-grasp plan: knot times, hand states (N x 6: q_m, q_m'), inputs (N x 3)."""
@@ -76,11 +104,19 @@ def plan_grasp(
     knots: int = 31,
     force_margin: float | None = None,
     plate_angle_limit: float = 1.0,
+    trajectory_constraints: Callable | None = None,
+    hand_guess: np.ndarray | None = None,
+    optimality_tolerance: float = 1e-6,
 ) -> GraspPlan:
     """The hand from x_start's hand state to x_end's (12-states in mode face `face` F, the
     block at the same place on the plate) ending with input u_end, the face staying fixed:
     interior knots keep n_a, n_b, mu F_n -+ F_t >= force_margin (default 0.1 m g).
-    Cost: the integral of |u|^2 (theta_m'' scaled by 1/10)."""
+    Cost: the integral of |u|^2 (theta_m'' scaled by 1/10).
+
+    trajectory_constraints(prog, X, H, guess), if given, is called once with the hand
+    variables X (knots x 6), the held inputs H (knots x 3 variables; the last row U's final
+    input) and the initial guess of X, to add constraints (module doc). hand_guess (knots x
+    6) replaces the straight-line initial guess from x_start's hand to x_end's."""
     mode = parse_mode(f"plate.face{face}.F")
     x_start, x_end = model.check_state(x_start, "x_start"), model.check_state(x_end, "x_end")
     u_end = model.check_input(u_end, "u_end")
@@ -110,14 +146,35 @@ def plan_grasp(
     for k in range(knots):
         prog.AddBoundingBoxConstraint(-plate_angle_limit, plate_angle_limit, X[k, 2])
         prog.AddQuadraticCost(h * (U[k, 0] ** 2 + U[k, 1] ** 2 + 0.01 * U[k, 2] ** 2))
-        if k < knots - 1:  # the start too (the release's forces are zero by design)
-            n_a, n_b, F_t, F_n = grasp_forces(model, face, s0, X[k], U[k])
-            for expr in (n_a, n_b, mu * F_n - F_t, mu * F_n + F_t):
-                prog.AddConstraint(expr >= force_margin)
+    # The domain at every knot but the last (the start too; the release's forces are zero by
+    # design): one block-diagonal constraint, evaluated for all knots at once.
+    fn, pattern = knot_constraints(
+        lambda Xk, Uk, gradient: domain_conditions(model, face, s0, Xk, Uk, gradient),
+        6, 3, knots - 1, 4,
+    )  # fmt: skip
+    binding = prog.AddConstraint(fn, np.full(4 * (knots - 1), force_margin),
+                                 np.full(4 * (knots - 1), np.inf),
+                                 np.concatenate([X[:-1].ravel(), U[:-1].ravel()]))  # fmt: skip
+    binding.evaluator().SetGradientSparsityPattern(pattern)
     s = np.linspace(0, 1, knots)[:, None]
-    prog.SetInitialGuess(X, (1 - s) * hand0 + s * hand1)
+    guess = (1 - s) * hand0 + s * hand1 if hand_guess is None else np.asarray(hand_guess)
+    if guess.shape != (knots, 6):
+        raise BlockError(f"hand_guess: expected {knots} x 6, got {guess.shape}")
+    prog.SetInitialGuess(X, guess)
+    if trajectory_constraints is not None:
+        # The held inputs as variables (linear equalities), so callers see plain variables.
+        H = prog.NewContinuousVariables(knots - 1, 3, "held")
+        for k in range(knots - 1):
+            for i in range(3):
+                prog.AddLinearEqualityConstraint(h * H[k, i] - X[k + 1, 3 + i] + X[k, 3 + i] == 0)
+        prog.SetInitialGuess(H, np.diff(guess[:, 3:6], axis=0) / h)
+        trajectory_constraints(prog, X, np.vstack([H, U[-1:]]), guess)
     prog.SetInitialGuess(U, np.zeros((knots, 3)))
-    result = Solve(prog)
+    options = SolverOptions()
+    # The domain and the limits are the constraints; the cost only picks among feasible
+    # motions, so a looser optimality tolerance saves iterations.
+    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", optimality_tolerance)
+    result = Solve(prog, solver_options=options)
     Xs, Us = result.GetSolution(X), result.GetSolution(U)
     margin = min(
         (min(v[0], v[1], mu * v[3] - v[2], mu * v[3] + v[2]) for v in

@@ -35,6 +35,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
+from rolling_drake.planning.block_arm import ArmBudget, release_arm_margins
 from rolling_drake.planning.block_grasp import GraspPlan, plan_grasp
 from rolling_drake.planning.mode_sequence import (
     GOAL_MODE,
@@ -261,6 +262,7 @@ def plan_throw(
     min_roll_rate: float = 0.5,
     plate_angle_limit: float = 1.0,
     contact_location: float | None = None,
+    arm_budget: ArmBudget | None = None,
 ) -> ThrowPlan:
     """Release from the plate mode `launch` (e.g. "plate.face3.F") and land `landing`'s corner
     k (e.g. "ledge.corner3.F") on the ledge (module doc), starting from the nominal release
@@ -270,7 +272,11 @@ def plan_throw(
     that face; cost: the launch and landing velocities. The hand: within the arm's reach less
     `reach_margin` [m], speed <= hand_speed_limit [m/s], |theta_m'| <= hand_rate_limit [rad/s],
     |theta_m| <= plate_angle_limit [rad]. `contact_location` [m], if given, fixes where the
-    launch mode's first corner sits on the plate at the release."""
+    launch mode's first corner sits on the plate at the release. With `arm_budget`, RD-6's arm
+    bounds the release instead of the hand point's reach: the wrist inside the workspace (the
+    elbow bent by at least the budget's elbow_margin), the joint speeds J^-1 (theta_m', x_m',
+    y_m') and the inverse-dynamics torques of the release's input (the block's force zero)
+    within the budget's shares of the limits (`block_arm.release_arm_margins`)."""
     launch_mode, landing_mode = parse_mode(launch), parse_mode(landing)
     if launch_mode.surface != "plate":
         raise BlockError(f"launch: must be a plate mode, got {launch!r}")
@@ -311,15 +317,20 @@ def plan_throw(
         vals += [model.gap("ledge", c, x) for c in range(4) if c != corner]
         return np.array(vals)
 
+    if arm_budget is not None:
+        arm_budget.validate()
+
     def limits(z):
         x = z[:12]
-        return np.array([
-            reach - math.hypot(x[0], x[1]),
+        hand = np.array([
             hand_speed_limit - math.hypot(x[6], x[7]),
             hand_rate_limit - abs(x[8]),
             plate_angle_limit - abs(x[2]),
             z[15] - 0.05,
         ])  # fmt: skip
+        if arm_budget is None:
+            return np.concatenate([[reach - math.hypot(x[0], x[1])], hand])
+        return np.concatenate([release_arm_margins(model, x, z[12:15], arm_budget), hand])
 
     cons = [{"type": "eq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_eq]
     if contact_location is not None:

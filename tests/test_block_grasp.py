@@ -51,3 +51,37 @@ def test_grasp_plan_rejects_a_moved_block():
     x1 = MODEL.place("plate.face3.F", (0.65, 0.45, 0.0), s=0.02)
     with pytest.raises(BlockError, match="x_end"):
         plan_grasp(MODEL, x0, x1, np.zeros(3), face=3)
+
+
+def test_arm_limited_grasp_is_within_the_arms_limits_at_every_knot():
+    # From rest at home to a release low and to the right, throwing up at 2.2 m/s with the
+    # block spinning at 3 rad/s: at the release every force is zero (the block in free fall),
+    # then the grasp ends pressing 4 m/s^2 harder along the normal (as the block plan does).
+    from rolling_drake.control.block_plan import hand_hold_inputs
+    from rolling_drake.planning.block_arm import ArmBudget, arm_trajectory_constraints
+    from tests.test_block_arm import ARM, plant_joint_motion
+
+    s, budget = -0.03, ArmBudget()
+    x0 = MODEL.place("plate.face0.F", MODEL.params.home_hand_pose(), s=s)
+    x1 = MODEL.place("plate.face0.F", (0.651, 0.165, -0.479), (0.694, 2.086, 3.03), s=s)
+    th, w = x1[2], x1[8]
+    d = x1[3:5] - x1[0:2]  # the block's centre from H, in T
+    u1 = np.array([w * w * d[0], w * w * d[1] - MODEL.g, 0.0])  # its free fall, with the plate
+    np.testing.assert_allclose(MODEL.solve("plate.face0.F", x1, u1).multipliers, 0.0, atol=1e-12)
+    u_end = u1 + 4.0 * np.array([-math.sin(th), math.cos(th), 0.0])
+    plan = plan_grasp(MODEL, x0, x1, u_end, face=0, duration=1.2, knots=31,
+                      trajectory_constraints=arm_trajectory_constraints(MODEL, budget, face=0, s=s),
+                      optimality_tolerance=1e-3)  # fmt: skip
+    assert plan.success
+    held = hand_hold_inputs(plan.times, plan.hand, plan.inputs)
+    limits_v, limits_t = ARM.velocity_limits, ARM.torque_limits
+    worst_v = worst_t = 0.0
+    for hand, u in zip(plan.hand, held, strict=True):
+        # Through the MultibodyPlant: IK, J^-1 and inverse dynamics with the block's reaction
+        # (Newton-Euler on the block, its acceleration from the full model's KKT).
+        x = MODEL.place("plate.face0.F", hand[:3], hand[3:], s=s)
+        _, v, tau = plant_joint_motion(MODEL, x, u, 0)
+        worst_v = max(worst_v, float(np.max(np.abs(v) / limits_v)))
+        worst_t = max(worst_t, float(np.max(np.abs(tau) / limits_t)))
+    assert worst_v <= budget.velocity_use + 1e-6
+    assert worst_t <= budget.torque_use + 1e-6

@@ -207,3 +207,63 @@ def test_bad_transition_arguments_are_named():
         find_transition_state(MODEL, GRAPH["flight"][0], np.zeros(3))
     with pytest.raises(BlockError, match="launch"):
         plan_throw(MODEL, "flight", "ledge.corner3.F", np.zeros(12))
+
+
+def test_arm_limited_throw_releases_inside_the_arms_limits_and_lands_turned_by_pi():
+    from rolling_drake.planning.block_arm import ArmBudget, release_arm_margins
+    from tests.test_block_arm import plant_joint_motion
+
+    budget = ArmBudget()
+    x0 = MODEL.place("plate.face0.F", (0.65, 0.45, 0.3), (1.0, 1.5, 3.0), s=-0.03)
+    throw = plan_throw(MODEL, "plate.face0.F", "ledge.corner3.F", x0, flight_time=0.7,
+                       contact_location=-0.03, arm_budget=budget)  # fmt: skip
+    assert throw.success and throw.clears_ledge
+    x_rel, u_rel = throw.release.x, throw.release.u
+    assert np.all(release_arm_margins(MODEL, x_rel, u_rel, budget) >= 0.0)
+    # Through the MultibodyPlant: the wrist in the workspace (IK exists, the elbow bent), the
+    # joint speeds and the release's torques (the block in free fall: no force) in budget.
+    q, v, tau = plant_joint_motion(MODEL, x_rel, u_rel, None)
+    assert q[1] <= -budget.elbow_margin + 1e-6
+    assert np.all(np.abs(v) <= budget.velocity_use * 6.0 + 1e-6)
+    assert np.all(np.abs(tau) <= budget.torque_use * 20.0 + 1e-6)
+    # The block spins with the plate (theta_o' = theta_m') and lands turned by pi, at rest.
+    assert x_rel[11] == pytest.approx(x_rel[8]) and abs(x_rel[8]) >= 1.0
+    records = run_modes(MODEL, "ledge.corner3.F", throw.landing.x_plus, t_final=3.0)
+    assert records[-1].mode == GOAL_MODE
+    x = records[-1].state
+    assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
+    assert np.max(np.abs(x[9:12])) <= 1e-4
+
+
+@pytest.mark.slow  # the whole plan: ~10-30 s on the shared host
+def test_block_plan_is_executable_by_the_arm():
+    from rolling_drake.control.block_plan import ARM_BUDGET, plan_block_to_ledge
+    from rolling_drake.planning.block_arm import ledge_clearance
+    from tests.test_block_arm import ARM, plant_joint_motion
+
+    model = BlockModel()
+    plan = plan_block_to_ledge(model, "cheapest")
+    assert plan.success
+    grasp = next(sg for sg in plan.segments if sg.primitive == "grasp")
+    face = parse_mode(grasp.modes[0]).index
+    worst_v = worst_t = 0.0
+    clearance = np.inf
+    # Every knot with the input executed there (held over the knot interval), through the
+    # MultibodyPlant's inverse dynamics with the block's reaction.
+    for x, u in zip(grasp.states, grasp.inputs, strict=True):
+        q, v, tau = plant_joint_motion(model, x, u, face)
+        worst_v = max(worst_v, float(np.max(np.abs(v) / ARM.velocity_limits)))
+        worst_t = max(worst_t, float(np.max(np.abs(tau) / ARM.torque_limits)))
+        clearance = min(clearance, float(np.min(ledge_clearance(model, q))))
+    assert worst_v <= ARM_BUDGET.velocity_use + 1e-6
+    assert worst_t <= ARM_BUDGET.torque_use + 1e-6
+    assert clearance > 0.0
+    # Released into the planned flight, the block lands turned by pi and rests on the ledge.
+    landing = plan.segments[-1]
+    assert landing.modes[-1] == GOAL_MODE
+    x = landing.states[-1]
+    assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
+    ledge = model.params.ledge
+    R = np.array([[math.cos(x[5]), -math.sin(x[5])], [math.sin(x[5]), math.cos(x[5])]])
+    corners = x[3:5] + (R @ model.corner_offsets.T).T
+    assert np.all((corners[:, 0] >= ledge.x_min) & (corners[:, 0] <= ledge.x_max))

@@ -340,7 +340,7 @@ def arm_trajectory_constraints(model: BlockModel, budget: ArmBudget | None = Non
         J = (F[1:10] - F[10:19]).transpose(1, 2, 0) / (2 * FD_STEP)  # (knots, values, vars)
         return F[0], J
 
-    def add(prog, hand_vars, held_vars, guess):
+    def add(prog, hand_vars, held_vars):
         # In chunks of ARM_CHUNK knots: each binding's AutoDiffXd result is dense.
         for a in range(0, len(hand_vars), ARM_CHUNK):
             X, U = (

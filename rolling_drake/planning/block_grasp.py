@@ -105,7 +105,6 @@ def plan_grasp(
     force_margin: float | None = None,
     plate_angle_limit: float = 1.0,
     trajectory_constraints: Callable | None = None,
-    hand_guess: np.ndarray | None = None,
     optimality_tolerance: float = 1e-6,
 ) -> GraspPlan:
     """The hand from x_start's hand state to x_end's (12-states in mode face `face` F, the
@@ -113,10 +112,9 @@ def plan_grasp(
     interior knots keep n_a, n_b, mu F_n -+ F_t >= force_margin (default 0.1 m g).
     Cost: the integral of |u|^2 (theta_m'' scaled by 1/10).
 
-    trajectory_constraints(prog, X, H, guess), if given, is called once with the hand
-    variables X (knots x 6), the held inputs H (knots x 3 variables; the last row U's final
-    input) and the initial guess of X, to add constraints (module doc). hand_guess (knots x
-    6) replaces the straight-line initial guess from x_start's hand to x_end's."""
+    trajectory_constraints(prog, X, H), if given, is called once with the hand variables X
+    (knots x 6) and the held inputs H (knots x 3 variables; the last row U's final input) to
+    add constraints (module doc)."""
     mode = parse_mode(f"plate.face{face}.F")
     x_start, x_end = model.check_state(x_start, "x_start"), model.check_state(x_end, "x_end")
     u_end = model.check_input(u_end, "u_end")
@@ -157,9 +155,7 @@ def plan_grasp(
                                  np.concatenate([X[:-1].ravel(), U[:-1].ravel()]))  # fmt: skip
     binding.evaluator().SetGradientSparsityPattern(pattern)
     s = np.linspace(0, 1, knots)[:, None]
-    guess = (1 - s) * hand0 + s * hand1 if hand_guess is None else np.asarray(hand_guess)
-    if guess.shape != (knots, 6):
-        raise BlockError(f"hand_guess: expected {knots} x 6, got {guess.shape}")
+    guess = (1 - s) * hand0 + s * hand1
     prog.SetInitialGuess(X, guess)
     if trajectory_constraints is not None:
         # The held inputs as variables (linear equalities), so callers see plain variables.
@@ -168,7 +164,7 @@ def plan_grasp(
             for i in range(3):
                 prog.AddLinearEqualityConstraint(h * H[k, i] - X[k + 1, 3 + i] + X[k, 3 + i] == 0)
         prog.SetInitialGuess(H, np.diff(guess[:, 3:6], axis=0) / h)
-        trajectory_constraints(prog, X, np.vstack([H, U[-1:]]), guess)
+        trajectory_constraints(prog, X, np.vstack([H, U[-1:]]))
     prog.SetInitialGuess(U, np.zeros((knots, 3)))
     options = SolverOptions()
     # The domain and the limits are the constraints; the cost only picks among feasible

@@ -238,10 +238,12 @@ def test_arm_limited_throw_releases_inside_the_arms_limits_and_lands_turned_by_p
 @pytest.mark.slow  # the whole plan: ~10-30 s on the shared host
 def test_block_plan_is_executable_by_the_arm():
     from rolling_drake.control.block_plan import ARM_BUDGET, plan_block_to_ledge
+    from rolling_drake.experiments.block_to_ledge import planning_model
     from rolling_drake.planning.block_arm import ledge_clearance
     from tests.test_block_arm import ARM, plant_joint_motion
 
-    model = BlockModel()
+    # The experiment's planner: mu lowered by the randomization's 0.1.
+    model = planning_model(BlockModel(), 0.1)
     plan = plan_block_to_ledge(model, "cheapest")
     assert plan.success
     grasp = next(sg for sg in plan.segments if sg.primitive == "grasp")

@@ -15,8 +15,13 @@ this planner can build):
   grasp      FF (dynamic grasp) to the throw's release: `planning.block_grasp.plan_grasp`
              (collocation on the hand's double integrator, the block rigid on it, both normal
              forces and the cone's two edges >= a margin at every knot), ending at the release
-             state of `plan_throw(..., contact_location=s)` pressing RELEASE_PUSH harder than free
-             fall; its inputs held over each knot interval (`hand_hold_inputs`).
+             state of `plan_throw(..., contact_location=s, arm_budget=ARM_BUDGET)` pressing
+             RELEASE_PUSH harder than free fall; its inputs held over each knot interval
+             (`hand_hold_inputs`). RD-6's arm bounds both (`planning.block_arm`): the release's
+             wrist inside the workspace, its joint speeds and torques, and at every grasp knot
+             the IK, joint speeds and inverse-dynamics torques with the block's reaction within
+             ARM_BUDGET's shares of the limits; throws are tried until the arm can execute
+             the grasp to one.
   flight     the ballistic flight of `block_transitions.plan_throw` onto a ledge corner.
   landing    the state-determined ledge modes after the touchdown (no input acts).
 

@@ -58,8 +58,8 @@ def test_arm_limited_grasp_is_within_the_arms_limits_at_every_knot():
     # block spinning at 3 rad/s: at the release every force is zero (the block in free fall),
     # then the grasp ends pressing 4 m/s^2 harder along the normal (as the block plan does).
     from rolling_drake.control.block_plan import hand_hold_inputs
-    from rolling_drake.planning.block_arm import ArmBudget, arm_trajectory_constraints
-    from tests.test_block_arm import ARM, plant_joint_motion
+    from rolling_drake.planning.block_arm_limits import ArmBudget, arm_trajectory_constraints
+    from tests.test_block_arm_limits import ARM, plant_joint_motion
 
     s, budget = -0.03, ArmBudget()
     x0 = MODEL.place("plate.face0.F", MODEL.params.home_hand_pose(), s=s)

@@ -210,8 +210,8 @@ def test_bad_transition_arguments_are_named():
 
 
 def test_arm_limited_throw_releases_inside_the_arms_limits_and_lands_turned_by_pi():
-    from rolling_drake.planning.block_arm import ArmBudget, release_arm_margins
-    from tests.test_block_arm import plant_joint_motion
+    from rolling_drake.planning.block_arm_limits import ArmBudget, release_arm_margins
+    from tests.test_block_arm_limits import plant_joint_motion
 
     budget = ArmBudget()
     x0 = MODEL.place("plate.face0.F", (0.65, 0.45, 0.3), (1.0, 1.5, 3.0), s=-0.03)
@@ -239,8 +239,8 @@ def test_arm_limited_throw_releases_inside_the_arms_limits_and_lands_turned_by_p
 def test_block_plan_is_executable_by_the_arm():
     from rolling_drake.control.block_plan import ARM_BUDGET, plan_block_to_ledge
     from rolling_drake.experiments.block_to_ledge import planning_model
-    from rolling_drake.planning.block_arm import ledge_clearance
-    from tests.test_block_arm import ARM, plant_joint_motion
+    from rolling_drake.planning.block_arm_limits import ledge_clearance
+    from tests.test_block_arm_limits import ARM, plant_joint_motion
 
     # The experiment's planner: mu lowered by the randomization's 0.1.
     model = planning_model(BlockModel(), 0.1)

@@ -17,8 +17,8 @@ this planner can build):
              forces and the cone's two edges >= a margin at every knot), ending at the release
              state of `plan_throw(..., contact_location=s, arm_budget=ARM_BUDGET)` pressing
              RELEASE_PUSH harder than free fall; its inputs held over each knot interval
-             (`hand_hold_inputs`). RD-6's arm bounds both (`planning.block_arm`): the release's
-             wrist inside the workspace, its joint speeds and torques, and at every grasp knot
+             (`hand_hold_inputs`). RD-6's arm bounds both (`planning.block_arm_limits`): the
+             release's wrist inside the workspace, its joint speeds and torques, and at every knot
              the IK, joint speeds and inverse-dynamics torques with the block's reaction within
              ARM_BUDGET's shares of the limits; throws are tried until the arm can execute
              the grasp to one.
@@ -46,7 +46,11 @@ from rolling_drake.control.block_balance import (
     tvlqr_gains,
 )
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
-from rolling_drake.planning.block_arm import ArmBudget, arm_motion, arm_trajectory_constraints
+from rolling_drake.planning.block_arm_limits import (
+    ArmBudget,
+    arm_motion,
+    arm_trajectory_constraints,
+)
 from rolling_drake.planning.block_grasp import grasp_forces, plan_grasp
 from rolling_drake.planning.block_transitions import ballistic, plan_throw, run_modes
 from rolling_drake.planning.mode_sequence import (
@@ -69,7 +73,7 @@ THROW_GUESSES = (
     ((0.65, 0.2, -0.4), (0.8, 1.8, 2.5), 0.9),
     ((0.7, 0.35, -0.5), (1.5, 1.0, -4.0), 0.5),
 )
-# The share of RD-6's joint limits the grasp and the release may use (`planning.block_arm`).
+# The share of RD-6's joint limits the grasp and the release may use (`planning.block_arm_limits`).
 ARM_BUDGET = ArmBudget()
 RELEASE_PUSH = 4.0  # [m/s^2] the grasp's final input presses this much harder than free fall
 GRASP_DURATIONS = (1.2, 1.6)  # [s] tried in turn for the dynamic grasp

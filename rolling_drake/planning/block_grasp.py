@@ -12,7 +12,8 @@ corners at (xi_a, 0), (xi_b, 0), xi_a < xi_b, the torques (xi - d_x) n + d_y t b
 and the domain is n_a, n_b >= 0, mu F_n -+ F_t >= 0 (the same as the KKT's, tested).
 
 `plan_grasp(..., trajectory_constraints=f)` lets a caller add constraints on the hand's knots
-(e.g. RD-6's arm through its inverse dynamics: `planning.block_arm.arm_trajectory_constraints`),
+(e.g. RD-6's arm through its inverse dynamics:
+`planning.block_arm_limits.arm_trajectory_constraints`),
 given the input held over each knot interval (`control.block_plan.hand_hold_inputs`):
 u_k = (v_{k+1} - v_k) / h, the input the plan is executed with.
 """

@@ -35,7 +35,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from rolling_drake.hybrid.block import FLIGHT, BlockError, BlockModel, parse_mode
-from rolling_drake.planning.block_arm import ArmBudget, release_arm_margins
+from rolling_drake.planning.block_arm_limits import ArmBudget, release_arm_margins
 from rolling_drake.planning.block_grasp import GraspPlan, plan_grasp
 from rolling_drake.planning.mode_sequence import (
     GOAL_MODE,
@@ -276,7 +276,7 @@ def plan_throw(
     bounds the release instead of the hand point's reach: the wrist inside the workspace (the
     elbow bent by at least the budget's elbow_margin), the joint speeds J^-1 (theta_m', x_m',
     y_m') and the inverse-dynamics torques of the release's input (the block's force zero)
-    within the budget's shares of the limits (`block_arm.release_arm_margins`)."""
+    within the budget's shares of the limits (`block_arm_limits.release_arm_margins`)."""
     launch_mode, landing_mode = parse_mode(launch), parse_mode(landing)
     if launch_mode.surface != "plate":
         raise BlockError(f"launch: must be a plate mode, got {launch!r}")

@@ -17,7 +17,7 @@ from rolling_drake.dynamics.planar_arm import (
     set_arm_state,
 )
 from rolling_drake.hybrid.block import BlockError, BlockModel
-from rolling_drake.planning.block_arm import (
+from rolling_drake.planning.block_arm_limits import (
     ArmBudget,
     arm_knot_values,
     arm_knot_values_batch,

@@ -15,7 +15,8 @@ this planner can build):
   grasp      FF (dynamic grasp) to the throw's release: `planning.block_grasp.plan_grasp`
              (collocation on the hand's double integrator, the block rigid on it, both normal
              forces and the cone's two edges >= a margin at every knot), ending at the release
-             state of `plan_throw(..., contact_location=s, arm_budget=ARM_BUDGET)` pressing
+             state of `plan_throw(..., contact_location=s, arm_budget=ARM_BUDGET,
+                                   release_drop=RELEASE_DROP)` pressing
              RELEASE_PUSH harder than free fall; its inputs held over each knot interval
              (`hand_hold_inputs`). RD-6's arm bounds both (`planning.block_arm_limits`): the
              release's wrist inside the workspace, its joint speeds and torques, and at every knot
@@ -75,6 +76,9 @@ THROW_GUESSES = (
 )
 # The share of RD-6's joint limits the grasp and the release may use (`planning.block_arm_limits`).
 ARM_BUDGET = ArmBudget()
+# The hand's drop away from the block after the release (the experiment's AWAY_ACCEL [m/s^2]
+# along the plate's -normal for AWAY_TIME [s]): the release leaves the joints room for it.
+RELEASE_DROP = (8.0, 0.06)
 RELEASE_PUSH = 4.0  # [m/s^2] the grasp's final input presses this much harder than free fall
 GRASP_DURATIONS = (1.2, 1.6)  # [s] tried in turn for the dynamic grasp
 GRASP_OPTIMALITY = 1e-3  # SNOPT's optimality tolerance for the grasp (feasibility stays 1e-6)
@@ -470,7 +474,8 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
                 x0 = model.place(face, pose, vel, s=s)
                 throw = plan_throw(model, face, landing, x0, flight_time=T,
                                    roll_direction=_roll_direction(modes),
-                                   contact_location=s, arm_budget=ARM_BUDGET)  # fmt: skip
+                                   contact_location=s, arm_budget=ARM_BUDGET,
+                                   release_drop=RELEASE_DROP)  # fmt: skip
                 if not throw.success:
                     continue
                 found = (throw, *_grasp_to_release(model, k, s, x, throw, say))

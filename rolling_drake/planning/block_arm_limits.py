@@ -357,11 +357,14 @@ def arm_trajectory_constraints(model: BlockModel, budget: ArmBudget | None = Non
     return add
 
 
-def release_arm_margins(model: BlockModel, x, u, budget: ArmBudget) -> np.ndarray:
+def release_arm_margins(model: BlockModel, x, u, budget: ArmBudget, drop=None) -> np.ndarray:
     """Margins (>= 0 inside) of the arm at a release state x (12) with input u: the elbow's
     (cos(elbow_margin) - cos q2 >= 0 keeps the wrist inside the workspace), and per joint
     velocity_use v_max - |v_j| [rad/s] and (torque_use tau_max - |tau_j|) / 10 [N m / 10],
-    the block's force zero (a release). Smooth outside the workspace (q2 clamped)."""
+    the block's force zero (a release). Smooth outside the workspace (q2 clamped). With
+    drop = (a, T), also the joint speeds after the hand drops away from the block for T [s]
+    at a [m/s^2] along the plate's -normal on top of u (to first order: v + T v'), so the
+    motion after the release has room under the limits."""
     p = model.params.arm
     L1, L2, L3 = p.link_lengths
     phi = x[2]
@@ -378,7 +381,13 @@ def release_arm_margins(model: BlockModel, x, u, budget: ArmBudget) -> np.ndarra
     tau = terms.M @ vd + terms.bias
     vmax = budget.velocity_use * np.asarray(p.velocity_limits, dtype=float)
     tmax = budget.torque_use * np.asarray(p.torque_limits, dtype=float)
-    return np.concatenate([[elbow], vmax - np.abs(v), (tmax - np.abs(tau)) / 10.0])
+    out = [[elbow], vmax - np.abs(v), (tmax - np.abs(tau)) / 10.0]
+    if drop is not None:
+        a, T = drop
+        u_drop = np.array([u[2], u[0] + a * math.sin(phi), u[1] - a * math.cos(phi)])
+        vd_drop = np.linalg.solve(terms.J, u_drop - terms.Jdot_v)
+        out.append(vmax - np.abs(v + T * vd_drop))
+    return np.concatenate(out)
 
 
 __all__ = [

@@ -263,6 +263,7 @@ def plan_throw(
     plate_angle_limit: float = 1.0,
     contact_location: float | None = None,
     arm_budget: ArmBudget | None = None,
+    release_drop: tuple | None = None,
 ) -> ThrowPlan:
     """Release from the plate mode `launch` (e.g. "plate.face3.F") and land `landing`'s corner
     k (e.g. "ledge.corner3.F") on the ledge (module doc), starting from the nominal release
@@ -276,7 +277,8 @@ def plan_throw(
     bounds the release instead of the hand point's reach: the wrist inside the workspace (the
     elbow bent by at least the budget's elbow_margin), the joint speeds J^-1 (theta_m', x_m',
     y_m') and the inverse-dynamics torques of the release's input (the block's force zero)
-    within the budget's shares of the limits (`block_arm_limits.release_arm_margins`)."""
+    within the budget's shares of the limits (`block_arm_limits.release_arm_margins`; with
+    release_drop = (a, T) also after the hand's drop away from the block)."""
     launch_mode, landing_mode = parse_mode(launch), parse_mode(landing)
     if launch_mode.surface != "plate":
         raise BlockError(f"launch: must be a plate mode, got {launch!r}")
@@ -330,7 +332,8 @@ def plan_throw(
         ])  # fmt: skip
         if arm_budget is None:
             return np.concatenate([[reach - math.hypot(x[0], x[1])], hand])
-        return np.concatenate([release_arm_margins(model, x, z[12:15], arm_budget), hand])
+        margins = release_arm_margins(model, x, z[12:15], arm_budget, release_drop)
+        return np.concatenate([margins, hand])
 
     cons = [{"type": "eq", "fun": (lambda z, f=f: f(z[:15]))} for f in release_eq]
     if contact_location is not None:

@@ -80,7 +80,7 @@ ARM_BUDGET = ArmBudget()
 # along the plate's -normal for AWAY_TIME [s]): the release leaves the joints room for it.
 RELEASE_DROP = (8.0, 0.06)
 RELEASE_PUSH = 4.0  # [m/s^2] the grasp's final input presses this much harder than free fall
-GRASP_DURATIONS = (1.2, 1.6)  # [s] tried in turn for the dynamic grasp
+GRASP_DURATIONS = (1.6, 1.2)  # [s] tried in turn for the dynamic grasp
 GRASP_OPTIMALITY = 1e-3  # SNOPT's optimality tolerance for the grasp (feasibility stays 1e-6)
 HAND_Q = np.diag([400.0, 400.0, 40.0, 4.0, 4.0, 0.4])
 HAND_R = np.diag([1e-2, 1e-2, 1e-3])

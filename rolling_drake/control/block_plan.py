@@ -610,6 +610,7 @@ def _rot(t):
 
 
 __all__ = [
+    "RELEASE_DROP",
     "SEQUENCES",
     "BlockPlan",
     "Segment",

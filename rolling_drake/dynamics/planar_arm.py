@@ -581,6 +581,16 @@ def kinetic_energy(arm: PlanarArm, context) -> float:
 #   z x (H - p_j), Jdot v = (0, -sum_k w_k^2 L_k e_k), phi = theta_3 - pi/2.
 
 
+def stack_arm_terms(terms, shape: tuple, K: int) -> np.ndarray:
+    """One array of `closed_form_arm_terms` evaluated on K samples at once (its entries
+    per-sample arrays or constants) as a float array (K, *shape)."""
+    terms = np.asarray(terms, dtype=object)
+    out = np.empty((K, *shape))
+    for idx in np.ndindex(*shape):
+        out[(slice(None), *idx)] = np.asarray(terms[idx], dtype=float)
+    return out
+
+
 def closed_form_arm_terms(params: PlanarArmParams, q, v, m=math) -> ArmTerms:
     """arm_terms (M, bias, J, Jdot_v, pose, velocity) in closed form (comment above).
 

@@ -44,6 +44,7 @@ import numpy as np
 from rolling_drake.control import block_slide
 from rolling_drake.control.block_balance import project
 from rolling_drake.control.block_plan import (
+    RELEASE_DROP,
     SEQUENCES,
     BlockPlan,
     plan_block_to_ledge,
@@ -72,7 +73,7 @@ RELEASE_LEAD = 0.0  # [s] the hand moves away this long before the plan's releas
 SETTLE_TIME = 1.5  # [s] simulated after the plan's nominal landing
 REST_SPEED = 1e-3  # [m/s, rad/s]
 ANGLE_TOLERANCE = 0.1  # [rad]
-AWAY_ACCEL, AWAY_TIME = 8.0, 0.06  # [m/s^2] along the plate's -normal, [s]
+AWAY_ACCEL, AWAY_TIME = RELEASE_DROP  # [m/s^2] along the plate's -normal, [s]: the plan's
 BRAKE_TIME = 0.08  # [s] the hand's braking time constant after the release
 INITIAL_OFFSET = 0.001  # [m] the block's initial offset along the plate, +- (drawn)
 FAILURE_REASONS = ("not_on_ledge", "not_turned", "not_at_rest", "off_edge", "fell_off_plate",

@@ -30,6 +30,7 @@ import numpy as np
 
 from rolling_drake.dynamics import planar_arm
 from rolling_drake.hybrid.block import BlockError, BlockModel
+from rolling_drake.hybrid.block_arm import wrench_in_hand_frame
 from rolling_drake.planning.block_grasp import face_geometry, grasp_forces
 from rolling_drake.planning.throw import arm_joint_motion
 from rolling_drake.planning.trapezoid import knot_constraints
@@ -69,14 +70,6 @@ def block_wrench_on_plate(model: BlockModel, face: int, s: float, hand, u, m=mat
     n_a, n_b, F_t, F_n = grasp_forces(model, face, s, hand, u, m)
     c, sn = m.cos(hand[2]), m.sin(hand[2])
     return np.array([-(xa * n_a + xb * n_b), -c * F_t + sn * F_n, -sn * F_t - c * F_n])
-
-
-def body_wrench(wrench_T, theta_m) -> np.ndarray:
-    """(tau_z, f_x, f_y) in T -> (tau_y, f_x, f_z) in {h} (the inverse of
-    `planar_arm.table_wrench_from_body`)."""
-    c, s = math.cos(theta_m), math.sin(theta_m)
-    tz, fx, fy = wrench_T
-    return np.array([-tz, c * fx + s * fy, -s * fx + c * fy])
 
 
 @dc.dataclass(frozen=True)
@@ -144,7 +137,7 @@ def arm_motion(model: BlockModel, hand, inputs, *, face: int | None = None, s: f
         twist.append(tw)
         accel.append(planar_arm.body_acceleration_from_table(phi, tw, (u[2], u[0], u[1])))
         w = np.zeros(3) if face is None else block_wrench_on_plate(model, face, s, h, u)
-        wrench.append(body_wrench(w, phi))
+        wrench.append(wrench_in_hand_frame(phi, w))
     q, v, tau, reach = arm_joint_motion(arm, pose_s, twist, accel, wrench)
     p = model.params.arm
     v_use = float(np.max(np.abs(v) / np.asarray(p.velocity_limits)))
@@ -289,27 +282,19 @@ def arm_knot_values_batch(model: BlockModel, Z, *, face: int | None, s: float = 
     q = np.column_stack([q1, q2, phi + math.pi / 2 - q1 - q2])
     K = Z.shape[0]
     zero = np.zeros(K)
-    J = stack_terms(planar_arm.closed_form_arm_terms(p, list(q.T), [zero] * 3, np).J, (3, 3), K)
+    J0 = planar_arm.closed_form_arm_terms(p, list(q.T), [zero] * 3, np).J
+    J = planar_arm.stack_arm_terms(J0, (3, 3), K)
     v = np.linalg.solve(J, Z[:, [5, 3, 4], None])[:, :, 0]
     terms = planar_arm.closed_form_arm_terms(p, list(q.T), list(v.T), np)
-    J = stack_terms(terms.J, (3, 3), K)
-    a = Z[:, [8, 6, 7]] - stack_terms(terms.Jdot_v, (3,), K)
+    J = planar_arm.stack_arm_terms(terms.J, (3, 3), K)
+    a = Z[:, [8, 6, 7]] - planar_arm.stack_arm_terms(terms.Jdot_v, (3,), K)
     vd = np.linalg.solve(J, a[:, :, None])[:, :, 0]
-    tau = np.einsum("kij,kj->ki", stack_terms(terms.M, (3, 3), K), vd)
-    tau += stack_terms(terms.bias, (3,), K)
+    tau = np.einsum("kij,kj->ki", planar_arm.stack_arm_terms(terms.M, (3, 3), K), vd)
+    tau += planar_arm.stack_arm_terms(terms.bias, (3,), K)
     if face is not None:
         w = np.array(block_wrench_on_plate(model, face, s, Z[:, :6].T, Z[:, 6:9].T, np))
         tau -= np.einsum("kji,jk->ki", J, w)
     return np.column_stack([c2, q, v, tau])
-
-
-def stack_terms(terms, shape: tuple, K: int) -> np.ndarray:
-    """A closed_form_arm_terms array (entries per-sample arrays or constants) as (K, *shape)."""
-    terms = np.asarray(terms, dtype=object)
-    out = np.empty((K, *shape))
-    for idx in np.ndindex(*shape):
-        out[(slice(None), *idx)] = np.asarray(terms[idx], dtype=float)
-    return out
 
 
 ARM_CHUNK = 8  # knots per arm-constraint binding (its AutoDiffXd result is dense)
@@ -397,12 +382,10 @@ __all__ = [
     "arm_trajectory_constraints",
     "arm_knot_values",
     "arm_knot_values_batch",
-    "stack_terms",
     "arm_value_bounds",
     "arm_motion",
     "arm_segments",
     "block_wrench_on_plate",
-    "body_wrench",
     "ledge_clearance",
     "release_arm_margins",
     "segment_box_distance",

@@ -558,24 +558,16 @@ def arm_joint_motion(arm, pose_s, twist_h, accel_h, wrench_h):
     )
     w_T = np.array([planar_arm.table_wrench_from_body(pose_T[k, 0], wrench_h[k]) for k in range(K)])
     zero = np.zeros(K)
-    J = _stack(planar_arm.closed_form_arm_terms(arm.params, list(q.T), [zero] * 3, np).J, (3, 3), K)
+    J0 = planar_arm.closed_form_arm_terms(arm.params, list(q.T), [zero] * 3, np).J
+    J = planar_arm.stack_arm_terms(J0, (3, 3), K)
     v = np.linalg.solve(J, vel_T[:, :, None])[:, :, 0]
     terms = planar_arm.closed_form_arm_terms(arm.params, list(q.T), list(v.T), np)
-    M = _stack(terms.M, (3, 3), K)
-    bias = _stack(terms.bias, (3,), K)
-    jdot_v = _stack(terms.Jdot_v, (3,), K)
+    M = planar_arm.stack_arm_terms(terms.M, (3, 3), K)
+    bias = planar_arm.stack_arm_terms(terms.bias, (3,), K)
+    jdot_v = planar_arm.stack_arm_terms(terms.Jdot_v, (3,), K)
     vdot = np.linalg.solve(J, (a_T - jdot_v)[:, :, None])[:, :, 0]
     tau = np.einsum("kij,kj->ki", M, vdot) + bias - np.einsum("kji,kj->ki", J, w_T)
     return q, v, tau, reach
-
-
-def _stack(terms, shape: tuple, K: int) -> np.ndarray:
-    """A closed_form_arm_terms array (entries per-sample arrays or constants) as (K, *shape)."""
-    terms = np.asarray(terms, dtype=object)
-    out = np.empty((K, *shape))
-    for idx in np.ndindex(*shape):
-        out[(slice(None), *idx)] = np.asarray(terms[idx], dtype=float)
-    return out
 
 
 def initial_parameters(budget: ThrowBudget) -> np.ndarray:

@@ -88,3 +88,113 @@ def test_no_catch_is_a_named_error(model):
     body0 = np.array([0.0, 0.1, math.pi / 2, 0.0, 0.0, 0.0])
     with pytest.raises(catch.BalanceCatchError, match="no catch"):
         catch.balance_catch(model.rolling, body0, model.gravity, plate_z_floor=0.0, mu_s=0.8)
+
+
+def test_every_catch_on_the_flight_meets_the_condition(model):
+    """balance_catches lists each root in time order; balance_catch is the latest."""
+    catches = catch.balance_catches(
+        model.rolling, BODY0, model.gravity, plate_z_floor=-0.05, mu_s=model.mu_s
+    )
+    assert len(catches) >= 2
+    times = [bc.t_catch for bc in catches]
+    assert times == sorted(times)
+    for bc in catches:
+        assert abs(bc.condition.residual) < 1e-12
+        assert bc.body[4] < 0.0
+    latest = catch.balance_catch(
+        model.rolling, BODY0, model.gravity, plate_z_floor=-0.05, mu_s=model.mu_s
+    )
+    assert latest.t_catch == catches[-1].t_catch
+
+
+# ---- energy shaping between the catch and the takeover ----------------------------------------
+S_IMPACT = -1.21  # a catch's contact like the balance catch's (s_i ~ -1.2, rolling to -pi)
+UPRIGHT = -math.pi
+
+
+def _just_rate(rolling):
+    """ds_o at S_IMPACT on the level hand at rest that just reaches upright."""
+    from scipy.optimize import brentq
+
+    def error(ds):
+        x = rolling.consistent_state([0.0, 0.0, 0.0], S_IMPACT, 0.06, ds_o=ds)
+        return catch.roll_energy_error(rolling, x, UPRIGHT)
+
+    return brentq(error, -30.0, -0.1, xtol=1e-12)
+
+
+def test_the_hand_frame_energy_changes_by_the_inertial_forces_work(model):
+    """dE_h/dt along the rolling model = -m a . r' (finite differences), for a moving hand:
+    rolling does no work, and the hand's translation acts as a cart on a pendulum."""
+    rolling = model.rolling
+    x = rolling.consistent_state(
+        [0.0, -0.15, 0.08], -1.6, 0.06, hand_twist=[0.0, 0.1, -0.05], ds_o=-5.0
+    )
+    r_dot = catch.relative_com_velocity(rolling, x)
+    assert abs(r_dot[0]) > 0.05  # the centre of mass moves along the plate
+    h = 1e-6
+    for u in ([0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -0.7, 0.4]):
+        f = np.asarray(rolling.state_derivative(x, u), dtype=float)
+        e_plus = catch.roll_energy_error(rolling, x + h * f, UPRIGHT)
+        e_minus = catch.roll_energy_error(rolling, x - h * f, UPRIGHT)
+        rate = (e_plus - e_minus) / (2 * h)
+        assert rate == pytest.approx(-rolling.mass * np.dot(u[1:], r_dot), abs=1e-9)
+    # At rest upright on a level hand the error is zero; the margin is the upright rate's KE.
+    up = rolling.consistent_state([0.0, 0.0, 0.0], UPRIGHT, 0.0)
+    assert catch.roll_energy_error(rolling, up, UPRIGHT) == pytest.approx(0.0, abs=1e-15)
+    i_c = rolling.inertia + rolling.mass * rolling.curve.c**2
+    margin = -catch.roll_energy_error(rolling, up, UPRIGHT, upright_rate=1.0)
+    assert margin == pytest.approx(0.5 * i_c, rel=1e-9)
+
+
+def _roll(rolling, x0, shaping: bool, duration=1.0):
+    from scipy.integrate import solve_ivp
+
+    def u(x):
+        a = 0.0
+        if shaping:
+            a = catch.energy_shaping_acceleration(
+                rolling, x, UPRIGHT, rate=8.0, speed_floor=0.02, limit=2.0
+            )
+        return np.array([0.0, a, 0.0])
+
+    sol = solve_ivp(
+        lambda t, x: np.asarray(rolling.state_derivative(x, u(x)), dtype=float),
+        (0.0, duration),
+        x0,
+        rtol=1e-8,
+        atol=1e-11,
+        max_step=0.005,
+    )
+    errors = np.array([catch.roll_energy_error(rolling, x, UPRIGHT) for x in sol.y.T])
+    ratio = max(rolling.friction_ratio(x, u(x)) for x in sol.y.T)
+    return sol, errors, ratio
+
+
+def test_energy_shaping_drives_the_roll_to_upright_in_the_plant(model):
+    """A catch leaving 5 % too little (or too much) energy: unshaped the ellipse stops 0.16 rad
+    short of upright (outside a tight window); the energy shaping on the true state drives the
+    energy error down by > 95 % and the roll comes within 0.03 rad of upright, the friction it
+    needs within the cone."""
+    rolling = model.rolling
+    ds = _just_rate(rolling)
+    short = rolling.consistent_state([0.0, 0.0, 0.0], S_IMPACT, 0.06, ds_o=ds * math.sqrt(0.95))
+    sol, errors, _ = _roll(rolling, short, shaping=False)
+    assert errors[0] < -1e-4
+    assert np.ptp(errors) < 1e-8  # lossless: the error stays
+    assert np.min(np.abs(sol.y[3] - UPRIGHT)) > 0.15
+    for scale in (0.95, 1.05):
+        x0 = rolling.consistent_state([0.0, 0.0, 0.0], S_IMPACT, 0.06, ds_o=ds * math.sqrt(scale))
+        sol, errors, ratio = _roll(rolling, x0, shaping=True)
+        assert abs(errors[-1]) < 0.05 * abs(errors[0])
+        assert np.min(np.abs(sol.y[3] - UPRIGHT)) < 0.03
+        assert ratio < 0.5
+        assert abs(sol.y[1, -1]) < 0.03  # the hand moved less than 3 cm
+
+
+def test_energy_shaping_bad_gains_are_named(model):
+    x = model.rolling.consistent_state([0.0, 0.0, 0.0], S_IMPACT, 0.06, ds_o=-10.0)
+    with pytest.raises(catch.BalanceCatchError, match="rate, speed_floor and limit"):
+        catch.energy_shaping_acceleration(
+            model.rolling, x, UPRIGHT, rate=0.0, speed_floor=0.02, limit=2.0
+        )

@@ -82,16 +82,30 @@ REPLAN_SHARE = 0.35
 # The re-planned catch's height may differ from the plan's by at most this [m]: throw_catch's
 # flat catch (on the station the arm's tracking adds ~0.2 rad/s of spin at the release, and the
 # flat landing comes 7-10.5 cm higher: seed 0's trial 0 fitted 10.5 cm, and the fallback, a
-# flat landing at the plan's height, touched down 0.33 rad off lying), the balance catch's (its
-# condition has further roots lower down, from which the object does not roll up).
+# flat landing at the plan's height, touched down 0.33 rad off lying), the balance catch's (the
+# condition's root nearest the plan's height among those rolling up to the design's upright:
+# the release's spin varies by ~0.2 rad/s from trial to trial and moves that root by -2 to +7 cm
+# (seed 0); its other roots roll to the other end of the major axis or barely leave lying).
 MAX_CATCH_SHIFT = 0.12
-MAX_BALANCE_SHIFT = 0.06
+MAX_BALANCE_SHIFT = 0.1
 # The balance's window starts this long after the takeover (the LQR's settling) [s].
 BALANCE_SETTLE = 1.0
 # After the catch the LQR's command is scaled so that the rolling model's friction at the
 # estimate uses at most this share of the mu_s cone (its unscaled first response to the catch's
 # error leaves the cone, and the object slides ~60 ms after the catch).
 CONE_SHARE = 0.6
+# The balance's energy shaping between the catch and the takeover (CatchController.
+# _energy_shaping, planning.catch.energy_shaping_acceleration): from ENERGY_START after the
+# catch [s], the hand's acceleration along the plate drives the estimated energy in the hand's
+# frame at up to ENERGY_RATE [1/s] to the energy that reaches upright at UPRIGHT_RATE [rad/s]
+# (a margin: an unmodelled centre-of-mass offset of 0.5 mm moves the energy needed by ~3 %, and
+# a roll short of it stops outside TAKEOVER_ANGLE), fading below ENERGY_SPEED_FLOOR [m/s] of the
+# centre of mass's speed along the plate, at most ENERGY_LIMIT [m/s^2].
+ENERGY_START = 0.06
+ENERGY_RATE = 8.0
+ENERGY_SPEED_FLOOR = 0.02
+ENERGY_LIMIT = 2.0
+UPRIGHT_RATE = 1.0
 # throw_catch's hand levelling after the catch (CatchController._level): from LEVEL_START after
 # the catch [s], the hand's angle target moves at LEVEL_RATE [1/s] times minus the camera's
 # world-angle error.
@@ -386,7 +400,7 @@ class CatchController(PlannedCommand):
             budget = plan.info["budget"]
             earliest = self.t_replan + budget["min_return"] + budget["settle"] - plan.t_throw
             try:
-                bc = catch.balance_catch(
+                catches = catch.balance_catches(
                     model.rolling,
                     body0,
                     g,
@@ -396,8 +410,17 @@ class CatchController(PlannedCommand):
                 )
             except catch.BalanceCatchError:
                 return plan.catch_pose.copy(), plan.t_land
-            if abs(bc.catch_pose[2] - plan.catch_pose[2]) > MAX_BALANCE_SHIFT:
+            # The catch that rolls up to the design's upright nearest the plan's height.
+            shift = [abs(bc.catch_pose[2] - plan.catch_pose[2]) for bc in catches]
+            fits = [
+                k
+                for k, bc in enumerate(catches)
+                if abs(bc.condition.s_upright - self.design.s_rest) < 1e-9
+                and shift[k] <= MAX_BALANCE_SHIFT
+            ]
+            if not fits:
                 return plan.catch_pose.copy(), plan.t_land
+            bc = catches[min(fits, key=lambda k: shift[k])]
             return bc.catch_pose, plan.t_throw + bc.t_catch
         # Lying flat at the touch-down: the time the fitted angle is the planned landing's.
         omega = body0[5]
@@ -471,14 +494,47 @@ class CatchController(PlannedCommand):
             if (
                 abs(error) < TAKEOVER_ANGLE and error * rate < 0.0
             ) or t >= t_catch + TAKEOVER_DELAY:
+                from rolling_drake.planning.catch import roll_energy_error
+
                 self.takeover = float(t)
                 self.events["takeover"] = float(t)
+                self.events["takeover_energy_error_J"] = roll_energy_error(
+                    self.model.rolling, est, upright, UPRIGHT_RATE
+                )
             else:
-                return np.zeros(3), self._wrench(est, np.zeros(3))
+                u = self._in_cone(est, self._energy_shaping(t, t_catch, est))
+                return u, self._wrench(est, u)
         if self.name == THROW_CATCH:
             x_nom[0] += self._level(t, t_catch)
         u = self._in_cone(est, -self.design.gain @ (est - x_nom))
         return u, self._wrench(est, u)
+
+    def _energy_shaping(self, t, t_catch, est) -> np.ndarray:
+        """The balance's command between the catch and the takeover: from ENERGY_START after
+        the catch, the hand's acceleration along the plate that drives the estimate's energy in
+        the hand's frame to the energy that reaches upright at UPRIGHT_RATE
+        (planning.catch.energy_shaping_acceleration); zero before (the rate filter settles
+        after the impact)."""
+        from rolling_drake.planning import catch
+
+        if t < t_catch + ENERGY_START:
+            return np.zeros(3)
+        upright = self.design.s_rest
+        if "energy_start" not in self.events:
+            self.events["energy_start"] = {
+                "time": float(t),
+                "error_J": catch.roll_energy_error(self.model.rolling, est, upright, UPRIGHT_RATE),
+            }
+        a_x = catch.energy_shaping_acceleration(
+            self.model.rolling,
+            est,
+            upright,
+            rate=ENERGY_RATE,
+            speed_floor=ENERGY_SPEED_FLOOR,
+            limit=ENERGY_LIMIT,
+            upright_rate=UPRIGHT_RATE,
+        )
+        return np.array([0.0, a_x, 0.0])
 
     def _level(self, t, t_catch) -> float:
         """throw_catch's hand-angle offset: the integral of minus the camera's world-angle error

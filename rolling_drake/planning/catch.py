@@ -23,10 +23,18 @@ w about y_s; the plate flat and at rest; J (x, z) = (z, -x), so w x r = w J r).
    balance depends only on the end states.) More energy rolls it over the top, less lets it fall
    back.
 
-balance_residual evaluates KE+ - m g (c - d_z(s_i)) [J]; balance_catch finds the catch time along
-a ballistic flight where it vanishes, and the hand pose that puts the upright contact at the
-plate's centre: rolling from s_i to s* moves the contact by S(s*) - S(s_i) along x_h (S the arc
-length), so the contact at the impact is u_h = S(s_i) - S(s*).
+balance_residual evaluates KE+ - m g (c - d_z(s_i)) [J]; balance_catches finds the catch times
+along a ballistic flight where it vanishes (balance_catch the latest), and the hand pose that
+puts the upright contact at the plate's centre: rolling from s_i to s* moves the contact by
+S(s*) - S(s_i) along x_h (S the arc length), so the contact at the impact is u_h = S(s_i) - S(s*).
+
+3. Energy shaping after the catch. The condition is sensitive (KE+ changes by ~5 % per 2 ms of
+   catch time), so a closed loop corrects the energy while the ellipse rolls. In the frame of a
+   hand that translates without turning, with E_h the object's kinetic energy relative to the
+   hand plus its potential, rolling does no work and the frame's inertial force -m a on the
+   centre of mass does:  dE_h/dt = -m a . r',  r' = phi' J d  (the cart-pole's energy rate with
+   the hand as the cart). roll_energy_error is E_h less the energy of reaching upright;
+   energy_shaping_acceleration the hand's a_x that makes it decay (Astrom and Furuta's swing-up).
 """
 
 from __future__ import annotations
@@ -113,9 +121,23 @@ def balance_catch(
     rolling, body0, gravity_vector, *, plate_z_floor: float, mu_s: float, t_min: float = 0.0
 ):
     """The catch along the ballistic flight from `body0` (the free body at the flight's start)
-    that meets the balance condition: the latest root of balance_residual over the descent,
-    before the flight reaches the height plate_z_floor (the lowest hand height allowed) and
-    not before t_min, with the no-slip impulse inside the mu_s cone.
+    that meets the balance condition: the latest of balance_catches.
+
+    Raises:
+        BalanceCatchError: no such catch.
+    """
+    return balance_catches(
+        rolling, body0, gravity_vector, plate_z_floor=plate_z_floor, mu_s=mu_s, t_min=t_min
+    )[-1]
+
+
+def balance_catches(
+    rolling, body0, gravity_vector, *, plate_z_floor: float, mu_s: float, t_min: float = 0.0
+) -> list[BalanceCatch]:
+    """Every catch along the ballistic flight from `body0` that meets the balance condition, in
+    time order: the roots of balance_residual over the descent, before the flight reaches the
+    height plate_z_floor (the lowest hand height allowed) and not before t_min, with the
+    no-slip impulse inside the mu_s cone.
 
     Raises:
         BalanceCatchError: no such catch.
@@ -138,7 +160,8 @@ def balance_catch(
     for k in range(len(grid) - 1):
         if values[k] == 0.0 or values[k] * values[k + 1] < 0.0:
             roots.append(brentq(residual, grid[k], grid[k + 1], xtol=1e-13))
-    for t_c in reversed(roots):
+    catches = []
+    for t_c in roots:
         body = ballistic_flight(body0, gravity_vector, t_c)
         cond = balance_residual(rolling, body, g)
         if cond.friction_ratio > mu_s or body[4] >= 0.0:
@@ -147,8 +170,70 @@ def balance_catch(
         u_h = float(curve.arc_length(cond.s_impact) - curve.arc_length(cond.s_upright))
         contact_x = body[0] - t.offset_x
         pose = np.array([0.0, contact_x - u_h, body[1] - t.offset_z])
-        return BalanceCatch(float(t_c), body, pose, u_h, cond)
-    raise BalanceCatchError(
-        f"balance_catch: no catch on the descent meets the condition within the mu_s = {mu_s:g} "
-        f"cone ({len(roots)} root(s) of the energy residual)"
-    )
+        catches.append(BalanceCatch(float(t_c), body, pose, u_h, cond))
+    if not catches:
+        raise BalanceCatchError(
+            f"balance_catch: no catch on the descent meets the condition within the "
+            f"mu_s = {mu_s:g} cone ({len(roots)} root(s) of the energy residual)"
+        )
+    return catches
+
+
+def roll_energy_error(rolling, x, s_upright: float, upright_rate: float = 0.0) -> float:
+    """E_h(x) - E_target [J]: the object's energy in the hand's frame (kinetic with the hand's
+    twist set to zero, plus the potential in the hand's pose) less the energy with which it
+    reaches upright at s_upright on the same hand at the rate upright_rate (rolling from the
+    contact (s_o, u_h) of x to s_upright moves the contact by the arc length between them).
+
+    On a hand that translates without turning, E_h changes only by the work of the frame's
+    inertial force -m a on the centre of mass (rolling does no work):
+        dE_h/dt = -m a . r',  r' = phi' J d the centre of mass's velocity relative to the hand
+    (energy_shaping_acceleration); at rest upright on a level hand it is zero when
+    upright_rate = 0."""
+    x = np.asarray(x, dtype=float)
+    curve = rolling.curve
+    still = x.copy()
+    still[5:8] = 0.0
+    u_up = float(x[4] + curve.arc_length(s_upright) - curve.arc_length(x[3]))
+    k_up = curve.terms(s_upright, math).turn
+    up = rolling.consistent_state(x[0:3], s_upright, u_up, ds_o=upright_rate / k_up)
+    return float(rolling.energy(still)) - float(rolling.energy(up))
+
+
+def relative_com_velocity(rolling, x) -> np.ndarray:
+    """r' (2): the centre of mass's velocity relative to the hand, in {h} [m/s]."""
+    x = np.asarray(x, dtype=float)
+    still = x.copy()
+    still[5:8] = 0.0
+    vx, vz, _ = (float(v) for v in rolling.object_velocity(still))
+    cb, sb = math.cos(x[0]), math.sin(x[0])
+    return np.array([cb * vx - sb * vz, sb * vx + cb * vz])
+
+
+def energy_shaping_acceleration(
+    rolling,
+    x,
+    s_upright: float,
+    *,
+    rate: float,
+    speed_floor: float,
+    limit: float,
+    upright_rate: float = 0.0,
+) -> float:
+    """The hand's acceleration along x_h that drives roll_energy_error to zero (the energy
+    shaping of a cart-pole swing-up, Astrom and Furuta: the hand is the cart, the rolling
+    ellipse the pendulum). With dE_h/dt = -m a_x r'_x (roll_energy_error; a_z = alpha = 0),
+        a_x = rate e r'_x / (m (r'_x^2 + speed_floor^2)),   e = E_h - E_target,
+    gives de/dt = -rate e r'_x^2 / (r'_x^2 + speed_floor^2): e decays at up to `rate` [1/s]
+    while the centre of mass moves along the plate, and the command fades where it cannot act
+    (r'_x -> 0, the roll's turning points) instead of switching on noise. Saturated at +-limit
+    [m/s^2]."""
+    if not (rate > 0.0 and speed_floor > 0.0 and limit > 0.0):
+        raise BalanceCatchError(
+            "energy_shaping_acceleration: rate, speed_floor and limit must be positive, got "
+            f"{rate!r}, {speed_floor!r}, {limit!r}"
+        )
+    error = roll_energy_error(rolling, x, s_upright, upright_rate)
+    v = relative_com_velocity(rolling, x)[0]
+    a = rate * error * v / (rolling.mass * (v * v + speed_floor * speed_floor))
+    return float(min(max(a, -limit), limit))

@@ -182,6 +182,47 @@ def test_the_closed_loop_fits_the_flight_from_camera_frames():
     )
 
 
+def test_the_balance_re_plan_takes_the_root_rolling_to_upright_nearest_the_plan():
+    """Seed 0's trial 0's fitted flight (0.22 rad/s more spin than trial 2's): the balance
+    condition has three roots on the descent (0.20 m and 0.07 m above the plan's catch, rolling
+    to the design's upright at -pi, and 0.09 m below, rolling to the other end at 0); the
+    re-plan takes the one 0.07 m above (beyond the former 0.06 m limit, whose fallback to the
+    planned catch touched down nearly lying, with 5 % of the energy needed), and the flight
+    meets the condition there."""
+    from rolling_drake.planning import catch
+
+    scenario = LoadScenario("planar_station")
+    model = tc._hybrid_model(scenario)
+    body0 = np.array([-0.12072, 0.134939, 1.598691, 0.030700, 1.273574, -4.732601])
+    plan = types.SimpleNamespace(
+        t_throw=0.21557,
+        t_land=0.87634,
+        catch_pose=np.array([0.0, -0.157244, 0.073135]),
+        catch_point=np.array([-0.094875, 0.073135]),
+        info={"budget": {"settle": 0.05, "min_return": 0.12}},
+    )
+    design = tc.ThrowCatchDesign(
+        tc.THROW_CATCH_BALANCE,
+        plan,
+        np.zeros((3, 10)),
+        -math.pi,
+        8.0,
+        {},
+        (np.zeros(1), np.zeros((1, 3))),
+    )
+    controller = tc.CatchController(tc.THROW_CATCH_BALANCE, design, model)
+    pose, t_catch = controller._catch_on(body0)
+    assert pose[2] - plan.catch_pose[2] == pytest.approx(0.068, abs=0.002)
+    body = throw.ballistic_flight(body0, model.gravity, t_catch - plan.t_throw)
+    cond = catch.balance_residual(model.rolling, body, -model.gravity[1])
+    assert abs(cond.residual) < 1e-12
+    assert cond.s_upright == -math.pi
+    roots = catch.balance_catches(
+        model.rolling, body0, model.gravity, plate_z_floor=-0.1, mu_s=model.mu_s, t_min=0.4
+    )
+    assert sorted(round(bc.condition.s_upright, 6) for bc in roots) == [-3.141593, -3.141593, 0.0]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(("closed_loop", "trial"), [(False, 0), (True, 1)])
 def test_a_throw_catch_trial(closed_loop, trial):
@@ -212,13 +253,14 @@ def test_a_throw_catch_trial(closed_loop, trial):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("trial", [0, 2])
+@pytest.mark.parametrize("trial", [0, 1])
 def test_a_closed_loop_balance_trial(trial):
     """Seed 0 on the hybrid station, the balance catch re-planned on the camera's fit of the
-    flight. Trial 2: the takeover near upright within 1 s of the catch, then balanced. Trial 0
-    never comes within 0.3 rad of upright: the late takeover's command, scaled into the cone,
-    fails safe (fell_from_balance, the arm within its limits; unscaled it drove a joint to its
-    velocity limit)."""
+    flight, the energy shaped until the takeover. Both used to fail (fell_from_balance after
+    the 1 s takeover): trial 0's root lay 7 cm above the plan, beyond the former shift limit,
+    and its fallback caught it nearly lying; trial 1's catch left 3 % too little energy and the
+    roll stopped 0.315 rad short. Now each is taken over within 0.3 rad of upright, moving
+    toward it, well within 1 s of the catch, and balanced."""
     scenario = LoadScenario("planar_station_hybrid")
     spec = experiments.experiment_spec(tc.THROW_CATCH_BALANCE)
     design = spec.design(scenario, None)
@@ -227,15 +269,10 @@ def test_a_closed_loop_balance_trial(trial):
     outcome, _ = experiments.run_single_trial(
         tc.THROW_CATCH_BALANCE, scenario, design, draw, closed_loop=True
     )
-    if trial == 0:
-        assert outcome["failure_reason"] == "fell_from_balance", outcome
-        assert outcome["takeover_time"] == pytest.approx(
-            outcome["catch_time"] + tc.TAKEOVER_DELAY, abs=0.01
-        )
-        assert outcome["mode_history"][-1]["mode"] == "rolling"
-        return
     assert outcome["success"], outcome
-    assert outcome["takeover_time"] < outcome["catch_time"] + tc.TAKEOVER_DELAY
+    assert outcome["takeover_time"] < outcome["catch_time"] + 0.6 * tc.TAKEOVER_DELAY
+    assert "energy_start" in outcome["controller_events"]
+    assert outcome["max_upright_error"] < 0.5 * tc.UPRIGHT_TOLERANCE
 
 
 @pytest.mark.slow

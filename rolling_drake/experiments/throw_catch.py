@@ -23,13 +23,16 @@ gains after it. Closed loop: the same throw; from the station camera's frames of
 (250 Hz, noise, latency, drops: the scenario's station.camera) a least-squares fit of the
 parabola and the constant spin predicts the flight, the catch is re-planned on it (the hand's
 height and x so that the object lands lying flat with the contact at the planned u_h; for the
-balance, the balance condition on the fitted flight) and the hand's return re-planned from the
-arm's reference;
+balance, the root of the balance condition on the fitted flight nearest the plan's height that
+rolls to the design's upright) and the hand's return re-planned from the arm's reference;
 after the catch RD-6's controllers run on an estimate of (s_o, s_o') from the camera frames
 (the contact coordinates of the frame's pose on the encoders' hand, an alpha-beta filter on the
 relative angle): the damping LQR (throw_catch) about rest at the catch, or (throw_catch_balance)
 the balancing LQR about upright, taking over within TAKEOVER_ANGLE of upright moving toward
-it, or TAKEOVER_DELAY after the impact at the latest (zero gains before). The LQR's command is
+it, or TAKEOVER_DELAY after the impact at the latest; before the takeover the hand's
+acceleration along the plate shapes the roll's energy (planning.catch.energy_shaping_acceleration:
+the estimate's energy in the hand's frame driven to the energy that reaches upright at
+UPRIGHT_RATE, so the roll does come within TAKEOVER_ANGLE). The LQR's command (and the shaping's) is
 scaled into CONE_SHARE of the friction cone at the estimate (unscaled, its first response to the
 catch left the cone: a slide ~60 ms after the catch), and throw_catch levels the hand on the
 camera's world-angle error (an unmodelled centre-of-mass offset tilts the object's rest).

@@ -72,6 +72,19 @@ def rolling_hand_acceleration(model: BlockModel, corner: int, w_c: float, x, u, 
     return np.array([ax, ay])
 
 
+def _hand_position(model, corner, w_c, x, m=pm):
+    ell, theta_l = _corner_geometry(model, corner)
+    psi, tm = x[2] + theta_l, x[3]
+    return (x[0] - ell * m.cos(psi) - w_c * m.cos(tm), x[1] - ell * m.sin(psi) - w_c * m.sin(tm))
+
+
+def _hand_velocity(model, corner, w_c, x, m=pm):
+    ell, theta_l = _corner_geometry(model, corner)
+    psi, tm = x[2] + theta_l, x[3]
+    return (x[4] + ell * m.sin(psi) * x[6] + w_c * m.sin(tm) * x[7],
+            x[5] - ell * m.cos(psi) * x[6] - w_c * m.cos(tm) * x[7])  # fmt: skip
+
+
 def full_state(model: BlockModel, corner: int, w_c: float, x_roll) -> np.ndarray:
     """The 12-state of BlockModel (hand from Eq 2.1 and its derivative) from x_roll."""
     ell, theta_l = _corner_geometry(model, corner)
@@ -131,15 +144,32 @@ def plan_rolling(
     w_c: float = 0.0,
     duration: float = 0.8,
     knots: int = 41,
-    force_min: float = 0.01,
+    force_min: float | tuple = 0.01,
     accel_limit: float = 20.0,
     thetaddot_limit: float = 60.0,
     tilt_margin: float = 0.05,
+    theta_m_limit: float | None = None,
+    thetadot_m_limit: float | None = None,
+    hand_speed_limit: float | None = None,
+    free_start: bool = False,
+    hand_box: float | None = None,
+    wrist_reach: tuple | None = None,
+    normal_min: float = 0.0,
 ) -> RollingPlan:
     """Trapezoidal direct collocation in the rolling mode from x_start to x_goal (x_roll) in
-    `duration` s: the domain as constraints (f_l, f_r >= force_min [N]; the tilt inside
+    `duration` s: the domain as constraints (f_l, f_r >= force_min [N], one number or (f_l, f_r)
+    bounds; the tilt inside
     [0, pi/2 - tilt_margin] at the interior knots), the hand's acceleration and the
-    plate's angular acceleration bounded; cost: the integral of |u - u_balance|^2 (scaled)."""
+    plate's angular acceleration bounded; cost: the integral of |u - u_balance|^2 (scaled).
+
+    Optional bounds at every knot: |theta_m| <= theta_m_limit [rad], |theta_m'| <=
+    thetadot_m_limit [rad/s], |(x_m', y_m')| per axis <= hand_speed_limit [m/s]. free_start:
+    the start is only a lift from the face (tilt = x_start's, tilt rate 0: the block rigid on
+    the plate, which may move; x_start is then the initial guess's start). hand_box: the hand
+    stays within this distance [m] (per axis) of x_start's hand at every knot. wrist_reach
+    (L3, r): the arm's wrist, L3 behind the hand along -y_H, within r of the shoulder (the T
+    origin) at every knot (RD-6's 3R arm reaches its wrist to L1 + L2). normal_min: the
+    contact's normal force (f_l + f_r) sin(arctan(1/mu)) >= normal_min [N] at every knot."""
     x_start, x_goal = np.asarray(x_start, float), np.asarray(x_goal, float)
     for name, v in (("x_start", x_start), ("x_goal", x_goal)):
         if v.shape != (8,) or not np.all(np.isfinite(v)):
@@ -148,6 +178,7 @@ def plan_rolling(
         raise BlockError(f"knots: must be an integer >= 3, got {knots!r}")
     if not duration > 0:
         raise BlockError(f"duration: must be > 0, got {duration!r}")
+    fmin = np.broadcast_to(np.asarray(force_min, float), (2,)).copy()
     prog = MathematicalProgram()
     X = prog.NewContinuousVariables(knots, 8, "x")
     U = prog.NewContinuousVariables(knots, 3, "u")
@@ -159,7 +190,7 @@ def plan_rolling(
         for i in range(8):
             prog.AddConstraint(X[k + 1, i] - X[k, i] - 0.5 * h * (fs[k][i] + fs[k + 1][i]) == 0)
     for k in range(knots):
-        prog.AddBoundingBoxConstraint(force_min, np.inf, U[k, :2])
+        prog.AddBoundingBoxConstraint(fmin, np.full(2, np.inf), U[k, :2])
         prog.AddBoundingBoxConstraint(-thetaddot_limit, thetaddot_limit, U[k, 2])
         acc = rolling_hand_acceleration(model, corner, w_c, X[k], U[k])
         for a in acc:
@@ -172,7 +203,37 @@ def plan_rolling(
         prog.AddQuadraticCost(
             h * sum(scale[i] * (U[k, i] - u_bal[i]) ** 2 for i in range(3)), is_convex=True
         )
-    prog.AddBoundingBoxConstraint(x_start, x_start, X[0])
+    for k in range(knots):
+        if theta_m_limit is not None:
+            prog.AddBoundingBoxConstraint(-theta_m_limit, theta_m_limit, X[k, 3])
+        if thetadot_m_limit is not None:
+            prog.AddBoundingBoxConstraint(-thetadot_m_limit, thetadot_m_limit, X[k, 7])
+        if hand_speed_limit is not None:
+            for v in _hand_velocity(model, corner, w_c, X[k]):
+                prog.AddConstraint(v <= hand_speed_limit)
+                prog.AddConstraint(v >= -hand_speed_limit)
+    if hand_box is not None:
+        hand0 = _hand_position(model, corner, w_c, x_start, math)
+        for k in range(knots):
+            for a, b in zip(_hand_position(model, corner, w_c, X[k]), hand0, strict=True):
+                prog.AddConstraint(a - b <= hand_box)
+                prog.AddConstraint(a - b >= -hand_box)
+    if normal_min > 0:
+        s_c = math.sin(math.atan2(1.0, model.params.block.mu))
+        for k in range(knots):
+            prog.AddLinearConstraint((U[k, 0] + U[k, 1]) * s_c >= normal_min)
+    if wrist_reach is not None:
+        l3, r_max = wrist_reach
+        for k in range(knots):
+            hx, hy = _hand_position(model, corner, w_c, X[k])
+            wx, wy = hx + l3 * pm.sin(X[k, 3]), hy - l3 * pm.cos(X[k, 3])
+            prog.AddConstraint(wx * wx + wy * wy <= r_max**2)
+    if free_start:
+        t0 = x_start[2] - x_start[3]
+        prog.AddConstraint(X[0, 2] - X[0, 3] == t0)
+        prog.AddConstraint(X[0, 6] - X[0, 7] == 0.0)
+    else:
+        prog.AddBoundingBoxConstraint(x_start, x_start, X[0])
     prog.AddBoundingBoxConstraint(x_goal, x_goal, X[-1])
     # Initial guess: a straight line in the state, the balance forces.
     s = np.linspace(0, 1, knots)[:, None]

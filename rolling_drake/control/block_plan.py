@@ -4,9 +4,16 @@ domain as constraints, and feedback gains per mode.
 
 Primitives (one per planned mode of a sequence; `supported_primitives` says which sequences
 this planner can build):
-  roll_up    FF -> corner k fixed (a corner lifts): trapezoidal collocation in the rolling mode
-             (`control.block_balance.plan_rolling`, Eq 2.3, the cone f_l, f_r >= 0 and the tilt
-             as constraints) from the block flat at rest to balanced on the corner.
+  roll_up    FF -> corner k fixed (a corner lifts). With the block flat, any force in the cone
+             at the corner turns the block away from the roll about its centre (for corner 0:
+             torque l_o f_r sin(tilt - (arctan(1/mu) - theta_l)) + ..., negative below a tilt
+             of 0.64 rad for mu = 0.4), so the tilt can only grow by the plate turning under a
+             block that keeps its own spin. Hence two parts: a dynamic grasp (a "grasp"
+             segment, `planning.block_grasp.plan_grasp`, face fixed) spinning the plate and
+             block up to the lift, then trapezoidal collocation in the rolling mode
+             (`control.block_balance.plan_rolling`, Eq 2.3) from that lift (free start: tilt 0,
+             tilt rate 0) to balanced on the corner with the plate level, the normal force >=
+             ROLL_NORMAL_MIN m g and the arm's bounds (ROLL_* constants) as constraints.
   roll_over  balanced -> the neighbouring face lands (touchdown impact): the same collocation to
              the face flat, turning at `CATCH_RATE` so the plastic landing is a catch (approach
              speed below the model's capture speed).
@@ -57,6 +64,15 @@ from rolling_drake.planning.mode_sequence import (
 SEQUENCES = ("cheapest", "thesis")
 CATCH_RATE = 0.8  # [rad/s] the tilt rate at which the rolled-over face lands (a catch)
 ROLL_UP_TIME, ROLL_OVER_TIME = 1.0, 0.8  # [s]
+# The roll primitives' bounds (the arm near home: the hand's angular rate is the sum of the
+# joint rates, each <= 6 rad/s): plate tilt, its rate and acceleration, hand speed and
+# acceleration; the hand within ROLL_HAND_BOX of where the roll starts, the wrist within
+# ROLL_WRIST_REACH of the shoulder (L1 + L2 = 0.75 m); the normal force >= ROLL_NORMAL_MIN m g.
+ROLL_THETA_M, ROLL_THETADOT_M, ROLL_THETADDOT_M = 0.8, 4.0, 60.0  # [rad], [rad/s], [rad/s^2]
+ROLL_HAND_SPEED, ROLL_ACCEL = 3.0, 30.0  # [m/s], [m/s^2] per axis
+ROLL_HAND_BOX, ROLL_WRIST_REACH = 0.2, 0.72  # [m]
+ROLL_NORMAL_MIN = 0.1  # [m g]
+SPIN_UP_DURATIONS = (0.6, 1.0)  # [s] tried for the dynamic grasp that spins the plate up
 GRASP_KNOT_STEP = 0.02  # [s] the grasp's knot interval (5 camera periods: held inputs align)
 ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
 ACCEL_LIMIT, THETADDOT_LIMIT = 30.0, 100.0  # [m/s^2], [rad/s^2]: the hand's accelerations
@@ -341,18 +357,57 @@ def project_grasp(model: BlockModel, face: str, x, u_des, u_ref) -> np.ndarray:
 
 # ---- rolling primitives ---------------------------------------------------------------------
 def _roll_segment(model, primitive, corner, w_c, x_roll_start, x_roll_goal, duration, modes,
-                  tilt_margin):  # fmt: skip
+                  tilt_margin, free_start=False):  # fmt: skip
+    l3 = model.params.arm.link_lengths[2]
     plan = plan_rolling(model, x_roll_start, x_roll_goal, corner=corner, w_c=w_c,
                         duration=duration, knots=int(round(duration / 0.025)) + 1,
-                        force_min=ROLL_FORCE_MIN, tilt_margin=tilt_margin, accel_limit=ACCEL_LIMIT,
-                        thetaddot_limit=THETADDOT_LIMIT)  # fmt: skip
+                        force_min=ROLL_FORCE_MIN, tilt_margin=tilt_margin, accel_limit=ROLL_ACCEL,
+                        thetaddot_limit=ROLL_THETADDOT_M, theta_m_limit=ROLL_THETA_M,
+                        thetadot_m_limit=ROLL_THETADOT_M, hand_speed_limit=ROLL_HAND_SPEED,
+                        free_start=free_start, hand_box=ROLL_HAND_BOX,
+                        wrist_reach=(l3, ROLL_WRIST_REACH),
+                        normal_min=ROLL_NORMAL_MIN * model.mass * model.g)  # fmt: skip
     states = np.array([full_state(model, corner, w_c, xr) for xr in plan.states])
     inputs = np.array([rolling_hand_input(model, corner, w_c, xr, ur)
                        for xr, ur in zip(plan.states, plan.inputs, strict=True)])  # fmt: skip
     gains = tvlqr_gains(model, plan)
     ok = plan.success and plan.defect < 1e-5
+    s_c = math.sin(math.atan2(1.0, model.params.block.mu))
+    info = {"defect": plan.defect, "solver": plan.solver,
+            "min_normal_force": float(np.min(plan.inputs[:, :2].sum(1)) * s_c),
+            "min_edge_force": float(np.min(plan.inputs[:, :2])),
+            "max_abs_theta_m": float(np.max(np.abs(plan.states[:, 3]))),
+            "max_abs_thetadot_m": float(np.max(np.abs(plan.states[:, 7]))),
+            "max_abs_thetaddot_m": float(np.max(np.abs(plan.inputs[:, 2])))}  # fmt: skip
     return Segment(primitive, modes, 0.0, plan.times, states, inputs, gains, (corner, w_c, plan),
-                   ok, {"defect": plan.defect, "solver": plan.solver})  # fmt: skip
+                   ok, info)  # fmt: skip
+
+
+def _spin_up_segment(model, face, x, x_lift, u_lift):
+    """The dynamic grasp (face fixed) from x to the roll-up's lift x_lift, ending at its first
+    input u_lift: the plate tilted and turning with the block, so the block keeps turning about
+    the corner when the plate decelerates (module doc). Of SPIN_UP_DURATIONS, the one whose held
+    inputs keep the largest force margin."""
+    k = parse_mode(face).index
+    s = float(model.corner_terms("plate", k, x)[0][0])
+    best = None
+    for duration in SPIN_UP_DURATIONS:
+        gp = plan_grasp(model, x, x_lift, u_lift, face=k, duration=duration,
+                        knots=int(round(duration / GRASP_KNOT_STEP)) + 1)  # fmt: skip
+        held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
+        margin = min(min(grasp_forces_margin(model, k, s, h, u)
+                         for h, u in zip(gp.hand[:-2], held[:-2], strict=True)),
+                     gp.min_force_margin)  # fmt: skip
+        if best is None or (gp.success, margin) > (best[0].success, best[2]):
+            best = (gp, held, margin)
+    gp, held, margin = best
+    states = np.array([model.place(face, h[:3], h[3:], s=s) for h in gp.hand])
+    return Segment("grasp", (face,), 0.0, gp.times, states, held, hand_tvlqr(gp.times),
+                   success=gp.success,
+                   info={"force_margin": margin, "spin_up": True,
+                         "max_abs_thetadot_m": float(np.max(np.abs(gp.hand[:, 5]))),
+                         "max_abs_thetaddot": float(np.max(np.abs(held[:, 2])))},
+                   hold=True)  # fmt: skip
 
 
 def _balance_roll_state(model, corner, corner_T, theta_m=0.0):
@@ -425,8 +480,16 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
             tilt0 = 0.0 if parse_mode(face).index == corner else math.pi / 2
             xr0 = roll_coordinates(x)
             xb = _balance_roll_state(model, corner, corner_T)
+            # With the plate level a cone force at the corner turns the block the other way
+            # until it is tilted arctan(1/mu) - theta_l (module doc): the lift starts from a
+            # spun-up grasp (free start: tilt 0, tilt rate 0, the plate tilted and turning).
             up = _roll_segment(model, "roll_up", corner, w_c, xr0, xb, ROLL_UP_TIME,
-                               (face, modes[1]), 0.02)  # fmt: skip
+                               (modes[1],), 0.02, free_start=True)  # fmt: skip
+            spin = _spin_up_segment(model, face, x, up.states[0], up.inputs[0])
+            spin.start_time = t
+            t += spin.duration
+            segments.append(spin)
+            say(f"plan: spin-up grasp {'ok' if spin.success else 'FAILED'}")
             tilt1 = math.pi / 2 - tilt0
             rate = CATCH_RATE if tilt1 > tilt0 else -CATCH_RATE
             xc = _flat_roll_state(model, corner, corner_T, tilt1, rate)

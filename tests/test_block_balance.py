@@ -151,6 +151,88 @@ def test_roll_over_plan_ends_on_the_catch_guard():
     assert guard.target == "plate.face3.F"
 
 
+def test_below_the_cone_tilt_no_cone_force_turns_the_block_towards_the_balance():
+    # Corner 0's cone edges make arctan(1/mu) with the plate, the centre is theta_l above it:
+    # below a tilt of arctan(1/mu) - theta_l every cone force turns the block back (clockwise)
+    # about its centre, for any plate angle; above it, the right edge turns it forwards.
+    rng = np.random.default_rng(3)
+    tilt_c = math.atan2(1.0, MODEL.params.block.mu) - THETA_L
+    x_eq, _ = balance_equilibrium(MODEL)
+    for _ in range(50):
+        d = rng.uniform(0.0, tilt_c - 1e-3)
+        x = _on_corner(x_eq, d - x_eq[2])
+        x[3] = rng.uniform(-0.8, 0.8)
+        x[2] += x[3]
+        u = np.array([rng.uniform(0, 1), rng.uniform(0, 1), 0.0])
+        assert rolling_dynamics(MODEL, 0, x, u, math)[6] <= 0.0
+        x[2] += tilt_c + 1e-3 - d
+        assert rolling_dynamics(MODEL, 0, x, np.array([0.0, 1.0, 0.0]), math)[6] > 0.0
+
+
+@pytest.fixture(scope="module")
+def lift():
+    # The roll-up from the face (tilt 0, at rest relative to the plate) with the arm's bounds
+    # and a normal-force margin: the start is free (the plate tilted and turning: a spin-up).
+    x_eq, _ = balance_equilibrium(MODEL)
+    x0 = _on_corner(x_eq, -x_eq[2])
+    mg = MODEL.mass * MODEL.g
+    bounds = {"theta_m_limit": 0.8, "thetadot_m_limit": 4.0, "hand_speed_limit": 1.5,
+              "hand_box": 0.2, "wrist_reach": (0.15, 0.72), "normal_min": 0.1 * mg}  # fmt: skip
+    plan = plan_rolling(MODEL, x0, x_eq, duration=1.0, knots=41, force_min=0.01, tilt_margin=0.02,
+                        accel_limit=30.0, thetaddot_limit=60.0, free_start=True,
+                        **bounds)  # fmt: skip
+    return plan, bounds
+
+
+def test_free_start_roll_up_keeps_the_margins_and_the_arm_bounds(lift):
+    plan, b = lift
+    assert plan.success and plan.defect < 1e-6
+    x0 = plan.states[0]
+    assert tilt(MODEL, 0, x0) == pytest.approx(0.0, abs=1e-9)
+    assert x0[6] - x0[7] == pytest.approx(0.0, abs=1e-9)  # rigid on the plate at the lift
+    assert x0[7] > 1.0  # spun up: below the cone tilt the block cannot be turned forwards
+    s_c = math.sin(math.atan2(1.0, MODEL.params.block.mu))
+    assert np.all(plan.inputs[:, :2].sum(1) * s_c >= b["normal_min"] - 1e-9)
+    assert np.all(np.abs(plan.states[:, 3]) <= 0.8 + 1e-9)
+    assert np.all(np.abs(plan.states[:, 7]) <= 4.0 + 1e-9)
+    assert np.all(np.abs(plan.inputs[:, 2]) <= 60.0 + 1e-9)
+    for x, u in zip(plan.states, plan.inputs, strict=True):
+        x12 = full_state(MODEL, 0, 0.0, x)
+        assert np.all(np.abs(x12[6:8]) <= 1.5 + 1e-6)
+        wrist = x12[0:2] + 0.15 * np.array([math.sin(x12[2]), -math.cos(x12[2])])
+        assert np.hypot(*wrist) <= 0.72 + 1e-6
+        # The full model in FN with the plan's hand input: the cone forces are the plan's.
+        a = rolling_hand_acceleration(MODEL, 0, 0.0, x, u, math)
+        f = MODEL.rolling_cone_forces(0, x12, np.array([a[0], a[1], u[2]]))
+        np.testing.assert_allclose(f, u[:2], atol=1e-8)
+
+
+def test_tvlqr_takes_perturbed_lifts_to_the_balance(lift):
+    plan, _ = lift
+    K = tvlqr_gains(MODEL, plan)
+    Kb, _, x_eq, u_eq = balance_lqr(MODEL)
+    h = plan.times[1] - plan.times[0]
+
+    def tvlqr(t, x):
+        if t >= plan.times[-1]:
+            return u_eq - Kb @ (x - x_eq), u_eq
+        k = min(int(round(t / h)), len(plan.times) - 1)
+        return plan.input_at(t) - K[k] @ (x - plan.state_at(t)), plan.input_at(t)
+
+    # Lifted early or late (tilt), turning faster than the plate (a slower block stays flat).
+    for d_tilt, d_rate in ((0.03, 0.0), (0.0, 0.3), (0.05, 0.5)):
+        x0 = plan.states[0]
+        corner = x0[:2] - ELL * np.array([math.cos(x0[2] + THETA_L), math.sin(x0[2] + THETA_L)])
+        x_start = x0.copy()
+        x_start[2] += d_tilt
+        psi = x_start[2] + THETA_L
+        x_start[:2] = corner + ELL * np.array([math.cos(psi), math.sin(psi)])
+        x_start[6] += d_rate
+        x_start[4:6] += d_rate * ELL * np.array([-math.sin(psi), math.cos(psi)])
+        out = simulate_rolling(MODEL, x_start, tvlqr, 1.8, accel_limit=30.0, thetaddot_limit=100.0)
+        assert out.success, (d_tilt, d_rate, out.left_mode)
+
+
 def test_projection_clips_forces_and_saturates_the_hand():
     x_eq, u_eq = balance_equilibrium(MODEL)
     u = project(MODEL, 0, 0.0, x_eq, np.array([-0.3, 0.5, 10.0]), u_eq)

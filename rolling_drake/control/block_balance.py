@@ -164,9 +164,10 @@ def plan_rolling(
 
     Optional bounds at every knot: |theta_m| <= theta_m_limit [rad], |theta_m'| <=
     thetadot_m_limit [rad/s], |(x_m', y_m')| per axis <= hand_speed_limit [m/s]. free_start:
-    the start is only a lift from the face (tilt = x_start's, tilt rate 0: the block rigid on
-    the plate, which may move; x_start is then the initial guess's start). hand_box: the hand
-    stays within this distance [m] (per axis) of x_start's hand at every knot. wrist_reach
+    the start is only a lift from the face (tilt = x_start's, tilt rate and acceleration 0:
+    the block rigid on the plate, which may move; x_start is then the initial guess's start).
+    hand_box: the hand stays within this distance [m] (per axis) of x_start's hand at every
+    knot. wrist_reach
     (L3, r): the arm's wrist, L3 behind the hand along -y_H, within r of the shoulder (the T
     origin) at every knot (RD-6's 3R arm reaches its wrist to L1 + L2). normal_min: the
     contact's normal force (f_l + f_r) sin(arctan(1/mu)) >= normal_min [N] at every knot."""
@@ -232,6 +233,10 @@ def plan_rolling(
         t0 = x_start[2] - x_start[3]
         prog.AddConstraint(X[0, 2] - X[0, 3] == t0)
         prog.AddConstraint(X[0, 6] - X[0, 7] == 0.0)
+        # The block's angular acceleration is the plate's at the lift: the input there is
+        # one the face mode also admits (its second corner's force just zero), so the
+        # grasp before ends on it continuously.
+        prog.AddConstraint(fs[0][6] - U[0, 2] == 0.0)
     else:
         prog.AddBoundingBoxConstraint(x_start, x_start, X[0])
     prog.AddBoundingBoxConstraint(x_goal, x_goal, X[-1])

@@ -69,10 +69,10 @@ ROLL_UP_TIME, ROLL_OVER_TIME = 1.0, 0.8  # [s]
 # acceleration; the hand within ROLL_HAND_BOX of where the roll starts, the wrist within
 # ROLL_WRIST_REACH of the shoulder (L1 + L2 = 0.75 m); the normal force >= ROLL_NORMAL_MIN m g.
 ROLL_THETA_M, ROLL_THETADOT_M, ROLL_THETADDOT_M = 0.8, 4.0, 60.0  # [rad], [rad/s], [rad/s^2]
-ROLL_HAND_SPEED, ROLL_ACCEL = 3.0, 30.0  # [m/s], [m/s^2] per axis
+ROLL_HAND_SPEED, ROLL_ACCEL = 1.5, 30.0  # [m/s], [m/s^2] per axis
 ROLL_HAND_BOX, ROLL_WRIST_REACH = 0.2, 0.72  # [m]
 ROLL_NORMAL_MIN = 0.1  # [m g]
-SPIN_UP_DURATIONS = (0.6, 1.0)  # [s] tried for the dynamic grasp that spins the plate up
+SPIN_UP_DURATIONS = (0.8, 1.2, 1.6)  # [s] tried for the dynamic grasp spinning the plate up
 GRASP_KNOT_STEP = 0.02  # [s] the grasp's knot interval (5 camera periods: held inputs align)
 ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
 ACCEL_LIMIT, THETADDOT_LIMIT = 30.0, 100.0  # [m/s^2], [rad/s^2]: the hand's accelerations
@@ -387,7 +387,7 @@ def _spin_up_segment(model, face, x, x_lift, u_lift):
     """The dynamic grasp (face fixed) from x to the roll-up's lift x_lift, ending at its first
     input u_lift: the plate tilted and turning with the block, so the block keeps turning about
     the corner when the plate decelerates (module doc). Of SPIN_UP_DURATIONS, the one whose held
-    inputs keep the largest force margin."""
+    inputs keep a force margin >= 0 with the least peak hand acceleration (the arm's torques)."""
     k = parse_mode(face).index
     s = float(model.corner_terms("plate", k, x)[0][0])
     best = None
@@ -396,17 +396,20 @@ def _spin_up_segment(model, face, x, x_lift, u_lift):
                         knots=int(round(duration / GRASP_KNOT_STEP)) + 1)  # fmt: skip
         held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
         margin = min(min(grasp_forces_margin(model, k, s, h, u)
-                         for h, u in zip(gp.hand[:-2], held[:-2], strict=True)),
+                         for h, u in zip(gp.hand[:-1], held[:-1], strict=True)),
                      gp.min_force_margin)  # fmt: skip
-        if best is None or (gp.success, margin) > (best[0].success, best[2]):
-            best = (gp, held, margin)
-    gp, held, margin = best
+        peak = float(np.max(np.abs(held[:, :2])))
+        key = (gp.success and margin >= 0, -peak)
+        if best is None or key > best[3]:
+            best = (gp, held, margin, key)
+    gp, held, margin, _ = best
     states = np.array([model.place(face, h[:3], h[3:], s=s) for h in gp.hand])
     return Segment("grasp", (face,), 0.0, gp.times, states, held, hand_tvlqr(gp.times),
                    success=gp.success,
                    info={"force_margin": margin, "spin_up": True,
                          "max_abs_thetadot_m": float(np.max(np.abs(gp.hand[:, 5]))),
-                         "max_abs_thetaddot": float(np.max(np.abs(held[:, 2])))},
+                         "max_abs_thetaddot": float(np.max(np.abs(held[:, 2]))),
+                         "max_abs_hand_accel": float(np.max(np.abs(held[:, :2])))},
                    hold=True)  # fmt: skip
 
 
@@ -573,7 +576,8 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
             grasp = Segment("grasp", (face,), t, gp.times, states, held,
                             hand_tvlqr(gp.times), success=gp.success,
                             info={"force_margin": margin,
-                                  "max_abs_thetaddot": float(np.max(np.abs(held[:, 2])))},
+                                  "max_abs_thetaddot": float(np.max(np.abs(held[:, 2]))),
+                         "max_abs_hand_accel": float(np.max(np.abs(held[:, :2])))},
                             hold=True)  # fmt: skip
             t += grasp.duration
             segments.append(grasp)

@@ -386,31 +386,33 @@ def _roll_segment(model, primitive, corner, w_c, x_roll_start, x_roll_goal, dura
 def _spin_up_segment(model, face, x, x_lift, u_lift):
     """The dynamic grasp (face fixed) from x to the roll-up's lift x_lift, ending at its first
     input u_lift: the plate tilted and turning with the block, so the block keeps turning about
-    the corner when the plate decelerates (module doc). Of SPIN_UP_DURATIONS, the one whose held
-    inputs keep a force margin >= 0 with the least peak hand acceleration (the arm's torques)."""
+    the corner when the plate decelerates (module doc). Of SPIN_UP_DURATIONS, the one keeping a
+    force margin >= 0 (knots before the lift) with the least peak hand acceleration (the arm's
+    torques)."""
     k = parse_mode(face).index
     s = float(model.corner_terms("plate", k, x)[0][0])
     best = None
     for duration in SPIN_UP_DURATIONS:
         gp = plan_grasp(model, x, x_lift, u_lift, face=k, duration=duration,
                         knots=int(round(duration / GRASP_KNOT_STEP)) + 1)  # fmt: skip
-        held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
-        margin = min(min(grasp_forces_margin(model, k, s, h, u)
-                         for h, u in zip(gp.hand[:-1], held[:-1], strict=True)),
-                     gp.min_force_margin)  # fmt: skip
-        peak = float(np.max(np.abs(held[:, :2])))
+        margin = min(grasp_forces_margin(model, k, s, h, u)
+                     for h, u in zip(gp.hand[:-1], gp.inputs[:-1], strict=True))  # fmt: skip
+        peak = float(np.max(np.abs(gp.inputs[:, :2])))
         key = (gp.success and margin >= 0, -peak)
-        if best is None or key > best[3]:
-            best = (gp, held, margin, key)
-    gp, held, margin, _ = best
+        if best is None or key > best[2]:
+            best = (gp, margin, key)
+    gp, margin, _ = best
     states = np.array([model.place(face, h[:3], h[3:], s=s) for h in gp.hand])
-    return Segment("grasp", (face,), 0.0, gp.times, states, held, hand_tvlqr(gp.times),
+    # The collocation's inputs, linear between knots (not held): they end on the lift's input,
+    # which the held ones would average away over the last knot interval (a jump of ~20
+    # rad/s^2 into the roll-up); the hand is then ~h^2 du / 12 off the knots per interval.
+    return Segment("grasp", (face,), 0.0, gp.times, states, gp.inputs, hand_tvlqr(gp.times),
                    success=gp.success,
                    info={"force_margin": margin, "spin_up": True,
                          "max_abs_thetadot_m": float(np.max(np.abs(gp.hand[:, 5]))),
-                         "max_abs_thetaddot": float(np.max(np.abs(held[:, 2]))),
-                         "max_abs_hand_accel": float(np.max(np.abs(held[:, :2])))},
-                   hold=True)  # fmt: skip
+                         "max_abs_thetaddot": float(np.max(np.abs(gp.inputs[:, 2]))),
+                         "max_abs_hand_accel": float(np.max(np.abs(gp.inputs[:, :2])))},
+                   hold=False)  # fmt: skip
 
 
 def _balance_roll_state(model, corner, corner_T, theta_m=0.0):

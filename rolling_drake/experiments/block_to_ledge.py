@@ -301,17 +301,29 @@ def predicted_wrench(model: BlockModel, plan: BlockPlan, t: float, x, u) -> np.n
 
 
 # ---- the controller ------------------------------------------------------------------------
-def _tilt_estimate(model, corner, camera, t, x_hand):
-    """(tilt, tilt rate) about `corner` from the camera's last two frames, extrapolated over
-    the latency (the hand's angle from the encoders)."""
-    frames = camera.latest(t, 2)
+def _tilt_estimate(model, corner, camera, t, x_hand, reference=None):
+    """(tilt, tilt rate) about `corner` from a line fitted (least squares) to the block angle
+    of the camera's last ESTIMATOR_FRAMES frames less the plan's (`reference(t)`, if given:
+    the block's angle turns at up to ~60 rad/s^2 at the roll-up's lift, its difference from
+    the plan hardly), extrapolated over the latency (the hand's angle from the encoders).
+    Differencing two frames would give the rate a noise of sqrt(2) 3 mrad / 4 ms ~ 1 rad/s,
+    which the rolling feedback turns into hand accelerations of ~2 m/s^2, breaking the
+    contact near the lift (the block nearly in free fall); over 6 frames it is ~0.2 rad/s."""
+    frames = camera.latest(t, ESTIMATOR_FRAMES)
     if not frames:
         return None
-    (t1, p1) = frames[-1]
+    ref = reference or (lambda s: 0.0)
+    times = np.array([f[0] for f in frames])
+    angles = np.array([f[1][2] - ref(f[0]) for f in frames])
     rate = 0.0
-    if len(frames) == 2 and frames[1][0] > frames[0][0]:
-        rate = (p1[2] - frames[0][1][2]) / (frames[1][0] - frames[0][0])
-    theta_o = p1[2] + rate * (t - t1)
+    if len(frames) >= 2 and times[-1] > times[0]:
+        rate, theta_last = np.polyfit(times - times[-1], angles, 1)
+    else:
+        theta_last = angles[-1]
+    theta_o = theta_last + rate * (t - times[-1]) + ref(t)
+    if reference is not None:
+        h = 1e-4
+        rate += (ref(t + h) - ref(t - h)) / (2 * h)
     return theta_o - x_hand[2] + corner * math.pi / 2, rate - x_hand[8]
 
 
@@ -353,7 +365,8 @@ def command(model: BlockModel, plan: BlockPlan, t: float, x_hand, camera, closed
         return project_grasp(model, face.name, x_est, u, u_ff)
     if seg.primitive in ("roll_up", "roll_over"):
         corner, w_c, rp = seg.roll
-        est = _tilt_estimate(model, corner, camera, t, x_hand)
+        est = _tilt_estimate(model, corner, camera, t, x_hand,
+                             lambda s: float(plan.segment_at(s).state_at(s)[5]))  # fmt: skip
         if est is None:
             return u_ff
         tilt, rate = est
@@ -363,7 +376,10 @@ def command(model: BlockModel, plan: BlockPlan, t: float, x_hand, camera, closed
         u_roll = u_roll_ff - seg.gain_at(t) @ (xr - xr_ref)
         u_roll = project(model, corner, w_c, xr, u_roll, u_roll_ff, accel_limit=30.0,
                          thetaddot_limit=100.0)  # fmt: skip
-        return rolling_hand_input(model, corner, w_c, xr, u_roll)
+        # The plan's hand input plus the feedback's increment at the estimated state (the
+        # feedforward itself not re-derived from the camera's noisy tilt rate).
+        return u_ff + (rolling_hand_input(model, corner, w_c, xr, u_roll)
+                       - rolling_hand_input(model, corner, w_c, xr, u_roll_ff))  # fmt: skip
     return u_ff
 
 

@@ -4,9 +4,16 @@ domain as constraints, and feedback gains per mode.
 
 Primitives (one per planned mode of a sequence; `supported_primitives` says which sequences
 this planner can build):
-  roll_up    FF -> corner k fixed (a corner lifts): trapezoidal collocation in the rolling mode
-             (`control.block_balance.plan_rolling`, Eq 2.3, the cone f_l, f_r >= 0 and the tilt
-             as constraints) from the block flat at rest to balanced on the corner.
+  roll_up    FF -> corner k fixed (a corner lifts). With the block flat, any force in the cone
+             at the corner turns the block away from the roll about its centre (for corner 0:
+             torque l_o f_r sin(tilt - (arctan(1/mu) - theta_l)) + ..., negative below a tilt
+             of 0.64 rad for mu = 0.4), so the tilt can only grow by the plate turning under a
+             block that keeps its own spin. Hence two parts: a dynamic grasp (a "grasp"
+             segment, `planning.block_grasp.plan_grasp`, face fixed) spinning the plate and
+             block up to the lift, then trapezoidal collocation in the rolling mode
+             (`control.block_balance.plan_rolling`, Eq 2.3) from that lift (free start: tilt 0,
+             tilt rate 0) to balanced on the corner with the plate level, the normal force >=
+             ROLL_NORMAL_MIN m g and the arm's bounds (ROLL_* constants) as constraints.
   roll_over  balanced -> the neighbouring face lands (touchdown impact): the same collocation to
              the face flat, turning at `CATCH_RATE` so the plastic landing is a catch (approach
              speed below the model's capture speed).
@@ -68,6 +75,16 @@ from rolling_drake.planning.mode_sequence import (
 SEQUENCES = ("cheapest", "thesis")
 CATCH_RATE = 0.8  # [rad/s] the tilt rate at which the rolled-over face lands (a catch)
 ROLL_UP_TIME, ROLL_OVER_TIME = 1.0, 0.8  # [s]
+# The roll primitives' bounds (the arm near home: the hand's angular rate is the sum of the
+# joint rates, each <= 6 rad/s): plate tilt, its rate and acceleration, hand speed and
+# acceleration; the hand within ROLL_HAND_BOX of where the roll starts, the wrist within
+# ROLL_WRIST_REACH of the shoulder (L1 + L2 = 0.75 m); the normal force >= ROLL_NORMAL_MIN m g.
+ROLL_THETA_M, ROLL_THETADOT_M, ROLL_THETADDOT_M = 0.8, 4.0, 60.0  # [rad], [rad/s], [rad/s^2]
+ROLL_HAND_SPEED, ROLL_ACCEL = 1.5, 30.0  # [m/s], [m/s^2] per axis
+ROLL_HAND_BOX, ROLL_WRIST_REACH = 0.2, 0.72  # [m]
+ROLL_NORMAL_MIN = 0.1  # [m g]
+SPIN_UP_DURATIONS = (0.8, 1.2, 1.6)  # [s] tried for the dynamic grasp spinning the plate up
+SPIN_UP_KNOT_STEP = 0.02  # [s] its knot interval (its inputs are linear, not held)
 GRASP_KNOT_STEP = 0.04  # [s] the grasp's knot interval (10 camera periods: held inputs align)
 ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
 ACCEL_LIMIT, THETADDOT_LIMIT = 30.0, 100.0  # [m/s^2], [rad/s^2]: the hand's accelerations
@@ -358,18 +375,62 @@ def project_grasp(model: BlockModel, face: str, x, u_des, u_ref) -> np.ndarray:
 
 # ---- rolling primitives ---------------------------------------------------------------------
 def _roll_segment(model, primitive, corner, w_c, x_roll_start, x_roll_goal, duration, modes,
-                  tilt_margin):  # fmt: skip
+                  tilt_margin, free_start=False):  # fmt: skip
+    l3 = model.params.arm.link_lengths[2]
     plan = plan_rolling(model, x_roll_start, x_roll_goal, corner=corner, w_c=w_c,
                         duration=duration, knots=int(round(duration / 0.025)) + 1,
-                        force_min=ROLL_FORCE_MIN, tilt_margin=tilt_margin, accel_limit=ACCEL_LIMIT,
-                        thetaddot_limit=THETADDOT_LIMIT)  # fmt: skip
+                        force_min=ROLL_FORCE_MIN, tilt_margin=tilt_margin, accel_limit=ROLL_ACCEL,
+                        thetaddot_limit=ROLL_THETADDOT_M, theta_m_limit=ROLL_THETA_M,
+                        thetadot_m_limit=ROLL_THETADOT_M, hand_speed_limit=ROLL_HAND_SPEED,
+                        free_start=free_start, hand_box=ROLL_HAND_BOX,
+                        wrist_reach=(l3, ROLL_WRIST_REACH),
+                        normal_min=ROLL_NORMAL_MIN * model.mass * model.g)  # fmt: skip
     states = np.array([full_state(model, corner, w_c, xr) for xr in plan.states])
     inputs = np.array([rolling_hand_input(model, corner, w_c, xr, ur)
                        for xr, ur in zip(plan.states, plan.inputs, strict=True)])  # fmt: skip
     gains = tvlqr_gains(model, plan)
     ok = plan.success and plan.defect < 1e-5
+    s_c = math.sin(math.atan2(1.0, model.params.block.mu))
+    info = {"defect": plan.defect, "solver": plan.solver,
+            "min_normal_force": float(np.min(plan.inputs[:, :2].sum(1)) * s_c),
+            "min_edge_force": float(np.min(plan.inputs[:, :2])),
+            "max_abs_theta_m": float(np.max(np.abs(plan.states[:, 3]))),
+            "max_abs_thetadot_m": float(np.max(np.abs(plan.states[:, 7]))),
+            "max_abs_thetaddot_m": float(np.max(np.abs(plan.inputs[:, 2])))}  # fmt: skip
     return Segment(primitive, modes, 0.0, plan.times, states, inputs, gains, (corner, w_c, plan),
-                   ok, {"defect": plan.defect, "solver": plan.solver})  # fmt: skip
+                   ok, info)  # fmt: skip
+
+
+def _spin_up_segment(model, face, x, x_lift, u_lift):
+    """The dynamic grasp (face fixed) from x to the roll-up's lift x_lift, ending at its first
+    input u_lift: the plate tilted and turning with the block, so the block keeps turning about
+    the corner when the plate decelerates (module doc). Of SPIN_UP_DURATIONS, the one keeping a
+    force margin >= 0 (knots before the lift) with the least peak hand acceleration (the arm's
+    torques)."""
+    k = parse_mode(face).index
+    s = float(model.corner_terms("plate", k, x)[0][0])
+    best = None
+    for duration in SPIN_UP_DURATIONS:
+        gp = plan_grasp(model, x, x_lift, u_lift, face=k, duration=duration,
+                        knots=int(round(duration / SPIN_UP_KNOT_STEP)) + 1)  # fmt: skip
+        margin = min(grasp_forces_margin(model, k, s, h, u)
+                     for h, u in zip(gp.hand[:-1], gp.inputs[:-1], strict=True))  # fmt: skip
+        peak = float(np.max(np.abs(gp.inputs[:, :2])))
+        key = (gp.success and margin >= 0, -peak)
+        if best is None or key > best[2]:
+            best = (gp, margin, key)
+    gp, margin, _ = best
+    states = np.array([model.place(face, h[:3], h[3:], s=s) for h in gp.hand])
+    # The collocation's inputs, linear between knots (not held): they end on the lift's input,
+    # which the held ones would average away over the last knot interval (a jump of ~20
+    # rad/s^2 into the roll-up); the hand is then ~h^2 du / 12 off the knots per interval.
+    return Segment("grasp", (face,), 0.0, gp.times, states, gp.inputs, hand_tvlqr(gp.times),
+                   success=gp.success,
+                   info={"force_margin": margin, "spin_up": True,
+                         "max_abs_thetadot_m": float(np.max(np.abs(gp.hand[:, 5]))),
+                         "max_abs_thetaddot": float(np.max(np.abs(gp.inputs[:, 2]))),
+                         "max_abs_hand_accel": float(np.max(np.abs(gp.inputs[:, :2])))},
+                   hold=False)  # fmt: skip
 
 
 def _balance_roll_state(model, corner, corner_T, theta_m=0.0):
@@ -442,8 +503,16 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
             tilt0 = 0.0 if parse_mode(face).index == corner else math.pi / 2
             xr0 = roll_coordinates(x)
             xb = _balance_roll_state(model, corner, corner_T)
+            # With the plate level a cone force at the corner turns the block the other way
+            # until it is tilted arctan(1/mu) - theta_l (module doc): the lift starts from a
+            # spun-up grasp (free start: tilt 0, tilt rate 0, the plate tilted and turning).
             up = _roll_segment(model, "roll_up", corner, w_c, xr0, xb, ROLL_UP_TIME,
-                               (face, modes[1]), 0.02)  # fmt: skip
+                               (modes[1],), 0.02, free_start=True)  # fmt: skip
+            spin = _spin_up_segment(model, face, x, up.states[0], up.inputs[0])
+            spin.start_time = t
+            t += spin.duration
+            segments.append(spin)
+            say(f"plan: spin-up grasp {'ok' if spin.success else 'FAILED'}")
             tilt1 = math.pi / 2 - tilt0
             rate = CATCH_RATE if tilt1 > tilt0 else -CATCH_RATE
             xc = _flat_roll_state(model, corner, corner_T, tilt1, rate)
@@ -516,7 +585,8 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
                                   **{f"arm_max_torque_{j}": v for j, v in
                                      enumerate(arm.summary()["arm_max_torque"])},
                                   **{f"arm_max_speed_{j}": v for j, v in
-                                     enumerate(arm.summary()["arm_max_speed"])}},
+                                     enumerate(arm.summary()["arm_max_speed"])},
+                                  "max_abs_hand_accel": float(np.max(np.abs(held[:, :2])))},
                             hold=True)  # fmt: skip
             t += grasp.duration
             segments.append(grasp)

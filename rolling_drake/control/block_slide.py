@@ -69,37 +69,42 @@ def slide_geometry(model: BlockModel, face: int):
     return float(d[0]), float(d[1]), float(xb - xa)
 
 
-def slide_forces(model: BlockModel, face: int, sign: float, mu: float, z, u, m=pm):
-    """(n_a, n_b, F_t, F_n, s'') of face `face` sliding (sign +1: L, -1: R) with friction mu at
-    the state z and hand input u (module doc; scalar-generic)."""
+def _face_terms(model: BlockModel, face: int, z, u, m):
+    """The terms both the sliding and the stuck forces need: the centre's offset (d_x, d_y)
+    from the face's first corner, the face width w_f, the plate's rate and acceleration, the
+    normal force F_n and the tangential balance F_t / m + s'' without friction, in {h}."""
     d0x, d_y, w_f = slide_geometry(model, face)
     s, sd = z[3], z[7]
     tm, tmd, tmdd = z[2], z[6], u[2]
     d_x = s + d0x
     c, sn = m.cos(tm), m.sin(tm)
     a_x, a_y = c * u[0] + sn * u[1], -sn * u[0] + c * u[1]
-    mass, g = model.mass, model.g
-    F_n = mass * (a_y + 2 * tmd * sd + tmdd * d_x - tmd**2 * d_y + g * c)
-    F_t = sign * mu * F_n
-    sdd = F_t / mass - a_x + tmdd * d_y + tmd**2 * d_x - g * sn
+    F_n = model.mass * (a_y + 2 * tmd * sd + tmdd * d_x - tmd**2 * d_y + model.g * c)
+    tangential = a_x - tmdd * d_y - tmd**2 * d_x + model.g * sn
+    return s, d_x, d_y, w_f, tmdd, F_n, tangential
+
+
+def _corner_split(model: BlockModel, s, d_x, d_y, w_f, tmdd, F_t, F_n):
+    """(n_a, n_b): the normal force split between the face's corners by the moment balance."""
     n_a = (model.inertia * tmdd - d_y * F_t - (s + w_f - d_x) * F_n) / (-w_f)
-    return n_a, F_n - n_a, F_t, F_n, sdd
+    return n_a, F_n - n_a
+
+
+def slide_forces(model: BlockModel, face: int, sign: float, mu: float, z, u, m=pm):
+    """(n_a, n_b, F_t, F_n, s'') of face `face` sliding (sign +1: L, -1: R) with friction mu at
+    the state z and hand input u (module doc; scalar-generic)."""
+    s, d_x, d_y, w_f, tmdd, F_n, tangential = _face_terms(model, face, z, u, m)
+    F_t = sign * mu * F_n
+    sdd = F_t / model.mass - tangential
+    return (*_corner_split(model, s, d_x, d_y, w_f, tmdd, F_t, F_n), F_t, F_n, sdd)
 
 
 def stuck_forces(model: BlockModel, face: int, z, u, m=pm):
     """(n_a, n_b, F_t, F_n) the block would need were it stuck (FF) at z with the slip's
     rate (the friction F_t the plate's motion requires, module doc with s'' = 0)."""
-    d0x, d_y, w_f = slide_geometry(model, face)
-    s, sd = z[3], z[7]
-    tm, tmd, tmdd = z[2], z[6], u[2]
-    d_x = s + d0x
-    c, sn = m.cos(tm), m.sin(tm)
-    a_x, a_y = c * u[0] + sn * u[1], -sn * u[0] + c * u[1]
-    mass, g = model.mass, model.g
-    F_n = mass * (a_y + 2 * tmd * sd + tmdd * d_x - tmd**2 * d_y + g * c)
-    F_t = mass * (a_x - tmdd * d_y - tmd**2 * d_x + g * sn)
-    n_a = (model.inertia * tmdd - d_y * F_t - (s + w_f - d_x) * F_n) / (-w_f)
-    return n_a, F_n - n_a, F_t, F_n
+    s, d_x, d_y, w_f, tmdd, F_n, tangential = _face_terms(model, face, z, u, m)
+    F_t = model.mass * tangential
+    return (*_corner_split(model, s, d_x, d_y, w_f, tmdd, F_t, F_n), F_t, F_n)
 
 
 def slide_dynamics(model: BlockModel, face: int, sign: float, mu: float, z, u, m=pm):

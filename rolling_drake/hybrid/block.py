@@ -459,12 +459,17 @@ class BlockModel:
         """The fastest approach -rho_n' of the mode's corners towards its surface at x."""
         return max(-float(self.corner_terms(mode.surface, c, x)[1][1]) for c in mode.corners)
 
-    def impact_fits(self, mode: ContactMode, x, tol: float = 1e-9) -> bool:
+    def impact_fits(self, mode: ContactMode, x, tol: float = 1e-9, *, impact=None) -> bool:
         """Whether the plastic impact into `mode` is consistent at x: the mode's corners are
         touching, and any other touching corner separates after it (a rocking block's pivot
         switch); the impulses are unilateral and in the cone (F), or the slip after it keeps
         the mode's direction with the impulse on the cone's edge (L, R). A face landing at
-        most `capture_speed` fast is a catch (F) whatever the impulses."""
+        most `capture_speed` fast is a catch (F) whatever the impulses.
+
+        Args:
+            impact: () -> (ContactSolution, block state after) of another impact model (the
+                arm-coupled one); default this model's `impact` and `impact_reset` at x.
+        """
         touching = set(self.touching(mode.surface, x))
         if not set(mode.corners) <= touching:
             return False
@@ -475,12 +480,13 @@ class BlockModel:
         ):
             return True
         try:
-            sol = self.impact(mode, x)
+            sol, x_plus = (
+                (self.impact(mode, x), self.impact_reset(mode, x)) if impact is None else impact()
+            )
         except BlockError:
             return False
         if not all(v >= -tol for v in self.force_witnesses(mode, sol).values()):
             return False
-        x_plus = self.impact_reset(mode, x)
         for c in touching - set(mode.corners):
             if self.corner_terms(mode.surface, c, x_plus)[1][1] < -tol:
                 return False

@@ -501,31 +501,11 @@ class BlockArmModel:
     def impact_fits(self, mode, z, tol: float = 1e-9) -> bool:
         """`BlockModel.impact_fits`'s rules with the arm-coupled impact (module doc)."""
         mode = as_mode(mode)
-        block = self.block
-        x = self.block_state(z)
-        touching = set(block.touching(mode.surface, x))
-        if not set(mode.corners) <= touching:
-            return False
-        if (
-            mode.feature == "face"
-            and mode.state == "F"
-            and block.approach_speed(mode, x) <= block.params.capture_speed
-        ):
-            return True
-        try:
-            sol = self.impact(mode, z)
-        except BlockError:
-            return False
-        if not all(v >= -tol for v in block.force_witnesses(mode, sol).values()):
-            return False
-        x_plus = self.block_state(self.impact_reset(mode, z))
-        for c in touching - set(mode.corners):
-            if block.corner_terms(mode.surface, c, x_plus)[1][1] < -tol:
-                return False
-        if mode.state == "F":
-            return True
-        slip = float(block.corner_terms(mode.surface, mode.corners[0], x_plus)[1][0])
-        return -mode.slide_sign * slip > tol
+
+        def impact():
+            return self.impact(mode, z), self.block_state(self.impact_reset(mode, z))
+
+        return self.block.impact_fits(mode, self.block_state(z), tol, impact=impact)
 
     # ---- the transition map -------------------------------------------------------------------
     def transition_map(self) -> TransitionMap:

@@ -88,12 +88,23 @@ SPIN_UP_KNOT_STEP = 0.02  # [s] its knot interval (its inputs are linear, not he
 GRASP_KNOT_STEP = 0.04  # [s] the grasp's knot interval (10 camera periods: held inputs align)
 ROLL_FORCE_MIN = 0.01  # [N] the rolling plans' least cone-edge force
 ACCEL_LIMIT, THETADDOT_LIMIT = 30.0, 100.0  # [m/s^2], [rad/s^2]: the hand's accelerations
-# The throw's nominal releases tried in turn: hand pose, velocity (T), flight time [s].
-THROW_GUESSES = (
-    ((0.65, 0.45, 0.3), (1.0, 1.5, 3.0), 0.7),
-    ((0.65, 0.2, -0.4), (0.8, 1.8, 2.5), 0.9),
-    ((0.7, 0.35, -0.5), (1.5, 1.0, -4.0), 0.5),
-)
+# The throw's nominal releases tried in turn: hand pose, velocity (T), flight time [s]. From
+# face 0 (theta_o = theta_m) the block turns by more than pi/2 in flight to land tilted on
+# ledge corner 3 (theta_o in (pi/2, pi)); from face 3 (theta_o = theta_m + pi/2 mod 2 pi, after
+# the thesis's roll-over) it is already tilted by theta_m, so it needs a slow spin (~1 rad/s):
+# the half-turn guesses spin it past the corner. Faces without their own guesses use face 0's.
+THROW_GUESSES = {
+    0: (
+        ((0.65, 0.45, 0.3), (1.0, 1.5, 3.0), 0.7),
+        ((0.65, 0.2, -0.4), (0.8, 1.8, 2.5), 0.9),
+        ((0.7, 0.35, -0.5), (1.5, 1.0, -4.0), 0.5),
+    ),
+    3: (
+        ((0.7, 0.35, -0.3), (1.5, 1.0, 1.5), 0.5),
+        ((0.7, 0.3, -0.3), (1.5, 1.2, 1.0), 0.6),
+        ((0.65, 0.25, -0.2), (1.2, 1.5, 0.8), 0.7),
+    ),
+}
 # The share of RD-6's joint limits the grasp and the release may use (`planning.block_arm_limits`).
 ARM_BUDGET = ArmBudget()
 # The hand's drop away from the block after the release (the experiment's AWAY_ACCEL [m/s^2]
@@ -555,7 +566,7 @@ def plan_sequence(model: BlockModel, seq: ModeSequence, which: str = "cheapest",
             # The throws from THROW_GUESSES in turn (SLSQP is local), each with the grasp to
             # its release, until the arm can execute one (`_grasp_to_release`).
             throw, found = None, None
-            for pose, vel, T in THROW_GUESSES:
+            for pose, vel, T in THROW_GUESSES.get(k, THROW_GUESSES[0]):
                 x0 = model.place(face, pose, vel, s=s)
                 throw = plan_throw(model, face, landing, x0, flight_time=T,
                                    roll_direction=_roll_direction(modes),

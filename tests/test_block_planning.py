@@ -269,3 +269,66 @@ def test_block_plan_is_executable_by_the_arm():
     R = np.array([[math.cos(x[5]), -math.sin(x[5])], [math.sin(x[5]), math.cos(x[5])]])
     corners = x[3:5] + (R @ model.corner_offsets.T).T
     assert np.all((corners[:, 0] >= ledge.x_min) & (corners[:, 0] <= ledge.x_max))
+
+
+@pytest.mark.slow  # ~15 s of CPU (the throw and the 41-knot arm-limited grasp)
+def test_face3_throw_after_the_slide_needs_a_slow_spin_and_the_arm_can_grasp_to_it():
+    # The thesis sequence's release: after the roll-over and the sliding regrasp the block sits
+    # on face 3 (theta_o = theta_m + pi/2 mod 2 pi) at s = -0.08 m, the plate at
+    # theta_m = 0.33 rad turning at 3.9 rad/s (the planner's state, rounded). Landing on ledge
+    # corner 3 means theta_o in (pi/2, pi): the block is already tilted by theta_m, so the
+    # flight turns it by well under pi/2 (face 0's throws turn it by more than pi/2).
+    from rolling_drake.control.block_plan import (
+        ARM_BUDGET,
+        RELEASE_DROP,
+        RELEASE_PUSH,
+        THROW_GUESSES,
+        grasp_forces_margin,
+        hand_hold_inputs,
+    )
+    from rolling_drake.experiments.block_to_ledge import planning_model
+    from rolling_drake.planning.block_arm_limits import (
+        arm_trajectory_constraints,
+        ledge_clearance,
+        release_arm_margins,
+    )
+    from rolling_drake.planning.block_grasp import plan_grasp
+    from tests.test_block_arm_limits import ARM, plant_joint_motion
+
+    model, s, face = planning_model(BlockModel(), 0.1), -0.08, "plate.face3.F"
+    x_slid = model.place(face, (0.583, 0.4609, 0.3288), (0.1019, -0.2179, 3.9119), s=s)
+    pose, vel, T = THROW_GUESSES[3][0]
+    throw = plan_throw(model, face, "ledge.corner3.F", model.place(face, pose, vel, s=s),
+                       flight_time=T, contact_location=s, arm_budget=ARM_BUDGET,
+                       release_drop=RELEASE_DROP)  # fmt: skip
+    assert throw.success and throw.clears_ledge
+    x_rel, u_rel = throw.release.x, throw.release.u
+    assert np.all(release_arm_margins(model, x_rel, u_rel, ARM_BUDGET, RELEASE_DROP) >= 0.0)
+    turn = throw.flight_time * x_rel[11]
+    assert 0.0 < turn < math.pi / 2
+    assert abs(math.remainder(x_rel[5] - (x_rel[2] + math.pi / 2), 2 * math.pi)) <= 1e-9
+    records = run_modes(model, "ledge.corner3.F", throw.landing.x_plus, t_final=3.0)
+    assert records[-1].mode == GOAL_MODE
+    x = records[-1].state
+    assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
+    assert np.max(np.abs(x[9:12])) <= 1e-4
+    # The grasp from the turning plate to that release (the plate's rate reversed from 3.9 to
+    # ~1 rad/s) keeps face 3 fixed, and RD-6's arm within the budget at every knot (the plant).
+    th = x_rel[2]
+    u_end = u_rel + RELEASE_PUSH * np.array([-math.sin(th), math.cos(th), 0.0])
+    plan = plan_grasp(model, x_slid, x_rel, u_end, face=3, duration=1.6, knots=41,
+                      trajectory_constraints=arm_trajectory_constraints(model, ARM_BUDGET,
+                                                                         face=3, s=s),
+                      optimality_tolerance=1e-3)  # fmt: skip
+    assert plan.success
+    held = hand_hold_inputs(plan.times, plan.hand, plan.inputs)
+    worst_v = worst_t = 0.0
+    for hand, u in zip(plan.hand[:-1], held[:-1], strict=True):
+        assert grasp_forces_margin(model, 3, s, hand, u) >= 0.0
+        xk = model.place(face, hand[:3], hand[3:], s=s)
+        q, v, tau = plant_joint_motion(model, xk, u, 3)
+        worst_v = max(worst_v, float(np.max(np.abs(v) / ARM.velocity_limits)))
+        worst_t = max(worst_t, float(np.max(np.abs(tau) / ARM.torque_limits)))
+        assert np.min(ledge_clearance(model, q)) > 0.0
+    assert worst_v <= ARM_BUDGET.velocity_use + 1e-6
+    assert worst_t <= ARM_BUDGET.torque_use + 1e-6

@@ -85,3 +85,30 @@ def test_arm_limited_grasp_is_within_the_arms_limits_at_every_knot():
         worst_t = max(worst_t, float(np.max(np.abs(tau) / limits_t)))
     assert worst_v <= budget.velocity_use + 1e-6
     assert worst_t <= budget.torque_use + 1e-6
+
+
+def test_held_force_margin_binds_the_executed_inputs_from_a_turning_plate():
+    # The thesis's grasp after the slide: face 3 at s = -0.08 m, the plate turning at 3.9 rad/s,
+    # to a release in free fall turning at 1.05 rad/s. The collocation's margin binds its
+    # linear inputs; the inputs held over each knot interval (what the experiment executes)
+    # keep less unless held_force_margin asks for it too.
+    from rolling_drake.control.block_plan import grasp_forces_margin, hand_hold_inputs
+
+    s, face, mg = -0.08, "plate.face3.F", MODEL.mass * MODEL.g
+    x0 = MODEL.place(face, (0.583, 0.4609, 0.3288), (0.1019, -0.2179, 3.9119), s=s)
+    x1 = MODEL.place(face, (0.608, 0.065, -0.245), (0.749, 2.384, 1.05), s=s)
+    th, w = x1[2], x1[8]
+    d = x1[3:5] - x1[0:2]
+    u1 = np.array([w * w * d[0], w * w * d[1] - MODEL.g, 0.0])  # the block's free fall
+    np.testing.assert_allclose(MODEL.solve(face, x1, u1).multipliers, 0.0, atol=1e-12)
+    u_end = u1 + 4.0 * np.array([-math.sin(th), math.cos(th), 0.0])
+    held_margins = {}
+    for margin in (None, 0.2 * mg):
+        plan = plan_grasp(MODEL, x0, x1, u_end, face=3, duration=1.6, knots=41,
+                          held_force_margin=margin, optimality_tolerance=1e-3)  # fmt: skip
+        assert plan.success and plan.min_force_margin >= 0.1 * mg - 1e-4
+        held = hand_hold_inputs(plan.times, plan.hand, plan.inputs)
+        knots = zip(plan.hand[:-1], held[:-1], strict=True)
+        held_margins[margin] = min(grasp_forces_margin(MODEL, 3, s, h, u) for h, u in knots)
+    assert held_margins[None] < 0.1 * mg
+    assert held_margins[0.2 * mg] >= 0.2 * mg - 1e-4  # SNOPT meets constraints to ~1e-5

@@ -113,6 +113,11 @@ RELEASE_DROP = (8.0, 0.06)
 RELEASE_PUSH = 4.0  # [m/s^2] the grasp's final input presses this much harder than free fall
 GRASP_DURATIONS = (1.6, 1.2)  # [s] tried in turn for the dynamic grasp
 GRASP_OPTIMALITY = 1e-3  # SNOPT's optimality tolerance for the grasp (feasibility stays 1e-6)
+# [m g] the least force with the held (executed) inputs for a grasp that starts on a moving
+# plate (after a catch or a slide): the collocation's own margin binds its linear inputs, and
+# the held ones fell to 0.06 m g at the first knots after the thesis's slide (face 3, turning
+# at 3.9 rad/s, braked at 24 rad/s^2), where drawn blocks rocked onto a corner.
+GRASP_HELD_MARGIN = 0.2
 HAND_Q = np.diag([400.0, 400.0, 40.0, 4.0, 4.0, 0.4])
 HAND_R = np.diag([1e-2, 1e-2, 1e-3])
 
@@ -640,10 +645,13 @@ def _grasp_to_release(model, k, s, x, throw, say):
     th = x_rel[2]
     u_push = u_rel + RELEASE_PUSH * np.array([-math.sin(th), math.cos(th), 0.0])
     limits = arm_trajectory_constraints(model, ARM_BUDGET, face=k, s=s)
+    # From a moving plate the held inputs keep GRASP_HELD_MARGIN too (from rest: unchanged).
+    moving = bool(np.any(np.abs(x[6:9]) > 1e-9))
+    held_margin = GRASP_HELD_MARGIN * model.mass * model.g if moving else None
     for duration in GRASP_DURATIONS:
         gp = plan_grasp(model, x, x_rel, u_push, face=k, duration=duration,
                         knots=int(round(duration / GRASP_KNOT_STEP)) + 1,
-                        trajectory_constraints=limits,
+                        trajectory_constraints=limits, held_force_margin=held_margin,
                         optimality_tolerance=GRASP_OPTIMALITY)  # fmt: skip
         held = hand_hold_inputs(gp.times, gp.hand, gp.inputs)
         margin = min(min(grasp_forces_margin(model, k, s, h, u)

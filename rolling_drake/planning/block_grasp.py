@@ -107,11 +107,14 @@ def plan_grasp(
     plate_angle_limit: float = 1.0,
     trajectory_constraints: Callable | None = None,
     optimality_tolerance: float = 1e-6,
+    held_force_margin: float | None = None,
 ) -> GraspPlan:
     """The hand from x_start's hand state to x_end's (12-states in mode face `face` F, the
     block at the same place on the plate) ending with input u_end, the face staying fixed:
     interior knots keep n_a, n_b, mu F_n -+ F_t >= force_margin (default 0.1 m g).
-    Cost: the integral of |u|^2 (theta_m'' scaled by 1/10).
+    Cost: the integral of |u|^2 (theta_m'' scaled by 1/10). With held_force_margin [N] the
+    same forces with the inputs held over each knot interval (u_k = (v_{k+1} - v_k)/h, what
+    `control.block_plan.hand_hold_inputs` executes) are >= it at every knot but the last too.
 
     trajectory_constraints(prog, X, H), if given, is called once with the hand variables X
     (knots x 6) and the held inputs H (knots x 3 variables; the last row U's final input) to
@@ -158,14 +161,20 @@ def plan_grasp(
     s = np.linspace(0, 1, knots)[:, None]
     guess = (1 - s) * hand0 + s * hand1
     prog.SetInitialGuess(X, guess)
-    if trajectory_constraints is not None:
+    if trajectory_constraints is not None or held_force_margin is not None:
         # The held inputs as variables (linear equalities), so callers see plain variables.
         H = prog.NewContinuousVariables(knots - 1, 3, "held")
         for k in range(knots - 1):
             for i in range(3):
                 prog.AddLinearEqualityConstraint(h * H[k, i] - X[k + 1, 3 + i] + X[k, 3 + i] == 0)
         prog.SetInitialGuess(H, np.diff(guess[:, 3:6], axis=0) / h)
-        trajectory_constraints(prog, X, np.vstack([H, U[-1:]]))
+        if held_force_margin is not None:
+            held = prog.AddConstraint(fn, np.full(4 * (knots - 1), held_force_margin),
+                                      np.full(4 * (knots - 1), np.inf),
+                                      np.concatenate([X[:-1].ravel(), H.ravel()]))  # fmt: skip
+            held.evaluator().SetGradientSparsityPattern(pattern)
+        if trajectory_constraints is not None:
+            trajectory_constraints(prog, X, np.vstack([H, U[-1:]]))
     prog.SetInitialGuess(U, np.zeros((knots, 3)))
     options = SolverOptions()
     # The domain and the limits are the constraints; the cost only picks among feasible

@@ -280,6 +280,7 @@ def test_face3_throw_after_the_slide_needs_a_slow_spin_and_the_arm_can_grasp_to_
     # flight turns it by well under pi/2 (face 0's throws turn it by more than pi/2).
     from rolling_drake.control.block_plan import (
         ARM_BUDGET,
+        GRASP_HELD_MARGIN,
         RELEASE_DROP,
         RELEASE_PUSH,
         THROW_GUESSES,
@@ -313,18 +314,19 @@ def test_face3_throw_after_the_slide_needs_a_slow_spin_and_the_arm_can_grasp_to_
     assert abs(math.remainder(x[5] - math.pi, 2 * math.pi)) <= 0.1
     assert np.max(np.abs(x[9:12])) <= 1e-4
     # The grasp from the turning plate to that release (the plate's rate reversed from 3.9 to
-    # ~1 rad/s) keeps face 3 fixed, and RD-6's arm within the budget at every knot (the plant).
-    th = x_rel[2]
+    # ~1 rad/s) keeps face 3 fixed with the held inputs' margin, and RD-6's arm within the
+    # budget at every knot (the plant).
+    th, held_margin = x_rel[2], GRASP_HELD_MARGIN * model.mass * model.g
     u_end = u_rel + RELEASE_PUSH * np.array([-math.sin(th), math.cos(th), 0.0])
     plan = plan_grasp(model, x_slid, x_rel, u_end, face=3, duration=1.6, knots=41,
                       trajectory_constraints=arm_trajectory_constraints(model, ARM_BUDGET,
                                                                          face=3, s=s),
-                      optimality_tolerance=1e-3)  # fmt: skip
+                      held_force_margin=held_margin, optimality_tolerance=1e-3)  # fmt: skip
     assert plan.success
     held = hand_hold_inputs(plan.times, plan.hand, plan.inputs)
     worst_v = worst_t = 0.0
     for hand, u in zip(plan.hand[:-1], held[:-1], strict=True):
-        assert grasp_forces_margin(model, 3, s, hand, u) >= 0.0
+        assert grasp_forces_margin(model, 3, s, hand, u) >= held_margin - 1e-4
         xk = model.place(face, hand[:3], hand[3:], s=s)
         q, v, tau = plant_joint_motion(model, xk, u, 3)
         worst_v = max(worst_v, float(np.max(np.abs(v) / ARM.velocity_limits)))

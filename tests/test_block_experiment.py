@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from rolling_drake.control.block_plan import slide_note, supported_primitives
+from rolling_drake.control.block_plan import supported_primitives
 from rolling_drake.errors import ScenarioError
 from rolling_drake.experiments.block_to_ledge import (
     BlockDraw,
@@ -110,13 +110,11 @@ def test_the_cheapest_supported_sequence_is_valid_on_the_map():
 
 
 @pytest.mark.slow  # the thesis's sequence is rank 71936 of the search (~30 s on the shared host)
-def test_the_thesis_sequence_needs_a_slide_that_tips_this_block():
+def test_the_thesis_sequence_maps_to_the_planners_primitives():
     seq = next(s for s in enumerate_mode_sequences(MODEL) if is_thesis_sequence(s))
     _sequence_on_the_map(seq)
     prims, _ = supported_primitives(seq)
     assert prims == ["roll_up", "roll_over", "slide", "grasp", "flight", "landing"]
-    # On face 3 (0.03 m long, centre 0.03 m up) sliding tips the block for mu >= 0.5.
-    assert "0.5" in slide_note(MODEL, "plate.face3.F")
 
 
 def test_hybrid_step_takes_a_release_into_flight_and_free_flight_exactly():

@@ -20,7 +20,7 @@ this planner can build):
   slide      FF -> face sliding (L/R) -> FF (the sliding regrasp): collocation in the sliding
              mode (`control.block_slide.plan_regrasp`: both normal forces >= a margin for the
              whole drawn mu range, the slip's sign kept, ending stuck), the plate turning so
-             the block does not tip (`slide_note`: it would on face 3 with a level plate).
+             the block does not tip (on face 3 it would with a level plate for mu >= 0.5).
   grasp      FF (dynamic grasp) to the throw's release: `planning.block_grasp.plan_grasp`
              (collocation on the hand's double integrator, the block rigid on it, both normal
              forces and the cone's two edges >= a margin at every knot), ending at the release
@@ -677,22 +677,6 @@ def _roll_direction(modes) -> float:
     return -1.0 if (landing.index + 1) % 4 in others else 1.0
 
 
-def slide_note(model: BlockModel, face: str) -> str:
-    """The sliding regrasp's tipping limit on `face` for a plate that does not turn: the
-    friction mu N acts at the plate, h_c below the centre; the normal forces, w_f/2 either side,
-    balance its moment only while mu h_c < w_f / 2. The slide primitive (`control.block_slide`)
-    turns the plate so that j theta_m'' supplies the rest (`admissible_thetaddot`)."""
-    k = parse_mode(face).index
-    b = model.params.block
-    w_f = b.width if k % 2 == 0 else b.height
-    h_c = b.height / 2 if k % 2 == 0 else b.width / 2
-    limit = w_f / (2 * h_c)
-    return (
-        f"on face {k} with the plate not turning the block tips while sliding for "
-        f"mu >= w_f/(2 h_c) = {limit:.3g} (mu = {b.mu:g}); the slide turns the plate"
-    )
-
-
 def _rot(t):
     c, s = math.cos(t), math.sin(t)
     return np.array([[c, -s], [s, c]])
@@ -711,7 +695,6 @@ __all__ = [
     "plan_sequence",
     "project_grasp",
     "roll_coordinates",
-    "slide_note",
     "rolling_hand_input",
     "supported_primitives",
 ]

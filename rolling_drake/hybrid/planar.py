@@ -258,19 +258,7 @@ class PlanarHybridModel:
         self.plate_width = float(plate_width)
         self.slip_tolerance = float(slip_tolerance)
         self.touchdown_margin = float(touchdown_margin)
-        if impact_law == "auto":
-            impact_law = "algebraic" if self.restitution == 0.0 else "routh"
-        if impact_law not in ("algebraic", "routh"):
-            raise HybridError(
-                "PlanarHybridModel: impact_law must be 'auto', 'algebraic' or 'routh', "
-                f"got {impact_law!r}"
-            )
-        if impact_law == "algebraic" and self.restitution != 0.0:
-            raise HybridError(
-                "PlanarHybridModel: impact_law 'algebraic' is plastic: restitution must be 0 "
-                f"(got {self.restitution:g}; use 'routh')"
-            )
-        self.impact_law = impact_law
+        self.impact_law = resolve_impact_law("PlanarHybridModel", impact_law, self.restitution)
         self.transition_map = self._build_map()
 
     def __repr__(self) -> str:
@@ -799,6 +787,26 @@ class PlanarHybridModel:
         )
         modes.append(Mode(EDGE, None, description="the contact reached the plate's edge"))
         return TransitionMap(modes, initial=(ROLLING, SLIDING_FORWARD, SLIDING_BACKWARD, FLIGHT))
+
+
+def resolve_impact_law(owner: str, impact_law: str, restitution: float) -> str:
+    """The impact law a model uses: "auto" is "algebraic" when restitution is 0, else "routh".
+
+    Raises:
+        HybridError: an unknown law, or "algebraic" (plastic only) with restitution > 0.
+    """
+    if impact_law == "auto":
+        impact_law = "algebraic" if restitution == 0.0 else "routh"
+    if impact_law not in ("algebraic", "routh"):
+        raise HybridError(
+            f"{owner}: impact_law must be 'auto', 'algebraic' or 'routh', got {impact_law!r}"
+        )
+    if impact_law == "algebraic" and restitution != 0.0:
+        raise HybridError(
+            f"{owner}: impact_law 'algebraic' is plastic: restitution must be 0 "
+            f"(got {restitution:g}; use 'routh')"
+        )
+    return impact_law
 
 
 def plastic_impulse(K, v0, mu_s: float, mu_k: float):

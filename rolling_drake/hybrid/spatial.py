@@ -95,7 +95,7 @@ from rolling_drake.errors import RollingDrakeError
 from rolling_drake.estimation.contact import contact_coordinates
 from rolling_drake.geometry.surface import math_namespace
 from rolling_drake.hybrid.framework import Guard, HybridError, Mode, TransitionMap, impact_mode
-from rolling_drake.hybrid.planar import PainleveError
+from rolling_drake.hybrid.planar import PainleveError, resolve_impact_law
 from rolling_drake.kinematics.rolling_pair import ContactEvaluation
 
 SPATIAL_STATE_NAMES = (
@@ -460,19 +460,7 @@ class SpatialHybridModel:
         self.stick_speed = float(stick_speed)
         self.slip_tolerance = float(slip_tolerance)
         self.touchdown_margin = float(touchdown_margin)
-        if impact_law == "auto":
-            impact_law = "algebraic" if self.restitution == 0.0 else "routh"
-        if impact_law not in ("algebraic", "routh"):
-            raise HybridError(
-                "SpatialHybridModel: impact_law must be 'auto', 'algebraic' or 'routh', "
-                f"got {impact_law!r}"
-            )
-        if impact_law == "algebraic" and self.restitution != 0.0:
-            raise HybridError(
-                "SpatialHybridModel: impact_law 'algebraic' is plastic: restitution must be 0 "
-                f"(got {self.restitution:g}; use 'routh')"
-            )
-        self.impact_law = impact_law
+        self.impact_law = resolve_impact_law("SpatialHybridModel", impact_law, self.restitution)
         self._charts = []  # (state index, lo, hi, name): the bounded chart coordinates
         for k, (surface, which) in enumerate(
             [

@@ -116,12 +116,9 @@ class KinematicSimulationResult(WorkflowResult):
 
 
 @dc.dataclass
-class DynamicSimulationResult(WorkflowResult):
-    """A dynamic scenario run (rolling_drake.diagrams.DynamicRun) and its report.
-
-    status: `completed`, `stopped` (a named event ended it: contact lost, friction exceeded,
-    chart boundary; see `events`) or `interrupted` (Ctrl-C; what was computed is kept).
-    """
+class ScenarioRunResult(WorkflowResult):
+    """What a dynamic and a hybrid run share: the scenario, the run (its `events`) and the
+    status they give."""
 
     scenario: object
     run: object
@@ -136,6 +133,15 @@ class DynamicSimulationResult(WorkflowResult):
     def success(self) -> bool:
         # A named physical stop is a result of the simulation, not a failure of it.
         return self.status != "interrupted"
+
+
+@dc.dataclass
+class DynamicSimulationResult(ScenarioRunResult):
+    """A dynamic scenario run (rolling_drake.diagrams.DynamicRun) and its report.
+
+    status: `completed`, `stopped` (a named event ended it: contact lost, friction exceeded,
+    chart boundary; see `events`) or `interrupted` (Ctrl-C; what was computed is kept).
+    """
 
     def _hand_at_rest(self) -> bool:
         """Only a hand at rest does no work on the object: then energy must be conserved."""
@@ -281,26 +287,13 @@ def mode_history_json(model, history) -> list[dict]:
 
 
 @dc.dataclass
-class HybridSimulationResult(WorkflowResult):
+class HybridSimulationResult(ScenarioRunResult):
     """A dynamic scenario run through contact transitions (diagrams.hybrid_rolling.HybridRun)
     and its report.
 
     status: `completed`, `stopped` (a terminal mode ended it: the plate's edge, a chart
     boundary; see `events`) or `interrupted`.
     """
-
-    scenario: object
-    run: object
-    requested_duration: float
-    command: str = "simulate"
-
-    @property
-    def status(self) -> str:
-        return _run_status(self.run.events)
-
-    @property
-    def success(self) -> bool:
-        return self.status != "interrupted"
 
     def to_json_dict(self) -> dict:
         s, run, model = self.scenario, self.run, self.run.model
